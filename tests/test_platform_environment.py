@@ -1,0 +1,79 @@
+"""The DDS environment is set by default and actually in force in a ROS process."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from pathsc_ros.environment import FASTDDS_PROFILE, claim_domain_id, ros_environment
+
+PROBE = Path(__file__).parent / "peers" / "dds_probe.py"
+FASTDDS_NS = {"p": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+
+
+def _metatraffic_multicast_port(domain_id: int) -> int:
+    # RTPS well-known port: PB + DG * domain + d0 (7400 + 250 * domain + 0).
+    return 7400 + 250 * domain_id
+
+
+def _probe(env: dict[str, str]) -> dict:
+    result = subprocess.run(
+        [sys.executable, str(PROBE)], env=env, capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def test_defaults_keep_dds_on_loopback_with_the_project_profile():
+    env = ros_environment(base={})
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert env["RMW_IMPLEMENTATION"] == "rmw_fastrtps_cpp"
+    assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]) == FASTDDS_PROFILE
+
+
+def test_user_settings_win_over_defaults_and_domain_override_is_checked():
+    env = ros_environment(base={"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}, domain_id=12)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    assert env["ROS_DOMAIN_ID"] == "12"
+    with pytest.raises(ValueError, match="domain id"):
+        ros_environment(base={}, domain_id=233)
+
+
+def test_profile_sets_a_32_mb_shared_memory_segment():
+    root = ET.parse(FASTDDS_PROFILE).getroot()
+    sizes = [int(e.text) for e in root.iterfind(".//p:segment_size", FASTDDS_NS)]
+    assert sizes == [32 * 1024 * 1024]
+
+
+def test_domain_claims_are_exclusive_across_processes():
+    mine = claim_domain_id()
+    code = (
+        "from pathsc_ros.environment import claim_domain_id; "
+        f"print(claim_domain_id(first={mine}, last={mine} + 1))"
+    )
+    other = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=30, check=True
+    )
+    assert int(other.stdout) == mine + 1
+
+
+def test_localhost_discovery_and_profile_are_in_force_in_a_ros_process():
+    report = _probe(dict(os.environ))
+    domain_id = report["domain_id"]
+    assert report["discovery_range"] == "LOCALHOST"
+    # No socket on the discovery multicast port: nothing is announced beyond loopback.
+    assert _metatraffic_multicast_port(domain_id) not in report["udp_ports"]
+    assert max(report["shm_segment_bytes"]) >= 32 * 1024 * 1024
+
+
+def test_the_probe_sees_the_default_segment_without_the_profile():
+    # Control for the check above: Fast DDS's own default segment is far below 32 MB.
+    env = {k: v for k, v in os.environ.items() if k != "FASTRTPS_DEFAULT_PROFILES_FILE"}
+    report = _probe(env)
+    assert max(report["shm_segment_bytes"]) < 32 * 1024 * 1024
