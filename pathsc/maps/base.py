@@ -1,0 +1,63 @@
+"""The map type every source produces."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+import cv2
+import numpy as np
+
+
+class LandCover(IntEnum):
+    """LandCover.ai classes, also used for the synthetic maps' ground truth."""
+
+    BACKGROUND = 0  # fields, meadows, bare ground
+    BUILDING = 1
+    WOODLAND = 2
+    WATER = 3
+    ROAD = 4
+
+
+@dataclass(frozen=True)
+class AerialMap:
+    """An RGB aerial image, with land-cover labels where the source has them."""
+
+    image: np.ndarray  # (H, W, 3) uint8, RGB
+    name: str
+    source: str
+    labels: np.ndarray | None = None  # (H, W) uint8 LandCover, or None
+    metres_per_pixel: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.image.dtype != np.uint8 or self.image.ndim != 3 or self.image.shape[2] != 3:
+            raise ValueError(
+                f"image must be (H, W, 3) uint8, got {self.image.dtype} {self.image.shape}"
+            )
+        if self.labels is not None and self.labels.shape != self.image.shape[:2]:
+            raise ValueError(
+                f"labels {self.labels.shape} do not match image {self.image.shape[:2]}"
+            )
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return int(self.image.shape[0]), int(self.image.shape[1])
+
+
+def fit_to_size(
+    image: np.ndarray, size: int, labels: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """Centre-crop to a square and resize to ``size``; returns the scale applied (out/in px)."""
+    height, width = image.shape[:2]
+    side = min(height, width)
+    top, left = (height - side) // 2, (width - side) // 2
+    image = image[top : top + side, left : left + side]
+    scale = size / side
+    if side != size:
+        interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_CUBIC
+        image = cv2.resize(image, (size, size), interpolation=interpolation)
+    if labels is not None:
+        labels = labels[top : top + side, left : left + side]
+        if side != size:
+            labels = cv2.resize(labels, (size, size), interpolation=cv2.INTER_NEAREST)
+    return np.ascontiguousarray(image), labels, scale

@@ -1,0 +1,85 @@
+"""The n x n grid of UAV observation tiles over a map; UAV k covers tile (k // n, k % n).
+
+Tile edges are ``round(i * size / n)``, so a map that n does not divide gets tiles that
+differ by at most one pixel, and split and stitch stay exact inverses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TileGrid:
+    height: int
+    width: int
+    n: int = 4
+
+    def __post_init__(self) -> None:
+        if self.n < 1 or self.height < self.n or self.width < self.n:
+            raise ValueError(f"cannot cut a {self.height}x{self.width} map into {self.n}x{self.n}")
+
+    @classmethod
+    def for_image(cls, image: np.ndarray, n: int = 4) -> TileGrid:
+        return cls(int(image.shape[0]), int(image.shape[1]), n)
+
+    @property
+    def count(self) -> int:
+        return self.n * self.n
+
+    @cached_property
+    def row_edges(self) -> np.ndarray:
+        return np.round(np.linspace(0, self.height, self.n + 1)).astype(int)
+
+    @cached_property
+    def col_edges(self) -> np.ndarray:
+        return np.round(np.linspace(0, self.width, self.n + 1)).astype(int)
+
+    def position(self, uav_id: int) -> tuple[int, int]:
+        if not 0 <= uav_id < self.count:
+            raise ValueError(f"uav_id {uav_id} outside [0, {self.count})")
+        return divmod(uav_id, self.n)
+
+    def bounds(self, uav_id: int) -> tuple[slice, slice]:
+        """Pixel rows and columns of UAV ``uav_id``'s tile."""
+        row, col = self.position(uav_id)
+        return (
+            slice(int(self.row_edges[row]), int(self.row_edges[row + 1])),
+            slice(int(self.col_edges[col]), int(self.col_edges[col + 1])),
+        )
+
+    def tile_shape(self, uav_id: int) -> tuple[int, int]:
+        rows, cols = self.bounds(uav_id)
+        return rows.stop - rows.start, cols.stop - cols.start
+
+    def split(self, image: np.ndarray) -> list[np.ndarray]:
+        if image.shape[:2] != (self.height, self.width):
+            raise ValueError(f"image {image.shape[:2]} is not {self.height}x{self.width}")
+        return [np.ascontiguousarray(image[self.bounds(k)]) for k in range(self.count)]
+
+    def stitch(self, tiles: list[np.ndarray | None], fill: int = 128) -> np.ndarray:
+        """The map from its tiles; a missing tile (None) is filled with ``fill``."""
+        if len(tiles) != self.count:
+            raise ValueError(f"expected {self.count} tiles, got {len(tiles)}")
+        sample = next((t for t in tiles if t is not None), None)
+        extra = () if sample is None else sample.shape[2:]
+        dtype = np.uint8 if sample is None else sample.dtype
+        out = np.full((self.height, self.width, *extra), fill, dtype=dtype)
+        for k, tile in enumerate(tiles):
+            if tile is None:
+                continue
+            if tile.shape[:2] != self.tile_shape(k):
+                raise ValueError(f"tile {k} is {tile.shape[:2]}, expected {self.tile_shape(k)}")
+            out[self.bounds(k)] = tile
+        return out
+
+    def cell_owners(self, grid_rows: int, grid_cols: int) -> np.ndarray:
+        """For a traversability grid over this map: the UAV whose tile holds each cell's centre."""
+        centre_r = (np.arange(grid_rows) + 0.5) * self.height / grid_rows
+        centre_c = (np.arange(grid_cols) + 0.5) * self.width / grid_cols
+        tile_r = np.searchsorted(self.row_edges, centre_r, side="right") - 1
+        tile_c = np.searchsorted(self.col_edges, centre_c, side="right") - 1
+        return (tile_r[:, None] * self.n + tile_c[None, :]).astype(np.int32)

@@ -1,0 +1,37 @@
+#!/usr/bin/env python3
+"""Benchmarks, JSON out: ``scripts/bench.py SUITE --json OUT``.
+
+Suites: planning. Medians of repeated runs in one process on one core; these machines are
+shared and noisy, so compare ratios measured in one run rather than absolute numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from pathsc import benchmarks
+
+SUITES = {"planning": benchmarks.planning}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("suite", choices=sorted(SUITES))
+    parser.add_argument("--json", type=Path, help="write the result here (default: stdout)")
+    args = parser.parse_args()
+    result = {"suite": args.suite, **SUITES[args.suite]()}
+    text = json.dumps(result, indent=2)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

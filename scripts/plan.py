@@ -1,0 +1,53 @@
+#!/usr/bin/env python3
+"""Plan the shortest path on a traversability grid.
+
+    scripts/plan.py --tau TAU.npy --start R,C --goal R,C [--kappa K] [--tau-min T] --json
+
+prints ``{"path": [[r, c], ...], "weight": W}`` (vertex grid coordinates, start and goal
+included; W is the path weight of eq. 1). Exit status 2 on bad input, with the reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+
+from pathsc.planning import CostModel, shortest_path
+
+
+def _cell(text: str) -> tuple[int, int]:
+    try:
+        row, col = (int(v) for v in text.split(","))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected R,C with two integers, got {text!r}") from error
+    return row, col
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tau", type=Path, required=True, help="2-D .npy of τ in (0, 1]")
+    parser.add_argument("--start", type=_cell, required=True)
+    parser.add_argument("--goal", type=_cell, required=True)
+    parser.add_argument("--kappa", type=float, default=1.0)
+    parser.add_argument("--tau-min", type=float, default=0.1)
+    parser.add_argument("--json", action="store_true", help="print JSON (the only output form)")
+    args = parser.parse_args()
+    try:
+        tau = np.load(args.tau, allow_pickle=False)
+        costs = CostModel(kappa=args.kappa, tau_min=args.tau_min).vertex_costs(tau)
+        path = shortest_path(costs, args.start, args.goal)
+    except (OSError, ValueError) as error:
+        print(f"plan.py: {error}", file=sys.stderr)
+        return 2
+    print(json.dumps({"path": path.as_list(), "weight": path.weight}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""The default estimator is meaningful on original and on degraded (received) maps."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from pathsc.maps import LandCover, generate_map
+from pathsc.traversability import (
+    CLASS_TRAVERSABILITY,
+    estimate_traversability,
+    grid_shape,
+    label_traversability,
+)
+
+TAU_MIN = 0.1
+
+
+@pytest.fixture(scope="module")
+def rural():
+    return generate_map(1500, seed=3, preset="rural")
+
+
+def _majority_class(labels: np.ndarray, cell: int = 10) -> np.ndarray:
+    rows, cols = labels.shape[0] // cell, labels.shape[1] // cell
+    blocks = labels[: rows * cell, : cols * cell].reshape(rows, cell, cols, cell)
+    counts = np.stack([(blocks == c).sum(axis=(1, 3)) for c in range(5)])
+    return counts.argmax(axis=0)
+
+
+def _degraded(image: np.ndarray) -> dict[str, np.ndarray]:
+    jpeg = cv2.imencode(
+        ".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 10]
+    )[1]
+    noise = np.random.default_rng(0).normal(0, 15, image.shape)
+    return {
+        "blurred": cv2.GaussianBlur(image, (0, 0), 4),
+        "jpeg_q10": cv2.cvtColor(cv2.imdecode(jpeg, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB),
+        "noisy": np.clip(image + noise, 0, 255).astype(np.uint8),
+    }
+
+
+def test_label_estimator_uses_the_class_values():
+    labels = np.zeros((20, 30), np.uint8)
+    labels[:, 10:20] = LandCover.WOODLAND
+    labels[:, 20:] = LandCover.ROAD
+    labels[:3, 20:30] = LandCover.BUILDING  # 30 % of that cell row block: blocked
+    tau = label_traversability(labels, cell_px=10)
+    assert tau.shape == (2, 3)
+    assert tau[1, 0] == pytest.approx(CLASS_TRAVERSABILITY[LandCover.BACKGROUND])
+    assert tau[1, 1] == pytest.approx(CLASS_TRAVERSABILITY[LandCover.WOODLAND])
+    assert tau[1, 2] == pytest.approx(1.0)
+    assert tau[0, 2] < TAU_MIN
+
+
+def test_estimator_grid_has_one_value_per_cell_and_handles_ragged_sizes():
+    image = generate_map(400, seed=0).image[:397, :391]
+    tau = estimate_traversability(image, cell_px=10)
+    assert tau.shape == grid_shape(image.shape, 10) == (40, 40)
+    assert np.all((tau > 0) & (tau <= 1))
+    with pytest.raises(ValueError):
+        estimate_traversability(image[:, :, 0])
+
+
+def test_estimator_orders_the_land_cover_like_the_labels(rural):
+    tau = estimate_traversability(rural.image)
+    majority = _majority_class(rural.labels)
+    median = {c: np.median(tau[majority == c]) for c in LandCover}
+    assert median[LandCover.BACKGROUND] > 0.8
+    assert 0.15 < median[LandCover.WOODLAND] < 0.45  # costly but traversable
+    assert np.mean(tau[majority == LandCover.WATER] < TAU_MIN) > 0.8  # water is blocked
+    assert np.mean(tau[majority == LandCover.WOODLAND] < TAU_MIN) < 0.05
+    blocked_agreement = np.mean((tau < TAU_MIN) == (label_traversability(rural.labels) < TAU_MIN))
+    assert blocked_agreement > 0.95
+
+
+@pytest.mark.parametrize("kind", ["blurred", "jpeg_q10", "noisy"])
+def test_estimator_is_stable_on_degraded_maps(rural, kind):
+    # A codec that blurs a forest must not turn it into open ground (colour cues), and the
+    # traversable/non-traversable class must survive what the channel and codec do.
+    original = estimate_traversability(rural.image)
+    received = estimate_traversability(_degraded(rural.image)[kind])
+    assert np.mean((received < TAU_MIN) == (original < TAU_MIN)) > 0.99
+    woodland = _majority_class(rural.labels) == LandCover.WOODLAND
+    assert np.median(received[woodland]) < 0.45
+
+
+def test_texture_alone_would_fail_on_a_blurred_forest(rural):
+    # The reason the colour cues exist: without them a blurred forest reads as open ground.
+    from pathsc.traversability import EstimatorParams
+
+    no_colour = EstimatorParams(vegetation_tau=1.0, water_tau=1.0, shadow_tau=1.0)
+    blurred = _degraded(rural.image)["blurred"]
+    woodland = _majority_class(rural.labels) == LandCover.WOODLAND
+    assert np.median(estimate_traversability(blurred, params=no_colour)[woodland]) > 0.6
+    assert np.median(estimate_traversability(blurred)[woodland]) < 0.45
