@@ -42,3 +42,74 @@ def _planning_at(image, cell: int, model: CostModel, repeats: int, seed: int) ->
         "dijkstra_ms": median_ms(lambda: shortest_path(costs, start, goal, graph=graph), repeats),
     }
     return {**timings, "total_ms": sum(timings.values()), "vertices": int(tau.size)}
+
+
+def allocation(map_size: int = 1500, repeats: int = 15, seed: int = 0) -> dict:
+    """MC-LBC cost: offline over the full map, online in the window W_t, 16 UAVs, r = 10."""
+    import numpy as np
+
+    from pathsc.allocation import AllocationParams, MCLBCAllocator
+    from pathsc.tiling import TileGrid
+
+    limit_to_one_core()
+    image = generate_map(map_size, seed=seed).image
+    model = CostModel()
+    tau = estimate_traversability(image, 10)
+    start, goal = choose_endpoints(model.traversable(tau), seed=seed)
+    # The next epoch's map: the same scene with one tile's traversability changed.
+    changed = tau.copy()
+    changed[40:55, 80:95] = np.clip(changed[40:55, 80:95] * 0.5, 0.01, 1.0)
+    delta = np.full(16, 0.5)
+    tiles = TileGrid(map_size, map_size)
+
+    def run(params: AllocationParams) -> dict:
+        allocator = MCLBCAllocator(tiles, model, params=params, seed=seed)
+        prior = shortest_path(model.vertex_costs(tau), start, goal)
+        current = shortest_path(model.vertex_costs(changed), start, goal)
+
+        def offline():
+            return allocator.offline(
+                tau, start, goal, delta, "path_sc", 12.0, "awgn", optimal=prior
+            )
+
+        def online():
+            allocator._previous_tau = tau  # every repeat is the same epoch t-1 -> t
+            return allocator.online(
+                changed, start, goal, delta, "path_sc", 12.0, "awgn", optimal=current
+            )
+
+        offline_ms = median_ms(offline, max(5, repeats // 3))
+        offline_result = offline()
+        online_ms = median_ms(online, repeats)
+        online_result = online()
+        return {
+            "offline_ms": offline_ms,
+            "online_ms": online_ms,
+            "window_vertices": online_result.window_vertices,
+            "total_vertices": online_result.total_vertices,
+            "paths_sampled": online_result.paths_sampled,
+            "paths_complete": online_result.paths_complete,
+            "paths_kept": online_result.paths_kept,
+            "offline_paths_kept": offline_result.paths_kept,
+        }
+
+    result: dict = {
+        "map_size": map_size,
+        "cell_px": 10,
+        "uavs": 16,
+        "threads": 1,
+        **run(AllocationParams()),
+    }
+    # Online cost against the window size: widen the corridor and the window.
+    result["scaling"] = [
+        {
+            key: value
+            for key, value in run(AllocationParams(corridor_radius=rc, window_radius=3)).items()
+            if key in ("online_ms", "window_vertices")
+        }
+        for rc in (1, 4, 12, 30)
+    ]
+    result["goal_online_ms"] = 10.0
+    result["goal_offline_ms"] = 200.0
+    result["goal_met"] = result["online_ms"] <= 10.0 and result["offline_ms"] <= 200.0
+    return result

@@ -52,23 +52,32 @@ class CostModel:
 
 
 @lru_cache(maxsize=8)
-def _grid_structure(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """CSR (indptr, indices) of the 8-connected grid and each edge's source vertex."""
+def neighbour_table(rows: int, cols: int) -> np.ndarray:
+    """(rows·cols, 8) flat indices of each vertex's 8 neighbours, −1 off the grid.
+
+    Columns follow ``_OFFSETS``, which is ascending in flat index, so each row is sorted.
+    """
     r, c = np.divmod(np.arange(rows * cols), cols)
-    sources, targets = [], []
-    for dr, dc in _OFFSETS:
+    table = np.full((rows * cols, 8), -1, dtype=np.int32)
+    for k, (dr, dc) in enumerate(_OFFSETS):
         nr, nc = r + dr, c + dc
         valid = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
-        sources.append(np.flatnonzero(valid))
-        targets.append((nr * cols + nc)[valid])
-    src = np.concatenate(sources)
-    dst = np.concatenate(targets)
-    order = np.lexsort((dst, src))
-    src, dst = src[order], dst[order]
-    indptr = np.searchsorted(src, np.arange(rows * cols + 1)).astype(np.int32)
-    for array in (src, dst, indptr):
+        table[valid, k] = (nr * cols + nc)[valid]
+    table.setflags(write=False)
+    return table
+
+
+@lru_cache(maxsize=8)
+def _grid_structure(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSR (indptr, indices) of the 8-connected grid and each edge's source vertex."""
+    table = neighbour_table(rows, cols)
+    valid = table >= 0
+    indices = table[valid]
+    sources = np.nonzero(valid)[0].astype(np.int32)
+    indptr = np.concatenate([[0], np.cumsum(valid.sum(axis=1))]).astype(np.int32)
+    for array in (indptr, indices, sources):
         array.setflags(write=False)
-    return indptr, dst.astype(np.int32), src.astype(np.int32)
+    return indptr, indices, sources
 
 
 def grid_graph(costs: np.ndarray) -> csr_matrix:

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Benchmarks, JSON out: ``scripts/bench.py SUITE --json OUT``.
 
-Suites: planning. Medians of repeated runs in one process on one core; these machines are
-shared and noisy, so compare ratios measured in one run rather than absolute numbers.
+Suites: planning, allocation. Medians of repeated runs in one process on one core; these
+machines are shared and noisy, so compare ratios measured in one run, not absolute numbers.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pathsc import benchmarks
 
-SUITES = {"planning": benchmarks.planning}
+SUITES = {"planning": benchmarks.planning, "allocation": benchmarks.allocation}
 
 
 def main() -> int:

@@ -1,0 +1,302 @@
+"""MC-LBC δ_k allocation with offline precompute and windowed online update (Algorithm 1).
+
+Per epoch, on the received traversability τ̂_t:
+
+1. p̂*_t = Dijkstra on Ĝ_t; the vertex cost variance Var(c_u) comes from the perturbation
+   model at the δ_k the vertex's tile was sent with (``pathsc.allocation.perturbation``).
+2. Monte Carlo paths by eq. (16), goal-directed (``pathsc.allocation.sampler``).
+3. For each path, W(p) = Σ_{v∈p} c_v (the paper's "sum of vertex weights"; eq. 1's edge form
+   is 2W − c_s − c_t, the same for every path up to a shared constant and factor, so z is
+   unchanged), Δw_j = W(p̂*) − W(p_j), σ²_p = Σ_{v∈p} Var(c_v), z = Δw_j / sqrt(σ²_{p̂*} +
+   σ²_{p_j}) (eq. 9) and ξ = |z|φ(z). Paths with ξ ≥ h are kept.
+4. ψ_u: how often u lies on a kept path, divided by the number of kept paths (a frequency,
+   so that offline and online estimates from different numbers of paths are comparable).
+   Ψ_k = Σ_{u in tile k} ψ_u (eq. 17).
+5. δ_k by eq. (19) with scale-free constants (the paper leaves Ψ_h and ϱ open): with the
+   shares s_k = Ψ_k / Σ_j Ψ_j, Ψ_h is the mean share 1/n² and ϱ = steepness / std(s), so δ
+   depends on how a tile compares with the others, not on the number of paths or on κ.
+   δ is clipped to [δ_min, δ_max]. With a budget (target mean δ̄), Ψ_h is instead the value
+   (found by bisection) at which the mean clipped δ equals δ̄, which bounds the data volume.
+
+Offline/online (Algorithm 1): ``offline`` samples over the whole map of a prior snapshot and
+stores ψ^off. ``online`` at epoch t builds the corridor C_t (vertices within r_c of p̂*_t),
+the frontier F_t = {u : |τ̂_t(u) − τ̂_{t−1}(u)| > tol}, the window W_t = N_r(C_t ∪ F_t), and
+samples only inside W_t. Our reading of eq. (22), ψ̃ = ψ^off + Δψ^on: the increment is what
+the fresh window estimate changes, Δψ^on = ψ^on − ψ^off on W_t and 0 elsewhere, so ψ̃ is the
+fresh estimate inside the window and the offline one outside it. The online work (window
+graph, reverse Dijkstra, walks) is proportional to |W_t|, not |V|.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from pathsc.allocation.perturbation import (
+    AnalyticPerturbation,
+    PerturbationModel,
+    vertex_cost_variance,
+)
+from pathsc.allocation.priority import priority, z_scores
+from pathsc.allocation.sampler import Region, SampledPaths, sample_paths
+from pathsc.planning import CostModel, PlannedPath, shortest_path
+from pathsc.tiling import TileGrid
+
+Cell = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class AllocationParams:
+    n_paths: int = 256
+    goal_pull: float = 200.0  # γ of the sampler; 0 is eq. (16) alone
+    step_factor: float = 1.6  # walks longer than this x p̂*'s steps are dropped
+    xi_threshold: float = 0.05  # h; ξ ≤ 1/sqrt(2πe) ≈ 0.242
+    corridor_radius: int = 4  # r_c, cells
+    window_radius: int = 3  # r, cells
+    frontier_tolerance: float = 1e-3  # |Δτ| that makes a vertex part of F_t
+    delta_min: float = 0.1
+    delta_max: float = 1.0
+    steepness: float = 2.0  # ϱ · std(s)
+    budget: float | None = None  # target mean δ, or None
+    paper_variance: bool = True  # σ²_{p*} + σ²_{pj} (eq. 7); False: shared vertices cancel
+
+    def __post_init__(self) -> None:
+        if not 0 < self.delta_min <= self.delta_max <= 1:
+            raise ValueError(
+                f"need 0 < δ_min <= δ_max <= 1, got {self.delta_min}, {self.delta_max}"
+            )
+        if self.budget is not None and not self.delta_min <= self.budget <= self.delta_max:
+            raise ValueError(f"budget {self.budget} outside [δ_min, δ_max]")
+        if self.n_paths < 1:
+            raise ValueError("n_paths must be positive")
+
+
+@dataclass(frozen=True)
+class AllocationResult:
+    delta: np.ndarray  # (n²,) per UAV
+    tile_importance: np.ndarray  # Ψ_k (n²,)
+    psi: np.ndarray  # ψ̃ per vertex (grid shape)
+    shortest_path: PlannedPath
+    paths_sampled: int
+    paths_complete: int
+    paths_kept: int
+    window_vertices: int
+    total_vertices: int
+    mode: str  # "offline" or "online"
+
+
+@dataclass
+class MCLBCAllocator:
+    """Stateful allocator across epochs: offline ψ^off, then windowed online updates."""
+
+    tiles: TileGrid
+    cost_model: CostModel = field(default_factory=CostModel)
+    perturbation: PerturbationModel = field(default_factory=AnalyticPerturbation)
+    params: AllocationParams = field(default_factory=AllocationParams)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self._rng = np.random.default_rng(self.seed)
+        self._psi_offline: np.ndarray | None = None
+        self._previous_tau: np.ndarray | None = None
+        self._owner_cache: tuple[tuple[int, int], np.ndarray] | None = None
+
+    @property
+    def has_offline(self) -> bool:
+        return self._psi_offline is not None
+
+    def offline(
+        self,
+        tau: np.ndarray,
+        start: Cell,
+        goal: Cell,
+        delta: np.ndarray,
+        codec: str,
+        snr_db: float,
+        channel: str,
+        optimal: PlannedPath | None = None,
+    ) -> AllocationResult:
+        """Sample over the whole map of a prior snapshot; store ψ^off and the snapshot.
+
+        ``optimal`` is p̂* on ``tau`` when the caller (the planner) has it already.
+        """
+        context = self._epoch(tau, start, goal, delta, codec, snr_db, channel, optimal)
+        paths = self._sample(context, Region.of(tau.shape))
+        psi = self._lbc(context, paths)
+        self._psi_offline = psi
+        self._previous_tau = np.array(tau, dtype=np.float32)
+        return self._result(context, psi, paths, tau.size, "offline")
+
+    def online(
+        self,
+        tau: np.ndarray,
+        start: Cell,
+        goal: Cell,
+        delta: np.ndarray,
+        codec: str,
+        snr_db: float,
+        channel: str,
+        optimal: PlannedPath | None = None,
+    ) -> AllocationResult:
+        """One epoch of Algorithm 1; runs ``offline`` first when there is no ψ^off yet."""
+        if self._psi_offline is None or self._previous_tau.shape != tau.shape:
+            return self.offline(tau, start, goal, delta, codec, snr_db, channel, optimal)
+        context = self._epoch(tau, start, goal, delta, codec, snr_db, channel, optimal)
+        window = self.window(tau, context.optimal.vertices)
+        paths = self._sample(context, Region.of(tau.shape, window))
+        psi = self._psi_offline.copy()
+        psi[window] = self._lbc(context, paths)[window]
+        self._previous_tau = np.array(tau, dtype=np.float32)
+        return self._result(context, psi, paths, int(window.sum()), "online")
+
+    def window(self, tau: np.ndarray, path: np.ndarray) -> np.ndarray:
+        """W_t = N_r(C_t ∪ F_t) as a boolean grid (Chebyshev distances, i.e. grid cells)."""
+        p = self.params
+        corridor = np.zeros(tau.shape, dtype=np.uint8)
+        corridor[path[:, 0], path[:, 1]] = 1
+        corridor = _dilate(corridor, p.corridor_radius)
+        frontier = self.frontier(tau).astype(np.uint8)
+        return _dilate(corridor | frontier, p.window_radius).astype(bool)
+
+    def frontier(self, tau: np.ndarray) -> np.ndarray:
+        """F_t against the last map this allocator saw."""
+        if self._previous_tau is None:
+            return np.ones(tau.shape, dtype=bool)
+        return np.abs(tau - self._previous_tau) > self.params.frontier_tolerance
+
+    # -- one epoch ---------------------------------------------------------------------
+
+    def _epoch(self, tau, start, goal, delta, codec, snr_db, channel, optimal) -> _Epoch:
+        delta = np.asarray(delta, float)
+        if delta.shape != (self.tiles.count,):
+            raise ValueError(
+                f"delta must have one value per UAV ({self.tiles.count}), got shape {delta.shape}"
+            )
+        costs = self.cost_model.vertex_costs(tau)
+        owners = self._owners(tau.shape)
+        tau_variance = self.perturbation.tau_variance(codec, delta, snr_db, channel)[owners]
+        variance = vertex_cost_variance(
+            tau, tau_variance, self.cost_model.kappa, self.cost_model.tau_min
+        )
+        if optimal is None:
+            optimal = shortest_path(costs, start, goal)
+        elif tuple(optimal.vertices[0]) != tuple(start) or tuple(optimal.vertices[-1]) != tuple(
+            goal
+        ):
+            raise ValueError("the given shortest path does not join start and goal")
+        return _Epoch(costs, variance, owners, optimal, start, goal)
+
+    def _owners(self, shape: tuple[int, int]) -> np.ndarray:
+        if self._owner_cache is None or self._owner_cache[0] != shape:
+            self._owner_cache = (shape, self.tiles.cell_owners(*shape))
+        return self._owner_cache[1]
+
+    def _sample(self, context: _Epoch, region: Region) -> SampledPaths:
+        p = self.params
+        max_steps = int(np.ceil(p.step_factor * len(context.optimal.vertices)))
+        return sample_paths(
+            context.costs,
+            context.start,
+            context.goal,
+            p.n_paths,
+            self._rng,
+            region=region,
+            goal_pull=p.goal_pull,
+            max_steps=max_steps,
+        )
+
+    def _lbc(self, context: _Epoch, paths: SampledPaths) -> np.ndarray:
+        """ψ per vertex: frequency on the kept paths (those with ξ ≥ h)."""
+        kept = self.kept_paths(context, paths)
+        psi = np.zeros(context.costs.size)
+        if kept.size:
+            is_kept = np.zeros(len(paths), dtype=bool)
+            is_kept[kept] = True
+            members = paths.vertices[np.repeat(is_kept, np.diff(paths.offsets))]
+            psi += np.bincount(members, minlength=context.costs.size) / kept.size
+        context.kept = int(kept.size)
+        return psi.reshape(context.costs.shape)
+
+    def kept_paths(self, context: _Epoch, paths: SampledPaths) -> np.ndarray:
+        """Indices of the sampled paths with ξ ≥ h."""
+        if len(paths) == 0:
+            return np.zeros(0, dtype=np.int64)
+        optimal = context.optimal.vertices
+        costs, variance = context.costs.ravel(), context.variance.ravel()
+        flat_optimal = optimal[:, 0] * context.costs.shape[1] + optimal[:, 1]
+        gap = costs[flat_optimal].sum() - paths.sums(costs)
+        var_optimal = variance[flat_optimal].sum()
+        var_paths = paths.sums(variance)
+        if not self.params.paper_variance:
+            # Exact under independence: vertices shared with p̂* cancel in Δŵ (eq. 6).
+            on_optimal = np.zeros(costs.size)
+            on_optimal[flat_optimal] = variance[flat_optimal]
+            shared = paths.sums(on_optimal)
+            var_paths = var_paths - shared
+            var_optimal = var_optimal - shared
+        xi = priority(z_scores(gap, var_optimal, var_paths))
+        return np.flatnonzero(xi >= self.params.xi_threshold)
+
+    def _result(self, context, psi, paths, window_vertices, mode) -> AllocationResult:
+        importance = np.bincount(
+            context.owners.ravel(), weights=psi.ravel(), minlength=self.tiles.count
+        )
+        return AllocationResult(
+            delta=delta_from_importance(importance, self.params),
+            tile_importance=importance,
+            psi=psi,
+            shortest_path=context.optimal,
+            paths_sampled=paths.attempted,
+            paths_complete=len(paths),
+            paths_kept=context.kept,
+            window_vertices=window_vertices,
+            total_vertices=int(context.costs.size),
+            mode=mode,
+        )
+
+
+@dataclass
+class _Epoch:
+    costs: np.ndarray
+    variance: np.ndarray
+    owners: np.ndarray
+    optimal: PlannedPath
+    start: Cell
+    goal: Cell
+    kept: int = 0
+
+
+def _dilate(mask: np.ndarray, radius: int) -> np.ndarray:
+    if radius <= 0:
+        return mask
+    return cv2.dilate(mask, np.ones((2 * radius + 1, 2 * radius + 1), np.uint8))
+
+
+def delta_from_importance(importance: np.ndarray, params: AllocationParams) -> np.ndarray:
+    """δ_k = 1 / (1 + exp(ϱ(Ψ_h − Ψ_k))) on importance shares, clipped (eq. 19)."""
+    importance = np.asarray(importance, float)
+    total = importance.sum()
+    low, high = params.delta_min, params.delta_max
+    if total <= 0 or np.ptp(importance) == 0:
+        # Nothing tells the tiles apart: every UAV gets the same δ.
+        level = params.budget if params.budget is not None else (low + high) / 2
+        return np.full(importance.shape, level)
+    share = importance / total
+    rho = params.steepness / share.std()
+
+    def allocate(reference: float) -> np.ndarray:
+        return np.clip(1.0 / (1.0 + np.exp(rho * (reference - share))), low, high)
+
+    if params.budget is None:
+        return allocate(share.mean())
+    # Mean δ falls as Ψ_h rises: bisect Ψ_h until the mean meets the budget.
+    lo, hi = share.min() - 50 / rho, share.max() + 50 / rho
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if allocate(mid).mean() > params.budget:
+            lo = mid
+        else:
+            hi = mid
+    return allocate(0.5 * (lo + hi))

@@ -1,0 +1,239 @@
+"""MC-LBC allocation: Proposition 1, eq. (10), the sampler, Algorithm 1's window, eq. (19)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pathsc.allocation import (
+    AllocationParams,
+    AnalyticPerturbation,
+    CalibrationTable,
+    MCLBCAllocator,
+    oracle_delta,
+    path_accuracy,
+    path_only_delta,
+    priority,
+    uniform_delta,
+)
+from pathsc.allocation.mclbc import delta_from_importance
+from pathsc.allocation.sampler import Region, sample_paths
+from pathsc.maps import generate_map
+from pathsc.planning import CostModel, choose_endpoints, shortest_path
+from pathsc.tiling import TileGrid
+from pathsc.traversability import estimate_traversability
+
+MODEL = CostModel()
+TILES = TileGrid(1500, 1500)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    aerial = generate_map(1500, seed=21)
+    tau = estimate_traversability(aerial.image)
+    start, goal = choose_endpoints(MODEL.traversable(tau), seed=1)
+    return tau, start, goal
+
+
+def _allocate(tau, start, goal, params=None, seed=0, kappa=1.0, delta=0.5):
+    allocator = MCLBCAllocator(
+        TILES, CostModel(kappa=kappa), params=params or AllocationParams(), seed=seed
+    )
+    return allocator, allocator.offline(
+        tau, start, goal, np.full(16, delta), "path_sc", 12.0, "awgn"
+    )
+
+
+def test_priority_peaks_at_unit_z():
+    z = np.linspace(-4, 4, 8001)
+    xi = priority(z)
+    assert abs(abs(z[np.argmax(xi)]) - 1.0) < 1e-3
+    assert xi.max() == pytest.approx(np.exp(-0.5) / np.sqrt(2 * np.pi))
+    assert priority(np.array([0.0]))[0] == 0.0
+
+
+def test_proposition_1_holds_for_the_relative_sensitivity_and_we_record_the_absolute_one():
+    # Proposition 1's proof maximises f(z) = |z|φ(z), which is (twice) the sensitivity of
+    # Φ(Δw/√S) to a RELATIVE change of the total variance S = σ*² + σ²_j:
+    # S·|∂Φ/∂S| = ½|z|φ(z). That peaks at σ²_j = Δw² − σ*², as the proposition says.
+    # The ABSOLUTE derivative |∂Φ/∂σ²_j| carries another 1/S and peaks at Δw²/3 − σ*².
+    from scipy.special import ndtr
+
+    for gap, var_opt in [(-3.0, 2.0), (-10.0, 5.0), (-1.5, 0.25)]:
+        var = np.linspace(1e-4, 4 * gap**2, 400001)
+        total = var_opt + var
+        f = ndtr(gap / np.sqrt(total))
+        slope = np.abs(np.gradient(f, var))
+        relative = total * slope
+        assert var[np.argmax(relative)] == pytest.approx(gap**2 - var_opt, rel=2e-3)
+        np.testing.assert_allclose(relative, 0.5 * priority(gap / np.sqrt(total)), atol=1e-4)
+        if gap**2 / 3 > var_opt:
+            assert var[np.argmax(slope)] == pytest.approx(gap**2 / 3 - var_opt, rel=2e-3)
+
+
+def test_path_accuracy_of_eq_10():
+    # One candidate 2σ heavier: Q = Φ(2); more and closer competitors lower Q.
+    assert path_accuracy(np.array([-2.0]), 0.5, np.array([0.5])) == pytest.approx(0.97725, 1e-4)
+    q_two = path_accuracy(np.array([-2.0, -0.5]), 0.5, np.array([0.5, 0.5]))
+    assert q_two == pytest.approx(0.97725 * 0.69146, 1e-4)
+    noisier = path_accuracy(np.array([-2.0]), 0.5, np.array([3.5]))
+    assert noisier < 0.97725
+
+
+def test_sampler_reaches_the_goal_with_distinct_near_optimal_paths(scene):
+    tau, start, goal = scene
+    costs = MODEL.vertex_costs(tau)
+    optimal = shortest_path(costs, start, goal)
+    paths = sample_paths(costs, start, goal, 128, np.random.default_rng(0), goal_pull=200.0)
+    assert len(paths) >= 120
+    distinct = {tuple(paths.path(j)) for j in range(len(paths))}
+    assert len(distinct) > 100
+    cols = costs.shape[1]
+    for j in range(0, len(paths), 17):
+        walk = np.stack(np.divmod(paths.path(j), cols), axis=1)
+        assert tuple(walk[0]) == start and tuple(walk[-1]) == goal
+        assert np.all(np.abs(np.diff(walk, axis=0)).max(axis=1) == 1)  # 8-neighbour steps
+        assert len(np.unique(paths.path(j))) == len(walk)  # self-avoiding
+    node_weight = paths.sums(costs)
+    optimum = costs[optimal.vertices[:, 0], optimal.vertices[:, 1]].sum()
+    assert np.all(node_weight >= optimum - 1e-6)
+    assert np.median(node_weight / optimum) < 1.1
+
+
+def test_sampler_with_no_goal_pull_is_eq_16_and_prefers_cheap_edges():
+    # γ = 0: from the centre of a 3x3 grid the first step goes to each neighbour with
+    # probability ∝ 1/(w + ι): the one cheap neighbour takes 4 times the share of the others.
+    tau = np.full((3, 3), 0.5)
+    tau[1, 2] = 1.0  # cost 1 instead of 4
+    costs = MODEL.vertex_costs(tau)
+    paths = sample_paths(costs, (1, 1), (1, 2), 4000, np.random.default_rng(0), goal_pull=0.0)
+    first_steps = np.array([paths.path(j)[1] for j in range(len(paths))])
+    direct = np.mean(first_steps == 5)
+    # w(centre, cheap) = 4 + 1, w(centre, other) = 8: shares (1/5) / (1/5 + 7/8)
+    assert direct == pytest.approx((1 / 5) / (1 / 5 + 7 / 8), abs=0.03)
+
+
+def test_region_restricts_the_walks(scene):
+    tau, start, goal = scene
+    costs = MODEL.vertex_costs(tau)
+    optimal = shortest_path(costs, start, goal).vertices
+    mask = np.zeros(tau.shape, bool)
+    mask[optimal[:, 0], optimal[:, 1]] = True
+    mask = np.asarray(__import__("cv2").dilate(mask.astype(np.uint8), np.ones((5, 5))), bool)
+    paths = sample_paths(
+        costs,
+        start,
+        goal,
+        64,
+        np.random.default_rng(1),
+        region=Region.of(tau.shape, mask),
+        goal_pull=200.0,
+    )
+    assert len(paths) > 50
+    assert mask.ravel()[paths.vertices].all()
+
+
+def test_reference_path_tiles_get_delta_at_least_that_of_untouched_tiles(scene):
+    tau, start, goal = scene
+    _, result = _allocate(tau, start, goal)
+    owners = TILES.cell_owners(*tau.shape)
+    on_path = np.unique(
+        owners[result.shortest_path.vertices[:, 0], result.shortest_path.vertices[:, 1]]
+    )
+    untouched = np.flatnonzero(result.tile_importance == 0)
+    assert result.paths_kept > 0 and untouched.size > 0
+    assert result.delta[on_path].min() >= result.delta[untouched].max()
+    assert result.delta[on_path].max() > result.delta[untouched].max()
+
+
+def test_more_samples_converge(scene):
+    tau, start, goal = scene
+
+    def spread(n_paths):
+        runs = [
+            _allocate(tau, start, goal, AllocationParams(n_paths=n_paths), seed=s)[1].psi
+            for s in range(3)
+        ]
+        return np.mean([np.abs(runs[i] - runs[j]).sum() for i, j in ((0, 1), (0, 2), (1, 2))])
+
+    assert spread(512) < 0.8 * spread(64)
+
+
+def test_delta_is_invariant_to_kappa(scene):
+    tau, start, goal = scene
+    _, base = _allocate(tau, start, goal, kappa=1.0)
+    _, scaled = _allocate(tau, start, goal, kappa=3.0)
+    np.testing.assert_allclose(scaled.delta, base.delta, atol=1e-9)
+    assert scaled.paths_kept == base.paths_kept
+
+
+def test_delta_stays_within_bounds_and_meets_a_budget(scene):
+    tau, start, goal = scene
+    params = AllocationParams(delta_min=0.2, delta_max=0.9)
+    _, free = _allocate(tau, start, goal, params)
+    assert free.delta.min() >= 0.2 and free.delta.max() <= 0.9
+    for budget in (0.3, 0.5, 0.7):
+        _, result = _allocate(tau, start, goal, AllocationParams(delta_min=0.1, budget=budget))
+        assert result.delta.mean() == pytest.approx(budget, abs=1e-3)
+        assert result.delta.min() >= 0.1 and result.delta.max() <= 1.0
+        assert np.argmax(result.delta) == np.argmax(result.tile_importance)
+
+
+def test_delta_from_importance_is_scale_free_and_uniform_without_information():
+    importance = np.array([0, 0, 5, 20, 1, 0, 0, 9, 0, 0, 0, 0, 0, 3, 0, 0], float)
+    params = AllocationParams()
+    np.testing.assert_allclose(
+        delta_from_importance(importance * 7, params), delta_from_importance(importance, params)
+    )
+    flat = delta_from_importance(np.zeros(16), AllocationParams(budget=0.4))
+    assert np.all(flat == 0.4)
+
+
+def test_a_change_in_one_tile_enters_the_window_and_online_approaches_offline(scene):
+    tau, start, goal = scene
+    allocator, first = _allocate(tau, start, goal)
+    changed = tau.copy()
+    rows, cols = TILES.bounds(5)  # a tile the path does not need to cross
+    cell_rows = slice(rows.start // 10 + 5, rows.start // 10 + 20)
+    cell_cols = slice(cols.start // 10 + 5, cols.start // 10 + 20)
+    changed[cell_rows, cell_cols] = 0.05  # a new obstacle
+    frontier = allocator.frontier(changed)
+    window = allocator.window(changed, first.shortest_path.vertices)
+    assert frontier[cell_rows, cell_cols].all() and frontier.sum() == 15 * 15
+    assert window[cell_rows, cell_cols].all()
+    online = allocator.online(changed, start, goal, np.full(16, 0.5), "path_sc", 12.0, "awgn")
+    assert online.mode == "online" and online.window_vertices < 0.5 * online.total_vertices
+    _, full = _allocate(changed, start, goal, seed=5)
+    assert np.abs(online.delta - full.delta).max() < 0.15
+    assert np.corrcoef(online.tile_importance, full.tile_importance)[0, 1] > 0.9
+
+
+def test_analytic_perturbation_and_calibration_table(tmp_path):
+    model = AnalyticPerturbation()
+    var = model.tau_variance("path_sc", np.array([0.2, 0.5, 1.0]), 12.0, "awgn")
+    assert var[0] > var[1] > var[2] > 0
+    assert model.tau_variance("path_sc", np.array([0.5]), 0.0, "awgn")[0] > var[1]
+    assert model.tau_variance("path_sc", np.array([0.5]), 12.0, "rayleigh_block")[0] > var[1]
+
+    table = CalibrationTable(
+        np.array([0.1, 1.0]),
+        np.array([0.0, 20.0]),
+        {"path_sc/awgn": np.array([[0.04, 0.02], [0.01, 0.001]])},
+    )
+    table.save(tmp_path / "sigma2.json")
+    loaded = CalibrationTable.load(tmp_path / "sigma2.json")
+    assert loaded.tau_variance("path_sc", np.array([0.1]), 10.0, "awgn")[0] == pytest.approx(0.03)
+    assert loaded.tau_variance("path_sc", np.array([5.0]), 40.0, "awgn")[0] == pytest.approx(0.001)
+    with pytest.raises(KeyError, match="no calibration"):
+        loaded.tau_variance("jpeg", np.array([0.5]), 10.0, "awgn")
+
+
+def test_comparison_allocators(scene):
+    tau, start, goal = scene
+    path = shortest_path(MODEL.vertex_costs(tau), start, goal).vertices
+    crossed = np.unique(TILES.cell_owners(*tau.shape)[path[:, 0], path[:, 1]])
+    only = path_only_delta(TILES, path, tau.shape, 0.1, 1.0)
+    assert set(np.flatnonzero(only == 1.0)) == set(crossed)
+    assert np.all(only[np.setdiff1d(np.arange(16), crossed)] == 0.1)
+    np.testing.assert_array_equal(oracle_delta(TILES, path, tau.shape), only)
+    assert np.all(uniform_delta(16, 0.37) == 0.37)
