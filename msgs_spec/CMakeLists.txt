@@ -4,12 +4,14 @@ project(pathsc_msgs)
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(sensor_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SemanticPacket.msg"
   "msg/DeltaCommand.msg"
   "msg/PlanStats.msg"
-  DEPENDENCIES std_msgs
+  "msg/ReceivedMap.msg"
+  DEPENDENCIES std_msgs sensor_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

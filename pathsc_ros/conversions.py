@@ -15,6 +15,7 @@ _TYPECODES = {
     np.dtype(np.float32): "f",
     np.dtype(np.float64): "d",
     np.dtype(np.uint8): "B",
+    np.dtype(np.int8): "b",
     np.dtype(np.uint16): "H",
     np.dtype(np.uint32): "I",
     np.dtype(np.int32): "i",

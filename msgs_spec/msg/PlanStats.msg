@@ -10,6 +10,8 @@ float32 traversability_ms
 float32 graph_ms
 float32 dijkstra_ms
 float32 allocation_ms
+# Sum of the four: the UGV computation of Table I.
+float32 ugv_ms
 
 # Per-UAV allocation, indexed by uav_id.
 float32[] delta
@@ -19,6 +21,7 @@ float32[] psi
 uint64 data_volume_bits
 uint16 tiles_received
 uint16 tiles_missing
+float32 airtime_s
 
 # Counters of dropped or clamped input, for diagnostics.
 uint32 dropped_messages

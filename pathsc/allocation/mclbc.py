@@ -103,6 +103,10 @@ class MCLBCAllocator:
         self._previous_tau: np.ndarray | None = None
         self._owner_cache: tuple[tuple[int, int], np.ndarray] | None = None
 
+    def reseed(self, seed: int | list[int]) -> None:
+        """Restart the sampler's random stream, e.g. per epoch, for order-free reproducibility."""
+        self._rng = np.random.default_rng(seed)
+
     @property
     def has_offline(self) -> bool:
         return self._psi_offline is not None

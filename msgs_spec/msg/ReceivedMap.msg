@@ -1,0 +1,16 @@
+# UGV decoder -> planner: the stitched map of one epoch and what it is made of.
+std_msgs/Header header
+uint32 epoch
+sensor_msgs/Image image
+# Per UAV (index = uav_id): did its tile arrive decodable, and with which keep ratio.
+bool[] tile_received
+float32[] delta
+# Bits received in this epoch (side information included) and their airtime.
+uint64 data_volume_bits
+float32 airtime_s
+# All n² tiles arrived before the timeout.
+bool complete
+# The codec, channel model and SNR the tiles crossed (for the planner's perturbation model).
+string codec
+string channel_model
+float32 snr_db

@@ -1,0 +1,106 @@
+"""The UGV's epoch assembler: decoded tiles in, whole maps out, never waiting forever.
+
+An epoch's map is complete when all n² tiles arrived, or when ``timeout_s`` passed since its
+first tile (the missing tiles are then unknown). Tiles of an epoch already published, or older
+than the newest epoch by more than ``max_open`` epochs, are stale: dropped and counted, as are
+duplicates. Time comes in as an argument, so the logic is testable without clocks.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pathsc.tiling import TileGrid
+
+
+@dataclass
+class AssembledMap:
+    epoch: int
+    image: np.ndarray  # (H, W, 3) uint8, missing tiles mid-grey
+    received: np.ndarray  # (n²,) bool
+    delta: np.ndarray  # (n²,) δ each tile was sent with (nan where missing)
+    data_bits: int
+    airtime_s: float
+    complete: bool
+
+
+@dataclass
+class _Pending:
+    first_seen: float
+    tiles: dict[int, np.ndarray] = field(default_factory=dict)
+    delta: dict[int, float] = field(default_factory=dict)
+    bits: int = 0
+    airtime: float = 0.0
+
+
+class EpochAssembler:
+    def __init__(self, grid: TileGrid, timeout_s: float = 2.0, max_open: int = 3) -> None:
+        self.grid = grid
+        self.timeout_s = timeout_s
+        self.max_open = max_open
+        self._pending: dict[int, _Pending] = {}
+        self._last_published = -1
+        self.drops: Counter[str] = Counter()
+
+    def add(
+        self,
+        epoch: int,
+        uav_id: int,
+        tile: np.ndarray | None,
+        delta: float,
+        bits: int,
+        airtime_s: float,
+        now: float,
+    ) -> list[AssembledMap]:
+        """Add one tile (None: it arrived but could not be decoded). Returns finished maps."""
+        if not 0 <= uav_id < self.grid.count:
+            self.drops["unknown_uav"] += 1
+            return self.poll(now)
+        if epoch <= self._last_published:
+            self.drops["stale_epoch"] += 1
+            return self.poll(now)
+        pending = self._pending.setdefault(epoch, _Pending(first_seen=now))
+        if uav_id in pending.tiles or uav_id in pending.delta:
+            self.drops["duplicate"] += 1
+            return self.poll(now)
+        if tile is not None:
+            pending.tiles[uav_id] = tile
+        pending.delta[uav_id] = delta
+        pending.bits += bits
+        pending.airtime += airtime_s
+        return self.poll(now)
+
+    def poll(self, now: float) -> list[AssembledMap]:
+        """Maps that are complete or timed out, oldest first; older epochs are given up."""
+        finished = []
+        for epoch in sorted(self._pending):
+            pending = self._pending[epoch]
+            complete = len(pending.delta) == self.grid.count
+            newest = max(self._pending)
+            expired = now - pending.first_seen >= self.timeout_s
+            overtaken = newest - epoch >= self.max_open
+            if complete or expired or overtaken:
+                finished.append(self._publish(epoch, complete))
+        return finished
+
+    def _publish(self, epoch: int, complete: bool) -> AssembledMap:
+        pending = self._pending.pop(epoch)
+        # Everything older than a published epoch is stale from now on.
+        for older in [e for e in self._pending if e < epoch]:
+            self.drops["stale_epoch"] += len(self._pending.pop(older).delta)
+        self._last_published = max(self._last_published, epoch)
+        tiles = [pending.tiles.get(k) for k in range(self.grid.count)]
+        received = np.array([t is not None for t in tiles])
+        delta = np.array([pending.delta.get(k, np.nan) for k in range(self.grid.count)])
+        return AssembledMap(
+            epoch,
+            self.grid.stitch(tiles),
+            received,
+            delta,
+            pending.bits,
+            pending.airtime,
+            complete and bool(received.all()),
+        )

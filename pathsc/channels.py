@@ -1,0 +1,187 @@
+"""The simulated wireless uplink: AWGN and Rayleigh fading for analog (semantic) symbols, bit
+errors and outage for digital payloads, and the airtime of a packet.
+
+Conventions:
+
+* Channel symbols are complex; the transmitter normalises each packet to unit average power
+  per complex symbol. SNR is per complex symbol: noise CN(0, N0) with N0 = 10^(−SNR/10), i.e.
+  N0/2 per real dimension.
+* Rayleigh (eq. 4): y = h·s + n with h ~ CN(0, 1): block fading draws one h per packet, fast
+  fading one per symbol. The receiver knows h (perfect CSI) and equalises with MMSE,
+  ŝ = h*·y / (|h|² + N0): unlike zero-forcing it does not blow noise up in a deep fade, where
+  it shrinks the symbol toward 0 instead, a bounded error the decoder learns to live with.
+  ``equaliser="zf"`` gives ŝ = y / h.
+* Airtime on one shared uplink of bandwidth B: bits / (B·log2(1 + SNR)) for an ideal
+  capacity-achieving code; bits / (B·bits_per_symbol) for uncoded modulation (one symbol per
+  second per hertz).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import erfc
+
+MODELS = ("ideal", "awgn", "rayleigh_block", "rayleigh_fast")
+MODULATIONS = {"bpsk": 1, "qpsk": 2, "16qam": 4, "64qam": 6}
+
+
+@dataclass(frozen=True)
+class ChannelConfig:
+    model: str = "awgn"
+    snr_db: float = 12.0
+    bandwidth_hz: float = 10e6
+    erasure_probability: float = 0.0
+    equaliser: str = "mmse"
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"unknown channel model {self.model!r}; choose from {MODELS}")
+        if not 0.0 <= self.erasure_probability <= 1.0:
+            raise ValueError("erasure probability must be in [0, 1]")
+        if self.equaliser not in ("mmse", "zf"):
+            raise ValueError("equaliser must be 'mmse' or 'zf'")
+        if self.bandwidth_hz <= 0 or not np.isfinite(self.snr_db):
+            raise ValueError("bandwidth must be positive and SNR finite")
+
+    @property
+    def noise_power(self) -> float:
+        return 0.0 if self.model == "ideal" else 10.0 ** (-self.snr_db / 10.0)
+
+    @property
+    def linear_snr(self) -> float:
+        return 10.0 ** (self.snr_db / 10.0)
+
+
+@dataclass(frozen=True)
+class ChannelOutput:
+    symbols: np.ndarray  # equalised complex symbols, same shape as sent
+    fading_gain: float  # |h| (block), mean |h| (fast), 1 otherwise
+    erased: bool
+
+
+def normalise_power(symbols: np.ndarray) -> tuple[np.ndarray, float]:
+    """Scale complex symbols to unit average power; returns (scaled, scale applied)."""
+    power = float(np.mean(np.abs(symbols) ** 2)) if symbols.size else 0.0
+    if power <= 0:
+        return symbols, 1.0
+    scale = 1.0 / np.sqrt(power)
+    return symbols * scale, scale
+
+
+def reals_to_complex(values: np.ndarray) -> np.ndarray:
+    """Interleaved (re, im, re, im, ...) reals as complex symbols; odd counts get a 0 pad."""
+    flat = np.asarray(values, dtype=np.float64).ravel()
+    if flat.size % 2:
+        flat = np.append(flat, 0.0)
+    return flat[0::2] + 1j * flat[1::2]
+
+
+def complex_to_reals(symbols: np.ndarray, count: int) -> np.ndarray:
+    reals = np.empty(2 * symbols.size)
+    reals[0::2], reals[1::2] = symbols.real, symbols.imag
+    return reals[:count]
+
+
+def transmit(symbols: np.ndarray, config: ChannelConfig, rng: np.random.Generator) -> ChannelOutput:
+    """Send unit-power complex symbols through the channel and equalise them."""
+    symbols = np.asarray(symbols, dtype=np.complex128)
+    erased = bool(rng.random() < config.erasure_probability)
+    if config.model == "ideal":
+        return ChannelOutput(symbols.copy(), 1.0, erased)
+    n0 = config.noise_power
+    noise = np.sqrt(n0 / 2.0) * (
+        rng.standard_normal(symbols.shape) + 1j * rng.standard_normal(symbols.shape)
+    )
+    if config.model == "awgn":
+        return ChannelOutput(symbols + noise, 1.0, erased)
+    shape = (1,) if config.model == "rayleigh_block" else symbols.shape
+    h = np.sqrt(0.5) * (rng.standard_normal(shape) + 1j * rng.standard_normal(shape))
+    received = h * symbols + noise
+    if config.equaliser == "zf":
+        equalised = received / h
+    else:
+        equalised = np.conj(h) * received / (np.abs(h) ** 2 + n0)
+    return ChannelOutput(equalised, float(np.mean(np.abs(h))), erased)
+
+
+# -- digital link ------------------------------------------------------------------------
+
+
+def _q(x: np.ndarray) -> np.ndarray:
+    return 0.5 * erfc(np.asarray(x, float) / np.sqrt(2.0))
+
+
+def bit_error_rate(modulation: str, snr: float | np.ndarray, fading: str = "awgn") -> np.ndarray:
+    """Gray-coded uncoded BER at per-symbol SNR ``snr`` (linear).
+
+    AWGN: exact for BPSK/QPSK, the standard nearest-neighbour closed form for square M-QAM,
+    Pb ≈ (4/k)(1 − 1/√M)·Q(√(3γ/(M − 1))). ``fading="rayleigh"`` averages over an exponential
+    SNR: the exact ½(1 − √(g/(1 + g))) forms, with g the argument's scale.
+    """
+    if modulation not in MODULATIONS:
+        raise ValueError(f"unknown modulation {modulation!r}; choose from {sorted(MODULATIONS)}")
+    k = MODULATIONS[modulation]
+    snr = np.asarray(snr, float)
+    if modulation == "bpsk":
+        factor, g = 1.0, snr  # Q(√(2γ)) = Q(√(2g))
+    elif modulation == "qpsk":
+        factor, g = 1.0, snr / 2.0
+    else:
+        m = 2**k
+        factor, g = (2.0 / k) * (1 - 1 / np.sqrt(m)) * 2.0, 1.5 * snr / (m - 1)
+    if fading == "rayleigh":
+        return np.minimum(0.5, factor * 0.5 * (1.0 - np.sqrt(g / (1.0 + g))))
+    return np.minimum(0.5, factor * _q(np.sqrt(2.0 * g)))
+
+
+def flip_bits(payload: bytes, ber: float, rng: np.random.Generator) -> bytes:
+    """Each bit flips independently with probability ``ber``."""
+    if ber <= 0 or not payload:
+        return payload
+    bits = np.unpackbits(np.frombuffer(payload, dtype=np.uint8))
+    flips = rng.random(bits.size) < ber
+    return np.packbits(bits ^ flips).tobytes()
+
+
+@dataclass(frozen=True)
+class DigitalLink:
+    """How a byte payload crosses the channel: uncoded modulation, or an ideal code."""
+
+    scheme: str = "qpsk"  # a modulation name, or "ideal_code"
+    rate_backoff_db: float = 3.0  # ideal code: rate = log2(1 + SNR − backoff)
+
+    def send(
+        self, payload: bytes, config: ChannelConfig, rng: np.random.Generator
+    ) -> tuple[bytes, bool, float]:
+        """(received bytes, outage, |h|). An outage delivers nothing usable."""
+        if config.model == "ideal":
+            return payload, False, 1.0
+        gain_sq = 1.0
+        if config.model == "rayleigh_block":
+            gain_sq = float(rng.exponential())
+        if self.scheme == "ideal_code":
+            rate = np.log2(1 + config.linear_snr * 10 ** (-self.rate_backoff_db / 10))
+            if config.model == "rayleigh_fast":
+                # Ergodic capacity E[log2(1 + |h|²γ)] against the chosen rate.
+                draws = rng.exponential(size=256)
+                capacity = float(np.mean(np.log2(1 + draws * config.linear_snr)))
+            else:
+                capacity = float(np.log2(1 + gain_sq * config.linear_snr))
+            outage = capacity < rate
+            return (b"" if outage else payload), outage, float(np.sqrt(gain_sq))
+        fading = "rayleigh" if config.model == "rayleigh_fast" else "awgn"
+        ber = float(bit_error_rate(self.scheme, gain_sq * config.linear_snr, fading))
+        return flip_bits(payload, ber, rng), False, float(np.sqrt(gain_sq))
+
+    def airtime(self, bits: int, config: ChannelConfig) -> float:
+        if self.scheme == "ideal_code":
+            rate = np.log2(1 + config.linear_snr * 10 ** (-self.rate_backoff_db / 10))
+            return bits / (config.bandwidth_hz * rate)
+        return bits / (config.bandwidth_hz * MODULATIONS[self.scheme])
+
+
+def capacity_airtime(bits: int, config: ChannelConfig) -> float:
+    """Airtime of ``bits`` at the Shannon capacity B·log2(1 + SNR) of the nominal SNR."""
+    return bits / (config.bandwidth_hz * np.log2(1.0 + config.linear_snr))

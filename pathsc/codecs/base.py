@@ -1,0 +1,93 @@
+"""What every transceiver produces and consumes: the ROS-free twin of pathsc_msgs/SemanticPacket."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Protocol
+
+import numpy as np
+
+CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg")
+
+
+@dataclass(frozen=True)
+class Packet:
+    """One UAV's encoded tile. ``symbols`` holds len(kept_indices)·symbol_dim reals (complex
+    symbols, real and imaginary interleaved); ``payload`` the bytes of a digital codec."""
+
+    codec: str
+    delta: float
+    tile_height: int
+    tile_width: int
+    token_rows: int = 0
+    token_cols: int = 0
+    kept_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint16))
+    symbol_dim: int = 0
+    symbols: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    payload: bytes = b""
+    payload_bits: int = 0
+    uav_id: int = 0
+    epoch: int = 0
+    tile_row: int = 0
+    tile_col: int = 0
+    # Filled by the channel.
+    snr_db: float = float("nan")
+    channel_model: str = ""
+    fading_gain: float = 1.0
+    airtime_s: float = 0.0
+    erased: bool = False
+
+    def with_channel(self, **fields: object) -> Packet:
+        return replace(self, **fields)
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` when the packet's fields contradict each other."""
+        if self.codec not in CODECS:
+            raise ValueError(f"unknown codec {self.codec!r}")
+        if not 0.0 <= self.delta <= 1.0 or not np.isfinite(self.delta):
+            raise ValueError(f"delta {self.delta} outside [0, 1]")
+        if self.tile_height <= 0 or self.tile_width <= 0:
+            raise ValueError(f"bad tile size {self.tile_height}x{self.tile_width}")
+        if self.codec == "jpeg":
+            return
+        tokens = self.token_rows * self.token_cols
+        k = len(self.kept_indices)
+        if tokens == 0 or self.symbol_dim == 0:
+            raise ValueError("semantic packet without a token grid or symbol dimension")
+        if k == 0 or k > tokens or (k and int(np.max(self.kept_indices)) >= tokens):
+            raise ValueError(f"{k} kept indices do not fit a {tokens}-token grid")
+        if len(np.unique(self.kept_indices)) != k:
+            raise ValueError("duplicate kept indices")
+        if len(self.symbols) != k * self.symbol_dim:
+            raise ValueError(f"{len(self.symbols)} symbols for {k} tokens x {self.symbol_dim}")
+        if not np.all(np.isfinite(self.symbols)):
+            raise ValueError("non-finite symbols (NaN or Inf)")
+
+
+@dataclass(frozen=True)
+class DecodedTile:
+    image: np.ndarray  # (H, W, 3) uint8 RGB
+    ok: bool  # False: undecodable (erased, outage, corrupt bytes); image is mid-grey
+
+
+class Transceiver(Protocol):
+    name: str
+
+    def encode(self, tile: np.ndarray, delta: float) -> Packet: ...
+
+    def decode(self, packet: Packet) -> DecodedTile: ...
+
+
+def grey_tile(height: int, width: int) -> np.ndarray:
+    return np.full((height, width, 3), 128, dtype=np.uint8)
+
+
+def index_side_bits(kept: int, tokens: int) -> int:
+    """Bits of the kept-index side information: a bitmap or an index list, the smaller.
+
+    Delivered error-free (a protected header), as the decoder must know where tokens go.
+    """
+    if kept >= tokens:
+        return 0  # every token is sent: nothing to signal
+    per_index = max(1, int(np.ceil(np.log2(tokens))))
+    return min(tokens, kept * per_index)

@@ -1,0 +1,22 @@
+"""One place that knows how to build each codec by name."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pathsc.codecs.base import CODECS, Transceiver
+
+
+def load_transceiver(
+    name: str, checkpoint: str | Path | None = None, jpeg_quality: int = 75, seed: int = 0
+) -> Transceiver:
+    """``path_sc``, ``deit_sc`` and ``mae_sc`` load their shipped checkpoint by default."""
+    if name == "jpeg":
+        from pathsc.codecs.jpeg import JpegTransceiver
+
+        return JpegTransceiver(jpeg_quality)
+    if name not in CODECS:
+        raise ValueError(f"unknown codec {name!r}; choose from {CODECS}")
+    from pathsc.codecs.semantic import SemanticTransceiver
+
+    return SemanticTransceiver.load(name, checkpoint, seed=seed)

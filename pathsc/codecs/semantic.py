@@ -1,0 +1,130 @@
+"""Path-SC, DeiT-SC and MAE-SC: one ViT backbone, three ways of choosing the tokens sent.
+
+* Path-SC keeps round(δ·N) tokens chosen by its prediction modules (δ given at run time).
+* DeiT-SC sends all tokens (no prediction module); it is also Path-SC's teacher.
+* MAE-SC keeps a fixed random 30 % of the tokens (the paper's data-volume ratio).
+
+A tile of another size than the model's is resized to it and the reconstruction resized back.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from pathsc.codecs.base import DecodedTile, Packet, grey_tile, index_side_bits
+from pathsc.codecs.checkpoints import CHECKPOINT_DIR, load_modules
+from pathsc.codecs.symbols import DEFAULT_BITS, normalise_and_quantise
+from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder, scatter_tokens
+
+MAE_KEEP = 0.3
+SEMANTIC_CODECS = ("path_sc", "deit_sc", "mae_sc")
+
+
+def architecture(name: str) -> ModelConfig:
+    """The architecture of each semantic codec: identical but for the prediction modules."""
+    if name not in SEMANTIC_CODECS:
+        raise ValueError(f"unknown semantic codec {name!r}")
+    return ModelConfig() if name == "path_sc" else ModelConfig(prune_after=())
+
+
+class SemanticTransceiver:
+    def __init__(
+        self,
+        name: str,
+        encoder: SemanticEncoder,
+        decoder: SemanticDecoder,
+        bits: int = DEFAULT_BITS,
+        seed: int = 0,
+    ) -> None:
+        if name not in SEMANTIC_CODECS:
+            raise ValueError(f"unknown semantic codec {name!r}")
+        self.name = name
+        self.encoder = encoder.eval()
+        self.decoder = decoder.eval()
+        self.config = encoder.config
+        self.bits = bits
+        self._mask_seed = np.random.default_rng(seed)
+        self.metadata: dict = {}
+
+    @classmethod
+    def load(
+        cls, name: str, checkpoint: str | Path | None = None, **kwargs: object
+    ) -> SemanticTransceiver:
+        config = architecture(name)
+        encoder, decoder = SemanticEncoder(config), SemanticDecoder(config)
+        path = Path(checkpoint) if checkpoint else CHECKPOINT_DIR / f"{name}.pt"
+        metadata = load_modules(path, {"encoder": encoder, "decoder": decoder}, config)
+        transceiver = cls(name, encoder, decoder, **kwargs)
+        transceiver.metadata = metadata
+        return transceiver
+
+    def effective_delta(self, delta: float) -> float:
+        if self.name == "deit_sc":
+            return 1.0
+        if self.name == "mae_sc":
+            return MAE_KEEP
+        return float(np.clip(delta, 0.0, 1.0))
+
+    def _to_model(self, tile: np.ndarray) -> torch.Tensor:
+        size = self.config.tile
+        if tile.shape[:2] != (size, size):
+            tile = cv2.resize(tile, (size, size), interpolation=cv2.INTER_AREA)
+        return torch.from_numpy(np.ascontiguousarray(tile)).permute(2, 0, 1)[None].float() / 255
+
+    def encode(self, tile: np.ndarray, delta: float) -> Packet:
+        delta = self.effective_delta(delta)
+        images = self._to_model(tile)
+        with torch.inference_mode():
+            if self.name == "mae_sc":
+                seed = int(self._mask_seed.integers(2**31))
+                index, symbols = self.encoder.forward_infer(images, 1.0, seed, MAE_KEEP)
+            else:
+                index, symbols = self.encoder.forward_infer(images, delta)
+            sent = normalise_and_quantise(symbols, bits=self.bits)
+        kept = index.shape[1]
+        grid = self.config.grid
+        return Packet(
+            codec=self.name,
+            delta=delta,
+            tile_height=int(tile.shape[0]),
+            tile_width=int(tile.shape[1]),
+            token_rows=grid,
+            token_cols=grid,
+            kept_indices=index[0].numpy().astype(np.uint16),
+            symbol_dim=self.config.symbol_dim,
+            symbols=sent[0].numpy().astype(np.float32).ravel(),
+            payload_bits=kept * self.config.symbol_dim * self.bits
+            + index_side_bits(kept, self.config.tokens),
+        )
+
+    def decode(self, packet: Packet) -> DecodedTile:
+        packet.validate()
+        if packet.erased:
+            return DecodedTile(grey_tile(packet.tile_height, packet.tile_width), ok=False)
+        if (packet.token_rows, packet.token_cols, packet.symbol_dim) != (
+            self.config.grid,
+            self.config.grid,
+            self.config.symbol_dim,
+        ):
+            raise ValueError(
+                f"packet geometry {packet.token_rows}x{packet.token_cols}x"
+                f"{packet.symbol_dim} does not match the {self.name} model"
+            )
+        kept = len(packet.kept_indices)
+        symbols = torch.from_numpy(np.asarray(packet.symbols, np.float32).copy()).view(
+            1, kept, self.config.symbol_dim
+        )
+        index = torch.from_numpy(np.asarray(packet.kept_indices, np.int64).copy())[None]
+        with torch.inference_mode():
+            full, keep = scatter_tokens(index, symbols, self.config.tokens)
+            image = self.decoder(full, keep).clamp(0.0, 1.0)[0]
+        pixels = (image.permute(1, 2, 0).numpy() * 255.0 + 0.5).astype(np.uint8)
+        if pixels.shape[:2] != (packet.tile_height, packet.tile_width):
+            pixels = cv2.resize(
+                pixels, (packet.tile_width, packet.tile_height), interpolation=cv2.INTER_CUBIC
+            )
+        return DecodedTile(pixels, ok=True)

@@ -1,0 +1,347 @@
+"""Training of the semantic transceivers (paper Section V-B, Algorithm 2, eqs. 23-24).
+
+Order: DeiT-SC first (all tokens), then MAE-SC (fixed random masking, initialised from
+DeiT-SC) and Path-SC (initialised from DeiT-SC, which stays its teacher). Every step draws an
+SNR from [snr_low, snr_high] dB and AWGN or Rayleigh block fading with equal odds, and Path-SC
+a keep ratio δ from [delta_low, 1], so one checkpoint serves every channel and δ.
+
+Path-SC's loss (eq. 23):
+    L = MSE(x̂, x) + λ_KL·KL(x̂ ‖ x̂') + λ_δ·L_δ + λ_distill·mean_{kept}(t − t')²
+* KL between reconstructions: the paper leaves its distributions open; we read each output
+  pixel as a Gaussian of one fixed variance σ², for which KL(N(x̂, σ²) ‖ N(x̂', σ²)) =
+  (x̂ − x̂')²/(2σ²): a scaled MSE to the teacher's reconstruction (σ² = 1/2: plain MSE).
+* L_δ (eq. 24) as written is a signed mean that can run to −∞; we square each stage's gap,
+  (δ^(s/S) − mean keep)², as DynamicViT does.
+* Token distillation on the tokens the student keeps, against the teacher's at the same
+  positions.
+The optional task-aware term (``task_weight`` > 0, off by default so that the paper's recipe is
+reproducible) penalises the difference of per-cell grey dispersion and mean colour between the
+reconstruction and the original, the two things the traversability estimator looks at.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm import tqdm
+
+from pathsc.codecs.checkpoints import CHECKPOINT_DIR, load_modules, save_checkpoint
+from pathsc.codecs.semantic import MAE_KEEP, architecture
+from pathsc.codecs.symbols import normalise_and_quantise
+from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder
+from pathsc.maps import generate_map
+
+# Map seeds: training draws from here; evaluation and calibration use seeds below 10000.
+TRAIN_SEED_BASE = 10_000
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    codec: str
+    steps: int = 2000
+    batch: int = 8
+    lr: float = 5e-4
+    weight_decay: float = 0.02
+    snr_low: float = 0.0
+    snr_high: float = 20.0
+    delta_low: float = 0.1
+    lambda_kl: float = 0.5
+    lambda_delta: float = 2.0
+    lambda_distill: float = 0.5
+    task_weight: float = 0.0
+    maps: int = 24
+    real_share: float = 0.25
+    seed: int = 0
+    device: str = "cpu"
+    checkpoint_every: int = 250
+
+
+class TileSampler:
+    """Random 375 px windows from training maps (synthetic rural/urban, plus real NEON)."""
+
+    def __init__(self, maps: int, tile: int, seed: int, real_share: float) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.tile = tile
+        presets = ["rural", "urban", "rural"]
+        self.images = [
+            generate_map(1500, seed=TRAIN_SEED_BASE + i, preset=presets[i % 3]).image
+            for i in tqdm(range(maps), desc="training maps", leave=False)
+        ]
+        self.real: list[np.ndarray] = []
+        if real_share > 0:
+            try:
+                from pathsc.maps.real import real_map
+
+                # Training split of the real imagery; yell-forest-road and the 400 px crops
+                # are held out.
+                self.real = [real_map("yell-grassland", size=None).image]
+            except Exception as error:
+                print(f"training without real tiles: {error}")
+        self.real_share = real_share if self.real else 0.0
+
+    def batch(self, size: int) -> torch.Tensor:
+        tiles = []
+        for _ in range(size):
+            pool = self.real if self.rng.random() < self.real_share else self.images
+            image = pool[self.rng.integers(len(pool))]
+            top = self.rng.integers(0, image.shape[0] - self.tile + 1)
+            left = self.rng.integers(0, image.shape[1] - self.tile + 1)
+            tile = image[top : top + self.tile, left : left + self.tile]
+            tile = np.rot90(tile, self.rng.integers(4))
+            if self.rng.random() < 0.5:
+                tile = tile[:, ::-1]
+            tiles.append(np.ascontiguousarray(tile))
+        return torch.from_numpy(np.stack(tiles)).permute(0, 3, 1, 2).float() / 255.0
+
+
+def simulate_channel(
+    symbols: torch.Tensor, keep: torch.Tensor, snr_db: torch.Tensor, rayleigh: torch.Tensor
+) -> torch.Tensor:
+    """Differentiable twin of :func:`pathsc.channels.transmit` for training.
+
+    (B, N, C) unit-power reals (pairs are complex symbols); per sample AWGN or Rayleigh block
+    fading with MMSE equalisation, noise CN(0, N0), N0 = 10^(−SNR/10).
+    """
+    batch = symbols.shape[0]
+    n0 = torch.pow(10.0, -snr_db / 10.0).to(symbols)  # (B,)
+    pairs = symbols.view(batch, symbols.shape[1], -1, 2)
+    noise = torch.randn_like(pairs) * torch.sqrt(n0 / 2.0)[:, None, None, None]
+    h = torch.randn(batch, 2, device=symbols.device) * math.sqrt(0.5)
+    h = torch.where(rayleigh[:, None], h, torch.tensor([1.0, 0.0], device=symbols.device))
+    hr, hi = h[:, 0, None, None], h[:, 1, None, None]
+    sr, si = pairs[..., 0], pairs[..., 1]
+    yr = hr * sr - hi * si + noise[..., 0]
+    yi = hr * si + hi * sr + noise[..., 1]
+    gain = hr * hr + hi * hi
+    denominator = torch.where(
+        rayleigh[:, None, None], gain + n0[:, None, None], torch.ones_like(gain)
+    )
+    # MMSE: conj(h)·y / (|h|² + N0); for AWGN h = 1 and no equalisation is applied.
+    er = (hr * yr + hi * yi) / denominator
+    ei = (hr * yi - hi * yr) / denominator
+    return torch.stack([er, ei], dim=-1).view_as(symbols) * keep[..., None]
+
+
+def task_loss(reconstruction: torch.Tensor, original: torch.Tensor, cell: int = 10) -> torch.Tensor:
+    """Differentiable proxy of the traversability difference: per-cell dispersion and colour."""
+
+    def cells(images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        grey = images.mean(dim=1, keepdim=True)
+        mean = F.avg_pool2d(grey, cell, ceil_mode=True)
+        var = F.avg_pool2d(grey * grey, cell, ceil_mode=True) - mean * mean
+        return var.clamp_min(1e-6).sqrt(), F.avg_pool2d(images, cell, ceil_mode=True)
+
+    spread_a, colour_a = cells(reconstruction)
+    spread_b, colour_b = cells(original)
+    return F.l1_loss(spread_a, spread_b) + F.l1_loss(colour_a, colour_b)
+
+
+class Trainer:
+    def __init__(
+        self, config: TrainConfig, run_dir: Path, teacher_checkpoint: Path | None = None
+    ) -> None:
+        self.config = config
+        self.run_dir = run_dir
+        torch.manual_seed(config.seed)
+        self.model_config: ModelConfig = architecture(config.codec)
+        self.encoder = SemanticEncoder(self.model_config).to(config.device)
+        self.decoder = SemanticDecoder(self.model_config).to(config.device)
+        self.teacher: tuple[SemanticEncoder, SemanticDecoder] | None = None
+        if config.codec in ("path_sc", "mae_sc"):
+            self._init_from_teacher(teacher_checkpoint or CHECKPOINT_DIR / "deit_sc.pt")
+        parameters = list(self.encoder.parameters()) + list(self.decoder.parameters())
+        self.optimiser = torch.optim.AdamW(
+            parameters, lr=config.lr, weight_decay=config.weight_decay
+        )
+        self.step = 0
+        self.history: list[dict] = []
+        self.rng = torch.Generator().manual_seed(config.seed + 1)
+
+    def _init_from_teacher(self, path: Path) -> None:
+        teacher_config = architecture("deit_sc")
+        encoder, decoder = SemanticEncoder(teacher_config), SemanticDecoder(teacher_config)
+        load_modules(path, {"encoder": encoder, "decoder": decoder}, teacher_config)
+        # The student shares every weight but the prediction modules.
+        missing = self.encoder.load_state_dict(encoder.state_dict(), strict=False)
+        assert all(key.startswith("predictors.") for key in missing.missing_keys), missing
+        self.decoder.load_state_dict(decoder.state_dict())
+        if self.config.codec == "path_sc":
+            self.teacher = (
+                encoder.eval().to(self.config.device),
+                decoder.eval().to(self.config.device),
+            )
+            for p in list(encoder.parameters()) + list(decoder.parameters()):
+                p.requires_grad_(False)
+
+    def loss(self, images: torch.Tensor) -> tuple[torch.Tensor, dict]:
+        c = self.config
+        batch = images.shape[0]
+        snr = c.snr_low + (c.snr_high - c.snr_low) * torch.rand(batch, generator=self.rng)
+        rayleigh = torch.rand(batch, generator=self.rng) < 0.5
+        delta = c.delta_low + (1.0 - c.delta_low) * torch.rand(batch, generator=self.rng)
+        snr, rayleigh, delta = (t.to(c.device) for t in (snr, rayleigh, delta))
+        random_keep = MAE_KEEP if c.codec == "mae_sc" else None
+        out = self.encoder.forward_train(images, delta, random_keep=random_keep)
+        sent = normalise_and_quantise(out.symbols, out.keep, straight_through=True)
+        received = simulate_channel(sent, out.keep, snr, rayleigh)
+        reconstruction = self.decoder(received, out.keep)
+        mse = F.mse_loss(reconstruction, images)
+        total, parts = mse, {"mse": mse.item()}
+        if self.teacher is not None:
+            with torch.no_grad():
+                t_out = self.teacher[0].forward_train(images, delta)
+                t_sent = normalise_and_quantise(t_out.symbols, t_out.keep)
+                t_rec = self.teacher[1](
+                    simulate_channel(t_sent, t_out.keep, snr, rayleigh), t_out.keep
+                )
+            kl = F.mse_loss(reconstruction, t_rec)  # Gaussian KL with σ² = 1/2
+            stages = len(out.stage_keep)
+            ratio = (
+                sum(
+                    ((delta ** ((s + 1) / stages)) - keep.mean(dim=1)).square().mean()
+                    for s, keep in enumerate(out.stage_keep)
+                )
+                / stages
+            )
+            kept = out.keep[..., None]
+            distill = ((out.tokens - t_out.tokens).square() * kept).sum() / (
+                kept.sum() * out.tokens.shape[-1]
+            ).clamp_min(1.0)
+            total = total + c.lambda_kl * kl + c.lambda_delta * ratio + c.lambda_distill * distill
+            parts.update(
+                kl=kl.item(),
+                ratio=ratio.item(),
+                distill=distill.item(),
+                keep=out.keep.mean().item(),
+                delta=delta.mean().item(),
+            )
+        if c.task_weight > 0:
+            task = task_loss(reconstruction, images)
+            total = total + c.task_weight * task
+            parts["task"] = task.item()
+        parts["loss"] = total.item()
+        return total, parts
+
+    def learning_rate(self) -> float:
+        warmup = max(1, self.config.steps // 20)
+        if self.step < warmup:
+            return self.config.lr * (self.step + 1) / warmup
+        progress = (self.step - warmup) / max(1, self.config.steps - warmup)
+        return self.config.lr * 0.5 * (1 + math.cos(math.pi * min(1.0, progress)))
+
+    def train_step(self, images: torch.Tensor) -> dict:
+        self.encoder.train()
+        self.decoder.train()
+        for group in self.optimiser.param_groups:
+            group["lr"] = self.learning_rate()
+        loss, parts = self.loss(images)
+        self.optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(
+            list(self.encoder.parameters()) + list(self.decoder.parameters()), 1.0
+        )
+        self.optimiser.step()
+        self.step += 1
+        return parts
+
+    # -- persistence -------------------------------------------------------------------
+
+    @property
+    def state_path(self) -> Path:
+        return self.run_dir / f"{self.config.codec}-state.pt"
+
+    def save_state(self) -> None:
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        torch.save(
+            {
+                "step": self.step,
+                "encoder": self.encoder.state_dict(),
+                "decoder": self.decoder.state_dict(),
+                "optimiser": self.optimiser.state_dict(),
+                "history": self.history,
+                "rng": self.rng.get_state(),
+                "config": asdict(self.config),
+            },
+            self.state_path,
+        )
+
+    def resume(self) -> bool:
+        if not self.state_path.exists():
+            return False
+        state = torch.load(self.state_path, map_location=self.config.device, weights_only=False)
+        if state["config"]["codec"] != self.config.codec:
+            raise ValueError(f"{self.state_path} belongs to another codec")
+        self.encoder.load_state_dict(state["encoder"])
+        self.decoder.load_state_dict(state["decoder"])
+        self.optimiser.load_state_dict(state["optimiser"])
+        self.history, self.step = state["history"], state["step"]
+        self.rng.set_state(state["rng"])
+        return True
+
+    def export(self, path: Path, wall_s: float, hardware: str) -> None:
+        metadata = {
+            "codec": self.config.codec,
+            "steps": self.step,
+            "wall_s": round(wall_s, 1),
+            "hardware": hardware,
+            "train_config": asdict(self.config),
+            "final_loss": self.history[-1] if self.history else None,
+        }
+        save_checkpoint(
+            path, self.model_config, {"encoder": self.encoder, "decoder": self.decoder}, metadata
+        )
+
+
+def run_training(
+    config: TrainConfig,
+    run_dir: Path,
+    output: Path,
+    teacher_checkpoint: Path | None = None,
+    progress: bool = True,
+) -> dict:
+    """Train (resuming from ``run_dir`` when possible), export fp16 to ``output``."""
+    trainer = Trainer(config, run_dir, teacher_checkpoint)
+    resumed = trainer.resume()
+    sampler = TileSampler(
+        config.maps, trainer.model_config.tile, config.seed + trainer.step, config.real_share
+    )
+    start = time.perf_counter()
+    bar = tqdm(
+        total=config.steps,
+        initial=trainer.step,
+        desc=f"train {config.codec}",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
+    while trainer.step < config.steps:
+        parts = trainer.train_step(sampler.batch(config.batch).to(config.device))
+        trainer.history.append({"step": trainer.step, **parts})
+        bar.set_postfix({k: f"{v:.4f}" for k, v in parts.items() if k in ("loss", "mse", "keep")})
+        bar.update(1)
+        if trainer.step % config.checkpoint_every == 0 or trainer.step == config.steps:
+            trainer.save_state()
+    bar.close()
+    wall = time.perf_counter() - start
+    hardware = (
+        torch.cuda.get_device_name()
+        if config.device.startswith("cuda")
+        else f"CPU, {torch.get_num_threads()} threads"
+    )
+    trainer.export(output, wall, hardware)
+    summary = {
+        "codec": config.codec,
+        "steps": trainer.step,
+        "resumed": resumed,
+        "wall_s": wall,
+        "first": trainer.history[0] if trainer.history else None,
+        "last": trainer.history[-1] if trainer.history else None,
+    }
+    (run_dir / f"{config.codec}-summary.json").write_text(json.dumps(summary, indent=2))
+    return summary

@@ -1,0 +1,206 @@
+"""Command-line bag tools: ``make`` tile bags, ``replay`` them into a system, ``record`` topics.
+
+scripts/make_tile_bag OUT [--map-seed S] [--epochs N] [--changing] [--storage mcap|sqlite3]
+scripts/replay_bag BAG [--rate 1.0 | --as-fast-as-consumed] [--loop]
+scripts/record_bag OUT [--topics /ugv/plan_stats ...] [--seconds T]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pathsc.maps import generate_map, load_image_map
+from pathsc_ros.bags import (
+    STORAGES,
+    SYSTEM_TOPICS,
+    BagError,
+    Recorder,
+    message_class,
+    read_bag,
+    write_tile_bag,
+)
+from pathsc_ros.environment import apply_ros_environment
+
+
+def changing_epochs(base: np.ndarray, epochs: int, seed: int) -> list[np.ndarray]:
+    """A map that changes between epochs: each epoch after the first gains a dark obstacle
+    (a pond) somewhere new, so the frontier F_t of Algorithm 1 is never empty."""
+    rng = np.random.default_rng(seed)
+    maps = [base]
+    for _ in range(1, epochs):
+        image = maps[-1].copy()
+        row, col = rng.integers(100, base.shape[0] - 100, 2)
+        radius = int(rng.integers(25, 60))
+        yy, xx = np.ogrid[: base.shape[0], : base.shape[1]]
+        image[(yy - row) ** 2 + (xx - col) ** 2 < radius**2] = (28, 52, 72)
+        maps.append(image)
+    return maps
+
+
+def make(args: argparse.Namespace) -> int:
+    if args.map_file:
+        base = load_image_map(args.map_file, size=args.map_size).image
+    else:
+        base = generate_map(args.map_size, seed=args.map_seed, preset=args.map_preset).image
+    maps = (
+        changing_epochs(base, args.epochs, args.map_seed) if args.changing else [base] * args.epochs
+    )
+    bar = tqdm(total=len(maps), desc="tile bag", unit="epoch")
+    count = write_tile_bag(
+        args.out, maps, args.grid_n, args.storage, args.period_s, progress=lambda _: bar.update(1)
+    )
+    bar.close()
+    print(f"wrote {count} tiles ({len(maps)} epochs) to {args.out} ({args.storage})")
+    return 0
+
+
+def replay(args: argparse.Namespace) -> int:
+    import rclpy
+    from pathsc_msgs.msg import PlanStats
+    from rclpy.serialization import deserialize_message
+
+    from pathsc_ros.qos import LATEST, STREAM
+
+    apply_ros_environment()
+    rclpy.init()
+    node = rclpy.create_node("bag_replay")
+    planned: list[int] = []
+    node.create_subscription(
+        PlanStats, "/ugv/plan_stats", lambda m: planned.append(m.epoch), LATEST
+    )
+    publishers: dict[str, object] = {}
+    sent = bad = 0
+    try:
+        while True:
+            start_wall, start_bag, epoch = time.monotonic(), None, -1
+            for message in read_bag(args.bag):
+                if message.topic not in publishers:
+                    cls = message_class(message.msgtype)
+                    publishers[message.topic] = (
+                        node.create_publisher(cls, message.topic, STREAM),
+                        cls,
+                    )
+                publisher, cls = publishers[message.topic]
+                try:
+                    deserialize_message(message.data, cls)
+                except Exception:
+                    bad += 1
+                    continue
+                start_bag = message.timestamp_ns if start_bag is None else start_bag
+                if args.as_fast_as_consumed:
+                    stamp_epoch = message.timestamp_ns
+                    if epoch != -1 and stamp_epoch != epoch:
+                        _wait_for_plan(node, planned, args.consume_timeout_s)
+                    epoch = stamp_epoch
+                else:
+                    due = start_wall + (message.timestamp_ns - start_bag) / 1e9 / args.rate
+                    while time.monotonic() < due:
+                        rclpy.spin_once(node, timeout_sec=min(0.05, due - time.monotonic()))
+                _wait_for_subscribers(node, publisher, args.discovery_timeout_s)
+                publisher.publish(message.data)
+                sent += 1
+                rclpy.spin_once(node, timeout_sec=0)
+            if not args.loop:
+                break
+        _wait_for_plan(node, planned, args.consume_timeout_s if args.as_fast_as_consumed else 0)
+    except BagError as error:
+        print(f"replay_bag: {error} (published {sent} messages before it)", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(f"published {sent} messages, skipped {bad} corrupt ones")
+    return 0
+
+
+def _wait_for_subscribers(node, publisher, timeout_s: float) -> None:
+    import rclpy
+
+    deadline = time.monotonic() + timeout_s
+    while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def _wait_for_plan(node, planned: list[int], timeout_s: float) -> None:
+    """Wait until the planner reports one more epoch (or the timeout)."""
+    import rclpy
+
+    seen = len(planned)
+    deadline = time.monotonic() + timeout_s
+    while len(planned) == seen and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def record(args: argparse.Namespace) -> int:
+    import rclpy
+
+    apply_ros_environment()
+    rclpy.init()
+    node = rclpy.create_node("bag_record")
+    topics = {t: SYSTEM_TOPICS.get(t, "") for t in args.topics}
+    unknown = [t for t, kind in topics.items() if not kind]
+    if unknown:
+        print(
+            f"record_bag: no known type for {unknown}; known: {sorted(SYSTEM_TOPICS)}",
+            file=sys.stderr,
+        )
+        return 2
+    recorder = Recorder(node, args.out, topics, args.storage)
+    deadline = time.monotonic() + args.seconds if args.seconds else float("inf")
+    try:
+        while time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        recorder.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(f"recorded {recorder.count} messages to {args.out}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    m = commands.add_parser("make", help="a map (or a changing map) into a bag of tiles")
+    m.add_argument("out", type=Path)
+    m.add_argument("--map-seed", type=int, default=0)
+    m.add_argument("--map-preset", default="rural", choices=("rural", "urban"))
+    m.add_argument("--map-file", type=Path, help="use this image instead of a synthetic map")
+    m.add_argument("--map-size", type=int, default=1500)
+    m.add_argument("--grid-n", type=int, default=4)
+    m.add_argument("--epochs", type=int, default=3)
+    m.add_argument("--changing", action="store_true", help="the map changes every epoch")
+    m.add_argument("--period-s", type=float, default=1.0)
+    m.add_argument("--storage", default="mcap", choices=sorted(STORAGES))
+    r = commands.add_parser("replay", help="publish a bag's topics")
+    r.add_argument("bag", type=Path)
+    r.add_argument("--rate", type=float, default=1.0, help="x recorded timing")
+    r.add_argument(
+        "--as-fast-as-consumed",
+        action="store_true",
+        help="next epoch's messages once the planner reported the previous one",
+    )
+    r.add_argument("--loop", action="store_true")
+    r.add_argument("--consume-timeout-s", type=float, default=30.0)
+    r.add_argument("--discovery-timeout-s", type=float, default=10.0)
+    c = commands.add_parser("record", help="record system topics")
+    c.add_argument("out", type=Path)
+    c.add_argument("--topics", nargs="+", default=["/ugv/plan_stats", "/ugv/path"])
+    c.add_argument("--seconds", type=float, default=0.0)
+    c.add_argument("--storage", default="mcap", choices=sorted(STORAGES))
+    args = parser.parse_args(argv)
+    return {"make": make, "replay": replay, "record": record}[args.command](args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

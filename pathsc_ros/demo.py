@@ -1,0 +1,249 @@
+"""The README's first command: the closed δ_k loop over ROS for a few epochs (``scripts/demo``).
+
+All 19 nodes run on one executor in this process (the quickest start on two cores), on the
+default map (synthetic rural, seed 0) at 12 dB AWGN with Path-SC. Per epoch it prints δ_k per
+UAV, the data volume against what DeiT-SC would send, the total weight error and the
+non-traversable traversals of the planned path against the reference path of the original
+map, and the UGV's timings; it records an MCAP bag and draws a picture.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pathsc.codecs.semantic import architecture
+from pathsc.maps import generate_map
+from pathsc.metrics import compare_paths
+from pathsc.planning import CostModel, shortest_path
+from pathsc.traversability import estimate_traversability
+from pathsc_ros.environment import apply_ros_environment, claim_domain_id
+from pathsc_ros.launcher import add_system_arguments, system_params
+
+
+def deit_bits(grid_n: int) -> int:
+    """What DeiT-SC sends for a map: every token of every tile at 8 bits per real."""
+    config = architecture("deit_sc")
+    return grid_n * grid_n * config.tokens * config.symbol_dim * 8
+
+
+def draw(
+    path: Path,
+    original: np.ndarray,
+    received: np.ndarray | None,
+    tau: np.ndarray,
+    reference: np.ndarray,
+    planned: np.ndarray,
+    delta: np.ndarray,
+    cell: int,
+    title: str,
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(2, 3, figsize=(15, 10))
+    panels = [
+        (original, "original map"),
+        (received if received is not None else np.zeros_like(original), "received map"),
+        (tau, "traversability τ (received)"),
+    ]
+    for axis, (image, name) in zip(axes[0], panels, strict=True):
+        axis.imshow(
+            image,
+            cmap="viridis" if image.ndim == 2 else None,
+            vmin=0 if image.ndim == 2 else None,
+            vmax=1 if image.ndim == 2 else None,
+        )
+        axis.set_title(name)
+        axis.axis("off")
+    for axis, background in zip(axes[1][:2], (original, received), strict=True):
+        if background is None:
+            continue
+        axis.imshow(background)
+        axis.plot(
+            (reference[:, 1] + 0.5) * cell,
+            (reference[:, 0] + 0.5) * cell,
+            "w-",
+            lw=2.5,
+            label="reference p* (original map)",
+        )
+        axis.plot(
+            (planned[:, 1] + 0.5) * cell,
+            (planned[:, 0] + 0.5) * cell,
+            "r--",
+            lw=2,
+            label="planned p̂* (received map)",
+        )
+        axis.legend(loc="lower left", fontsize=8)
+        axis.axis("off")
+    axes[1][0].set_title("paths on the original map")
+    axes[1][1].set_title("paths on the received map")
+    n = int(np.sqrt(len(delta)))
+    heat = axes[1][2].imshow(delta.reshape(n, n), cmap="magma", vmin=0, vmax=1)
+    for k, value in enumerate(delta):
+        axes[1][2].text(
+            k % n,
+            k // n,
+            f"{value:.2f}",
+            ha="center",
+            va="center",
+            color="w" if value < 0.6 else "k",
+        )
+    axes[1][2].set_title("δ_k per UAV (next epoch)")
+    figure.colorbar(heat, ax=axes[1][2], fraction=0.046)
+    figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=80)
+    plt.close(figure)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="scripts/demo", description=__doc__.splitlines()[0])
+    add_system_arguments(parser)
+    parser.add_argument("--epochs", type=int, default=4)
+    parser.add_argument("--out", type=Path, default=Path("out/demo"))
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    apply_ros_environment(domain_id=claim_domain_id(first=60, last=99))
+
+    import rclpy
+    import torch
+    from pathsc_msgs.msg import PlanStats
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import Image
+
+    from pathsc_ros.bags import SYSTEM_TOPICS, Recorder
+    from pathsc_ros.conversions import from_msg_array, image_from_msg
+    from pathsc_ros.qos import LATEST
+    from pathsc_ros.system import node_factories
+
+    torch.set_num_threads(1)
+    params = system_params(args)
+    aerial = generate_map(params.map_size, seed=params.map_seed, preset=params.map_preset)
+    model, cell = CostModel(), 10
+    tau_original = estimate_traversability(aerial.image, cell)
+    costs_original = model.vertex_costs(tau_original)
+    blocked = ~model.traversable(tau_original)
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    started = time.monotonic()
+    bar = tqdm(total=params.uavs + 3, desc="starting nodes", leave=False)
+    nodes = []
+    for factory in node_factories(params, context):
+        nodes.append(factory())
+        executor.add_node(nodes[-1])
+        bar.update(1)
+    bar.close()
+    observer = rclpy.create_node("demo_observer", context=context)
+    executor.add_node(observer)
+    stats: list[PlanStats] = []
+    paths: dict[int, np.ndarray] = {}
+    maps: list[np.ndarray] = []
+    observer.create_subscription(PlanStats, "/ugv/plan_stats", stats.append, LATEST)
+    observer.create_subscription(
+        Image, "/ugv/map", lambda m: maps.append(image_from_msg(m)), LATEST
+    )
+    from nav_msgs.msg import Path as PathMsg
+
+    def on_path(msg: PathMsg) -> None:
+        res = cell * 0.25
+        paths[len(paths)] = np.array(
+            [(int(p.pose.position.y / res), int(p.pose.position.x / res)) for p in msg.poses]
+        )
+
+    observer.create_subscription(PathMsg, "/ugv/path", on_path, LATEST)
+    bag_path = args.out / "demo_bag"
+    if bag_path.exists():
+        import shutil
+
+        shutil.rmtree(bag_path)
+    recorder = Recorder(
+        observer,
+        bag_path,
+        {
+            t: SYSTEM_TOPICS[t]
+            for t in ("/ugv/plan_stats", "/ugv/path", "/ugv/traversability", "/ugv/rx_packet")
+        },
+    )
+    print(
+        f"{len(nodes)} nodes up in {time.monotonic() - started:.1f} s; codec {params.codec}, "
+        f"{params.channel_model} {params.snr_db} dB",
+        flush=True,
+    )
+    header = (
+        f"{'epoch':>5} {'kb':>8} {'/DeiT':>6} {'W err':>9} {'rel':>6} {'NT':>3} "
+        f"{'UGV ms':>7}  δ_k per UAV"
+    )
+    print(header)
+    rows = []
+    reference = None
+    bar = tqdm(total=args.epochs, desc="closed loop", unit="epoch", leave=False)
+    deadline = time.monotonic() + 170.0
+    try:
+        while len(rows) < args.epochs and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            while len(rows) < len(stats) and len(paths) >= len(stats):
+                s = stats[len(rows)]
+                planned = paths[len(rows)]
+                if reference is None:
+                    start, goal = tuple(planned[0]), tuple(planned[-1])
+                    reference = shortest_path(costs_original, start, goal).vertices
+                comparison = compare_paths(costs_original, blocked, reference, planned)
+                delta = from_msg_array(s.delta, np.float32)
+                rows.append((s, comparison, delta))
+                bar.update(1)
+                bar.clear()
+                print(
+                    f"{s.epoch:>5} {s.data_volume_bits / 1e3:>8.1f} "
+                    f"{s.data_volume_bits / deit_bits(params.grid_n):>6.2f} "
+                    f"{comparison.weight_error:>9.1f} "
+                    f"{comparison.relative_weight_error:>6.3f} "
+                    f"{comparison.non_traversable_traversals:>3} {s.ugv_ms:>7.1f}  "
+                    + " ".join(f"{d:.2f}" for d in delta),
+                    flush=True,
+                )
+    finally:
+        bar.close()
+        recorder.close()
+        for node in [*nodes, observer]:
+            node.destroy_node()
+        executor.shutdown()
+        context.try_shutdown()
+    if not rows:
+        print("demo: no epoch was planned in time", file=sys.stderr)
+        return 1
+    last, comparison, delta = rows[-1]
+    tau_received = estimate_traversability(maps[-1], cell) if maps else tau_original
+    figure = args.out / "demo.png"
+    draw(
+        figure,
+        aerial.image,
+        maps[-1] if maps else None,
+        tau_received,
+        reference,
+        paths[len(rows) - 1],
+        delta,
+        cell,
+        f"Path-SC ROS demo: epoch {last.epoch}, {params.codec}, {params.channel_model} "
+        f"{params.snr_db} dB, {last.data_volume_bits / 1e3:.0f} kb "
+        f"({last.data_volume_bits / deit_bits(params.grid_n):.2f} of DeiT-SC), "
+        f"weight error {comparison.weight_error:.1f}",
+    )
+    print(
+        f"picture: {figure}\nbag: {bag_path} ({recorder.count} messages)\n"
+        f"total {time.monotonic() - started:.0f} s"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,434 @@
+"""Integration tests of the ROS 2 system: real rclpy nodes and Fast DDS on loopback."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ros_util import spin_until
+
+from pathsc.codecs.checkpoints import CHECKPOINT_DIR
+from pathsc.maps import generate_map
+from pathsc.tiling import TileGrid
+
+pytestmark = pytest.mark.ros
+ROOT = Path(__file__).resolve().parents[1]
+HAVE_PATH_SC = (CHECKPOINT_DIR / "path_sc.pt").exists()
+
+
+@pytest.fixture
+def executor(ros_context):
+    import torch
+    from rclpy.executors import SingleThreadedExecutor
+
+    torch.set_num_threads(1)
+    executor = SingleThreadedExecutor(context=ros_context)
+    yield executor
+    for node in list(executor.get_nodes()):
+        executor.remove_node(node)
+        node.destroy_node()
+    executor.shutdown()
+
+
+def _observer(ros_context, executor):
+    import rclpy
+
+    node = rclpy.create_node("test_observer", context=ros_context)
+    executor.add_node(node)
+    return node
+
+
+def _start(executor, ros_context, params):
+    from pathsc_ros.system import node_factories
+
+    nodes = [factory() for factory in node_factories(params, ros_context)]
+    for node in nodes:
+        executor.add_node(node)
+    return nodes
+
+
+def _collect(node, msg_type, topic, qos=None):
+    from pathsc_ros.qos import STREAM
+
+    received = []
+    node.create_subscription(msg_type, topic, received.append, qos or STREAM)
+    return received
+
+
+@pytest.mark.skipif(not HAVE_PATH_SC, reason="no shipped Path-SC checkpoint")
+def test_closed_loop_with_16_uavs_commands_apply_to_the_next_epoch(ros_context, executor):
+    from pathsc_msgs.msg import PlanStats, SemanticPacket
+
+    from pathsc_ros.conversions import from_msg_array
+    from pathsc_ros.qos import LATEST
+    from pathsc_ros.system import SystemParams
+
+    observer = _observer(ros_context, executor)
+    stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
+    packets = _collect(observer, SemanticPacket, "/ugv/rx_packet")
+    nodes = _start(executor, ros_context, SystemParams(codec="path_sc", decoder_timeout_s=20.0))
+    assert len(nodes) == 19
+    assert spin_until(executor, lambda: len(stats) >= 2, timeout_s=120)
+    first = stats[0]
+    assert first.epoch == 0 and first.tiles_received == 16 and first.tiles_missing == 0
+    assert first.allocation_ms > 0 and first.ugv_ms > 0
+    delta = from_msg_array(first.delta, np.float32)
+    assert delta.shape == (16,) and np.all((delta >= 0.1 - 1e-6) & (delta <= 1.0 + 1e-6))
+    assert spin_until(
+        executor, lambda: len({p.uav_id for p in packets if p.epoch == 1}) == 16, timeout_s=30
+    )
+    epoch_one = {p.uav_id: p for p in packets if p.epoch == 1}
+    for uav_id, packet in epoch_one.items():
+        assert len(packet.kept_indices) == round(float(delta[uav_id]) * 225), uav_id
+    assert len({p.uav_id for p in packets if p.epoch == 0}) == 16
+    assert {len(p.kept_indices) for p in packets if p.epoch == 0} == {round(0.5 * 225)}
+
+
+@pytest.mark.skipif(not HAVE_PATH_SC, reason="no shipped Path-SC checkpoint")
+def test_a_delta_command_reaches_exactly_its_uav(ros_context, executor):
+    from pathsc_msgs.msg import DeltaCommand, SemanticPacket
+
+    from pathsc_ros.qos import LATCHED
+    from uav_encoder_node.node import UavEncoderNode
+
+    observer = _observer(ros_context, executor)
+    seen: dict[int, list] = {2: [], 3: []}
+    for k in seen:
+        observer.create_subscription(SemanticPacket, f"/uav_{k}/packet", seen[k].append, 10)
+    uavs = {
+        k: UavEncoderNode(
+            overrides={
+                "uav_id": k,
+                "grid_n": 2,
+                "map_size": 750,
+                "pacing": "rate",
+                "rate_hz": 4.0,
+                "delta": 0.5,
+            },
+            namespace=f"/uav_{k}",
+            context=ros_context,
+        )
+        for k in seen
+    }
+    for node in uavs.values():
+        executor.add_node(node)
+    command = observer.create_publisher(DeltaCommand, "/uav_3/delta", LATCHED)
+    wrong = observer.create_publisher(DeltaCommand, "/uav_2/delta", LATCHED)
+    assert spin_until(
+        executor,
+        lambda: (
+            command.get_subscription_count() > 0 and wrong.get_subscription_count() > 0 and seen[3]
+        ),
+        timeout_s=20,
+    )
+    command.publish(DeltaCommand(uav_id=3, epoch=0, delta=0.2))
+    wrong.publish(DeltaCommand(uav_id=3, epoch=0, delta=0.9))  # on UAV 2's topic: dropped
+    mark = {k: len(v) for k, v in seen.items()}
+    assert spin_until(
+        executor, lambda: all(len(v) >= mark[k] + 3 for k, v in seen.items()), timeout_s=20
+    )
+    # The command applies from the next capture on; skip one packet in flight.
+    assert {len(p.kept_indices) for p in seen[3][mark[3] + 1 :]} == {round(0.2 * 225)}
+    assert {len(p.kept_indices) for p in seen[2]} == {round(0.5 * 225)}
+    assert uavs[2].drops.counts["delta_for_another_uav"] == 1
+    command.publish(DeltaCommand(uav_id=3, epoch=1, delta=1.7))
+    mark3 = len(seen[3])
+    assert spin_until(executor, lambda: len(seen[3]) >= mark3 + 3, timeout_s=20)
+    assert uavs[3].drops.counts["delta_clamped"] == 1
+    assert len(seen[3][-1].kept_indices) == 225
+
+
+def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, executor):
+    import array
+
+    from pathsc_msgs.msg import ReceivedMap, SemanticPacket
+    from sensor_msgs.msg import Image
+
+    from channel_sim_node.node import ChannelSimNode
+    from pathsc.codecs.jpeg import JpegTransceiver
+    from pathsc_ros.conversions import image_to_msg
+    from pathsc_ros.node_support import epoch_frame_id
+    from pathsc_ros.packets import packet_to_msg
+    from pathsc_ros.qos import LATEST, STREAM
+    from uav_encoder_node.node import UavEncoderNode
+    from ugv_decoder_node.node import UgvDecoderNode
+
+    observer = _observer(ros_context, executor)
+    maps = _collect(observer, ReceivedMap, "/ugv/received_map", LATEST)
+    channel = ChannelSimNode(overrides={"num_uavs": 4}, context=ros_context)
+    decoder = UgvDecoderNode(
+        overrides={"grid_n": 2, "map_size": 750, "timeout_s": 60.0}, context=ros_context
+    )
+    uav = UavEncoderNode(
+        overrides={
+            "uav_id": 1,
+            "grid_n": 2,
+            "map_size": 750,
+            "map_source": "topic",
+            "codec": "jpeg",
+        },
+        namespace="/uav_1",
+        context=ros_context,
+    )
+    for node in (channel, decoder, uav):
+        executor.add_node(node)
+    uplink = observer.create_publisher(SemanticPacket, "/uav_0/packet", STREAM)
+    downlink = observer.create_publisher(SemanticPacket, "/ugv/rx_packet", STREAM)
+    images = observer.create_publisher(Image, "/uav_1/image", STREAM)
+    assert spin_until(
+        executor,
+        lambda: (
+            min(
+                uplink.get_subscription_count(),
+                downlink.get_subscription_count(),
+                images.get_subscription_count(),
+            )
+            > 0
+        ),
+        timeout_s=20,
+    )
+    tiles = TileGrid(750, 750, 2).split(generate_map(750, seed=2).image)
+    good = JpegTransceiver().encode(tiles[0]).with_channel(uav_id=0, epoch=5)
+
+    def msg(**fields):
+        return packet_to_msg(good.with_channel(**fields))
+
+    nan_packet = packet_to_msg(
+        good.with_channel(
+            codec="path_sc",
+            token_rows=15,
+            token_cols=15,
+            symbol_dim=2,
+            kept_indices=np.arange(2, dtype=np.uint16),
+            symbols=np.array([np.nan, 1, 1, 1], np.float32),
+        )
+    )
+    short = packet_to_msg(
+        good.with_channel(
+            codec="path_sc",
+            token_rows=15,
+            token_cols=15,
+            symbol_dim=2,
+            kept_indices=np.arange(3, dtype=np.uint16),
+            symbols=np.ones(4, np.float32),
+        )
+    )
+    uplink.publish(nan_packet)
+    uplink.publish(short)
+    uplink.publish(msg(uav_id=2))  # not UAV 0's packet
+    bad_delta = msg(delta=1.5)
+    uplink.publish(bad_delta)
+    downlink.publish(msg(uav_id=99))  # unknown UAV
+    wrong_encoding = image_to_msg(tiles[1], epoch_frame_id(0))
+    wrong_encoding.encoding = "16UC1"
+    images.publish(wrong_encoding)
+    images.publish(image_to_msg(tiles[1][:100], epoch_frame_id(0)))  # wrong size
+    truncated = image_to_msg(tiles[1], epoch_frame_id(0))
+    truncated.data = array.array("B", bytes(truncated.data[:1000]))
+    images.publish(truncated)
+    assert spin_until(
+        executor,
+        lambda: channel.drops.total >= 4 and uav.drops.total >= 3 and decoder.drops.total >= 1,
+        timeout_s=20,
+    )
+    assert channel.drops.counts["malformed_packet"] == 3
+    assert channel.drops.counts["uav_id_mismatch"] == 1
+    assert uav.drops.counts["bad_image"] == 2 and uav.drops.counts["wrong_tile_size"] == 1
+    # The pipeline still works: a good tile for UAV 1, then the rest of epoch 0 directly.
+    images.publish(image_to_msg(tiles[1], epoch_frame_id(0)))
+    for k in (0, 2, 3):
+        downlink.publish(
+            packet_to_msg(
+                JpegTransceiver()
+                .encode(tiles[k])
+                .with_channel(uav_id=k, epoch=0, channel_model="awgn")
+            )
+        )
+    assert spin_until(executor, lambda: len(maps) == 1, timeout_s=20)
+    assert maps[0].epoch == 0 and all(maps[0].tile_received)
+    # Late and duplicate packets of a published epoch are stale: dropped and counted.
+    downlink.publish(packet_to_msg(good.with_channel(uav_id=3, epoch=0)))
+    images.publish(image_to_msg(tiles[1], epoch_frame_id(0)))  # UAV 1 saw epoch 0 already
+    assert spin_until(
+        executor,
+        lambda: (
+            decoder.drops.counts["stale_epoch"] >= 1
+            and uav.drops.counts["stale_or_duplicate_tile"] >= 1
+        ),
+        timeout_s=20,
+    )
+
+
+def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor):
+    from pathsc_msgs.msg import PlanStats
+
+    from pathsc_ros.qos import LATEST
+    from pathsc_ros.system import SystemParams
+    from uav_encoder_node.node import UavEncoderNode
+
+    observer = _observer(ros_context, executor)
+    stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
+    params = SystemParams(
+        codec="jpeg",
+        decoder_timeout_s=1.0,
+        extra={"channel": {"digital_scheme": "ideal_code"}, "uav": {"epoch_timeout_s": 3.0}},
+    )
+    nodes = _start(executor, ros_context, params)
+    assert spin_until(executor, lambda: len(stats) >= 1, timeout_s=60)
+    assert stats[-1].tiles_received == 16
+    victim = next(n for n in nodes if n.get_namespace() == "/uav_5")
+    executor.remove_node(victim)
+    victim.destroy_node()
+    assert spin_until(executor, lambda: stats[-1].tiles_missing == 1, timeout_s=30)
+    planned_without = stats[-1].epoch
+    assert stats[-1].tiles_received == 15 and stats[-1].path_length > 0
+    revived = UavEncoderNode(
+        overrides=params.uav_parameters(5), namespace="/uav_5", context=ros_context
+    )
+    executor.add_node(revived)
+    assert spin_until(
+        executor,
+        lambda: stats[-1].tiles_received == 16 and stats[-1].epoch > planned_without,
+        timeout_s=30,
+    )
+    assert revived.epoch > planned_without  # it rejoined the running epoch count
+
+
+def test_run_system_multi_process_runs_and_cleans_up():
+    before = {p.name for p in Path("/dev/shm").glob("*fastrtps*")}
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    result = subprocess.run(
+        [
+            str(ROOT / "scripts" / "run_system"),
+            "--codec",
+            "jpeg",
+            "--epochs",
+            "2",
+            "--max-seconds",
+            "150",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=200,
+        env=env,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "epoch 1:" in result.stderr and "one process per node" in result.stderr
+    assert "[uav_15]" in result.stderr or "exited" not in result.stderr
+    leftovers = subprocess.run(
+        ["pgrep", "-f", "uav_encoder_node --ros-args"], capture_output=True, text=True
+    )
+    assert leftovers.stdout.strip() == ""
+    after = {p.name for p in Path("/dev/shm").glob("*fastrtps*")}
+    assert not any(
+        name.startswith("fastrtps_") and not name.startswith("fastrtps_port")
+        for name in after - before
+    )
+
+
+def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path):
+    from pathsc_msgs.msg import PlanStats
+
+    from pathsc_ros.bag_tools import changing_epochs
+    from pathsc_ros.bags import read_bag, write_tile_bag
+    from pathsc_ros.qos import LATEST
+    from pathsc_ros.system import SystemParams
+
+    base = generate_map(1500, seed=4).image
+    bag = tmp_path / "tiles"
+    assert write_tile_bag(bag, changing_epochs(base, 2, 4), storage="mcap") == 32
+    observer = _observer(ros_context, executor)
+    stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
+    _start(
+        executor,
+        ros_context,
+        SystemParams(
+            codec="jpeg",
+            map_source="topic",
+            decoder_timeout_s=30.0,
+            extra={"channel": {"digital_scheme": "ideal_code"}},
+        ),
+    )
+    replay = subprocess.Popen(
+        [str(ROOT / "scripts" / "replay_bag"), str(bag), "--as-fast-as-consumed"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ),
+    )
+    try:
+        assert spin_until(executor, lambda: len(stats) >= 2, timeout_s=120)
+    finally:
+        out, err = replay.communicate(timeout=60)
+    assert replay.returncode == 0, err
+    assert "published 32 messages" in out
+    assert [s.epoch for s in stats[:2]] == [0, 1] and stats[1].tiles_received == 16
+
+    # A truncated bag is a clear error, not a crash.
+    (bag_file,) = bag.glob("*.mcap")
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "metadata.yaml").write_text((bag / "metadata.yaml").read_text())
+    (broken / bag_file.name).write_bytes(bag_file.read_bytes()[: bag_file.stat().st_size // 3])
+    bad = subprocess.run(
+        [str(ROOT / "scripts" / "replay_bag"), str(broken)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ),
+    )
+    assert bad.returncode == 2 and "unreadable or truncated" in bad.stderr
+    with pytest.raises(Exception, match=r"unreadable|truncated"):
+        list(read_bag(broken))
+
+
+def test_tile_bags_in_both_storages_and_recorded_custom_messages(ros_context, executor, tmp_path):
+    from pathsc_msgs.msg import PlanStats
+    from rclpy.serialization import deserialize_message
+    from rosbags.rosbag2 import Reader
+
+    from pathsc_ros.bags import Recorder, read_bag, write_tile_bag
+    from pathsc_ros.qos import LATEST
+
+    image = generate_map(600, seed=1).image
+    for storage in ("mcap", "sqlite3"):
+        path = tmp_path / storage
+        write_tile_bag(path, [image], grid_n=2, storage=storage)
+        messages = list(read_bag(path))
+        assert len(messages) == 4 and {m.topic for m in messages} == {
+            f"/uav_{k}/image" for k in range(4)
+        }
+    observer = _observer(ros_context, executor)
+    recorder = Recorder(
+        observer, tmp_path / "recorded", {"/ugv/plan_stats": "pathsc_msgs/msg/PlanStats"}
+    )
+    publisher = observer.create_publisher(PlanStats, "/ugv/plan_stats", LATEST)
+    assert spin_until(executor, lambda: publisher.get_subscription_count() > 0, timeout_s=20)
+    publisher.publish(PlanStats(epoch=7, path_weight=3.5))
+    assert spin_until(executor, lambda: recorder.count == 1, timeout_s=20)
+    recorder.close()
+    with Reader(tmp_path / "recorded") as reader:
+        (connection,) = reader.connections
+        assert "float64 path_weight" in connection.msgdef.data  # definition embedded
+    (message,) = list(read_bag(tmp_path / "recorded"))
+    assert deserialize_message(message.data, PlanStats).epoch == 7
+
+
+def test_the_demo_runs_and_writes_its_picture_and_bag(tmp_path):
+    if not HAVE_PATH_SC:
+        pytest.skip("no shipped Path-SC checkpoint")
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    result = subprocess.run(
+        [str(ROOT / "scripts" / "demo"), "--epochs", "2", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=200,
+        env=env,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert (tmp_path / "demo.png").stat().st_size > 10_000
+    assert list((tmp_path / "demo_bag").glob("*.mcap"))
+    assert "δ_k per UAV" in result.stdout

@@ -1,0 +1,129 @@
+"""Decode every received packet and publish each epoch's stitched map.
+
+A map goes out when all n² tiles of its epoch arrived, or ``timeout_s`` after its first tile
+with the missing ones marked unknown; late packets of published epochs are dropped and
+counted (:class:`pathsc.assembly.EpochAssembler`).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from pathsc_msgs.msg import ReceivedMap, SemanticPacket
+from sensor_msgs.msg import Image
+
+from pathsc.assembly import AssembledMap, EpochAssembler
+from pathsc.codecs import load_transceiver
+from pathsc.tiling import TileGrid
+from pathsc_ros.conversions import image_to_msg, to_msg_array
+from pathsc_ros.node_support import PathScNode, epoch_frame_id, in_range, run
+from pathsc_ros.packets import packet_from_msg
+from pathsc_ros.qos import LATEST, STREAM
+
+
+class UgvDecoderNode(PathScNode):
+    def __init__(self, overrides: dict | None = None, **kwargs: object) -> None:
+        super().__init__("ugv_decoder", **kwargs)
+        get = (overrides or {}).get
+        grid_n = int(
+            self.declare("grid_n", get("grid_n", 4), "tiles per map side", in_range(1, 16))
+        )
+        size = int(
+            self.declare(
+                "map_size", get("map_size", 1500), "map side in pixels", in_range(64, 10000)
+            )
+        )
+        timeout = float(
+            self.declare(
+                "timeout_s",
+                get("timeout_s", 2.0),
+                "publish an incomplete map this long after its first tile",
+                in_range(0.01, 600.0),
+            )
+        )
+        self.seed = int(self.declare("seed", get("seed", 0), "codec seed"))
+        self.grid = TileGrid(size, size, grid_n)
+        self.assembler = EpochAssembler(self.grid, timeout_s=timeout)
+        self.codecs: dict[str, object] = {}
+        self.channel = ("", 0.0)
+        self.codec_name = ""
+        self.maps_published = 0
+        self.map_publisher = self.create_publisher(ReceivedMap, "/ugv/received_map", LATEST)
+        self.image_publisher = self.create_publisher(Image, "/ugv/map", LATEST)
+        self.create_subscription(SemanticPacket, "/ugv/rx_packet", self.on_packet, STREAM)
+        self.create_timer(0.05, lambda: self.publish(self.assembler.poll(time.monotonic())))
+
+    def _codec(self, name: str):
+        if name not in self.codecs:
+            self.codecs[name] = load_transceiver(name, seed=self.seed)
+        return self.codecs[name]
+
+    def on_packet(self, msg: SemanticPacket) -> None:
+        try:
+            packet = packet_from_msg(msg)
+            packet.validate()
+            if (packet.tile_height, packet.tile_width) != self.grid.tile_shape(
+                min(packet.uav_id, self.grid.count - 1)
+            ):
+                raise ValueError(
+                    f"tile {packet.tile_height}x{packet.tile_width} does not fit "
+                    f"UAV {packet.uav_id}'s place in the map"
+                )
+            decoded = self._codec(packet.codec).decode(packet)
+        except (ValueError, TypeError, RuntimeError) as error:
+            self.drops.drop("undecodable_packet", str(error))
+            return
+        self.codec_name = packet.codec
+        self.channel = (packet.channel_model, packet.snr_db)
+        if not decoded.ok:
+            self.drops.drop("tile_lost_on_channel", "erased or undecodable")
+        before = dict(self.assembler.drops)
+        finished = self.assembler.add(
+            packet.epoch,
+            packet.uav_id,
+            decoded.image if decoded.ok else None,
+            packet.delta,
+            packet.payload_bits,
+            packet.airtime_s,
+            time.monotonic(),
+        )
+        for cause, count in self.assembler.drops.items():
+            for _ in range(count - before.get(cause, 0)):
+                self.drops.drop(cause)
+        self.publish(finished)
+
+    def publish(self, maps: list[AssembledMap]) -> None:
+        for assembled in maps:
+            stamp = self.get_clock().now().to_msg()
+            image = image_to_msg(assembled.image, epoch_frame_id(assembled.epoch), stamp)
+            msg = ReceivedMap(
+                epoch=assembled.epoch,
+                image=image,
+                data_volume_bits=int(assembled.data_bits),
+                airtime_s=float(assembled.airtime_s),
+                complete=bool(assembled.complete),
+                codec=self.codec_name,
+                channel_model=self.channel[0],
+                snr_db=float(self.channel[1]),
+            )
+            msg.header.stamp = stamp
+            msg.header.frame_id = "map"
+            msg.tile_received = [bool(v) for v in assembled.received]
+            msg.delta = to_msg_array(np.nan_to_num(assembled.delta, nan=0.0), np.float32)
+            self.map_publisher.publish(msg)
+            if self.image_publisher.get_subscription_count() > 0:
+                self.image_publisher.publish(image)
+            self.maps_published += 1
+
+    def diagnostics_values(self) -> dict[str, object]:
+        return {"maps_published": self.maps_published}
+
+
+def main(args: list[str] | None = None) -> int:
+    return run([UgvDecoderNode], args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

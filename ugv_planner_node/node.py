@@ -1,0 +1,213 @@
+"""Plan on every received map and send each UAV its δ_k for the next epoch.
+
+Publishes ``/ugv/traversability`` (nav_msgs/OccupancyGrid: 100·(1 − τ), −1 on unknown tiles),
+``/ugv/path`` (nav_msgs/Path), ``/uav_<k>/delta`` (latched DeltaCommand) and
+``/ugv/plan_stats`` (PlanStats). The commands of epoch t apply to epoch t + 1.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid, Path
+from pathsc_msgs.msg import DeltaCommand, PlanStats, ReceivedMap
+
+from pathsc.allocation import AllocationParams
+from pathsc.planning import CostModel
+from pathsc.tiling import TileGrid
+from pathsc.ugv import PlannerConfig, PlanResult, UgvPlanner
+from pathsc_ros.conversions import from_msg_array, image_from_msg, to_msg_array
+from pathsc_ros.node_support import PathScNode, in_range, run, uav_topic
+from pathsc_ros.qos import LATCHED, LATEST
+
+
+def _cell(value: object) -> tuple[int, int] | None:
+    cell = [int(v) for v in value]
+    return None if cell[0] < 0 else (cell[0], cell[1])
+
+
+class UgvPlannerNode(PathScNode):
+    def __init__(self, overrides: dict | None = None, **kwargs: object) -> None:
+        super().__init__("ugv_planner", **kwargs)
+        get = (overrides or {}).get
+        grid_n = int(
+            self.declare("grid_n", get("grid_n", 4), "tiles per map side", in_range(1, 16))
+        )
+        size = int(
+            self.declare(
+                "map_size", get("map_size", 1500), "map side in pixels", in_range(64, 10000)
+            )
+        )
+        cell_px = int(
+            self.declare("cell_px", get("cell_px", 10), "grid cell r in pixels", in_range(1, 100))
+        )
+        kappa = float(self.declare("kappa", get("kappa", 1.0), "κ of eq. 1", in_range(1e-6, 1e6)))
+        tau_min = float(
+            self.declare(
+                "tau_min",
+                get("tau_min", 0.1),
+                "τ below this is non-traversable",
+                in_range(1e-6, 1.0),
+            )
+        )
+        unknown_tau = float(
+            self.declare(
+                "unknown_tau",
+                get("unknown_tau", 0.5),
+                "τ assumed on tiles that did not arrive",
+                in_range(1e-3, 1.0),
+            )
+        )
+        start = self.declare("start", get("start", [-1, -1]), "start cell [row, col]; -1: auto")
+        goal = self.declare("goal", get("goal", [-1, -1]), "goal cell [row, col]; -1: auto")
+        seed = int(self.declare("seed", get("seed", 0), "sampler and endpoint seed"))
+        n_paths = int(
+            self.declare("n_paths", get("n_paths", 256), "Monte Carlo paths", in_range(1, 100000))
+        )
+        delta_min = float(
+            self.declare("delta_min", get("delta_min", 0.1), "lowest δ", in_range(0.0, 1.0))
+        )
+        delta_max = float(
+            self.declare("delta_max", get("delta_max", 1.0), "highest δ", in_range(0.0, 1.0))
+        )
+        budget = float(
+            self.declare(
+                "budget",
+                get("budget", -1.0),
+                "target mean δ; negative: no budget",
+                in_range(-1.0, 1.0),
+            )
+        )
+        self.metres_per_pixel = float(
+            self.declare(
+                "metres_per_pixel",
+                get("metres_per_pixel", 0.25),
+                "ground resolution",
+                in_range(1e-4, 100.0),
+            )
+        )
+        self.grid = TileGrid(size, size, grid_n)
+        config = PlannerConfig(
+            cell_px=cell_px,
+            cost=CostModel(kappa=kappa, tau_min=tau_min),
+            unknown_tau=unknown_tau,
+            allocation=AllocationParams(
+                n_paths=n_paths,
+                delta_min=delta_min,
+                delta_max=delta_max,
+                budget=None if budget < 0 else budget,
+            ),
+            start=_cell(start),
+            goal=_cell(goal),
+            endpoint_seed=seed,
+            seed=seed,
+        )
+        self.planner = UgvPlanner(self.grid, config)
+        self.cell_px = cell_px
+        self.last_epoch = -1
+        self.traversability = self.create_publisher(OccupancyGrid, "/ugv/traversability", LATEST)
+        self.path = self.create_publisher(Path, "/ugv/path", LATEST)
+        self.stats = self.create_publisher(PlanStats, "/ugv/plan_stats", LATEST)
+        self.commands = [
+            self.create_publisher(DeltaCommand, uav_topic(k, "delta"), LATCHED)
+            for k in range(self.grid.count)
+        ]
+        self.create_subscription(ReceivedMap, "/ugv/received_map", self.on_map, LATEST)
+
+    def on_map(self, msg: ReceivedMap) -> None:
+        try:
+            image = image_from_msg(msg.image)
+            if image.shape[:2] != (self.grid.height, self.grid.width) or image.ndim != 3:
+                raise ValueError(
+                    f"map {image.shape} is not {self.grid.height}x{self.grid.width} RGB"
+                )
+            received = np.array(msg.tile_received, dtype=bool)
+            delta = from_msg_array(msg.delta, np.float32).astype(float)
+            if received.size != self.grid.count or delta.size != self.grid.count:
+                raise ValueError(f"{received.size} tile flags for {self.grid.count} tiles")
+        except ValueError as error:
+            self.drops.drop("bad_map", str(error))
+            return
+        if msg.epoch <= self.last_epoch:
+            self.drops.drop("stale_map", f"epoch {msg.epoch} after {self.last_epoch}")
+            return
+        delta = np.where(received, delta, np.nan)
+        adaptive = msg.codec == "path_sc"
+        if self.planner.config.adaptive != adaptive:
+            self.planner.config = PlannerConfig(
+                **{**self.planner.config.__dict__, "adaptive": adaptive}
+            )
+        result = self.planner.plan(
+            int(msg.epoch),
+            image,
+            received,
+            delta,
+            msg.codec,
+            float(msg.snr_db),
+            msg.channel_model or "awgn",
+        )
+        self.last_epoch = int(msg.epoch)
+        self.publish(msg, result, received)
+
+    def publish(self, msg: ReceivedMap, result: PlanResult, received: np.ndarray) -> None:
+        stamp = self.get_clock().now().to_msg()
+        for uav_id, publisher in enumerate(self.commands):
+            publisher.publish(
+                DeltaCommand(
+                    header=msg.header,
+                    uav_id=uav_id,
+                    epoch=result.epoch,
+                    delta=float(result.delta_next[uav_id]),
+                    psi=float(result.tile_importance[uav_id]),
+                )
+            )
+        resolution = self.cell_px * self.metres_per_pixel
+        grid = OccupancyGrid()
+        grid.header.stamp, grid.header.frame_id = stamp, "map"
+        grid.info.resolution = resolution
+        grid.info.height, grid.info.width = result.tau.shape
+        occupancy = np.round(100.0 * (1.0 - result.tau)).astype(np.int8)
+        owners = self.grid.cell_owners(*result.tau.shape)
+        occupancy[~received[owners]] = -1
+        grid.data = to_msg_array(occupancy.ravel(), np.int8)
+        self.traversability.publish(grid)
+        path = Path()
+        path.header.stamp, path.header.frame_id = stamp, "map"
+        for row, col in result.path.vertices:
+            pose = PoseStamped()
+            pose.header = path.header
+            pose.pose.position.x = (col + 0.5) * resolution
+            pose.pose.position.y = (row + 0.5) * resolution
+            pose.pose.orientation.w = 1.0
+            path.poses.append(pose)
+        self.path.publish(path)
+        t = result.timings_ms
+        stats = PlanStats(
+            epoch=result.epoch,
+            path_weight=result.path.weight,
+            path_length=len(result.path.vertices),
+            traversability_ms=t["traversability"],
+            graph_ms=t["graph"],
+            dijkstra_ms=t["dijkstra"],
+            allocation_ms=t.get("allocation", 0.0),
+            ugv_ms=result.ugv_ms,
+            data_volume_bits=int(msg.data_volume_bits),
+            tiles_received=int(received.sum()),
+            tiles_missing=int((~received).sum()),
+            airtime_s=float(msg.airtime_s),
+            dropped_messages=self.drops.total,
+        )
+        stats.header.stamp, stats.header.frame_id = stamp, "map"
+        stats.delta = to_msg_array(result.delta_next, np.float32)
+        stats.psi = to_msg_array(result.tile_importance, np.float32)
+        self.stats.publish(stats)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run([UgvPlannerNode], args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
