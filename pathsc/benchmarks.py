@@ -113,3 +113,57 @@ def allocation(map_size: int = 1500, repeats: int = 15, seed: int = 0) -> dict:
     result["goal_offline_ms"] = 200.0
     result["goal_met"] = result["online_ms"] <= 10.0 and result["offline_ms"] <= 200.0
     return result
+
+
+def codec(repeats: int = 9, seed: int = 7) -> dict:
+    """Per codec and δ: encode/decode time per tile, encoder FLOPs, bits, PSNR at 12 dB AWGN."""
+    import torch
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from pathsc.calibration import psnr
+    from pathsc.channels import ChannelConfig
+    from pathsc.codecs import load_transceiver
+    from pathsc.link import Uplink
+    from pathsc.tiling import TileGrid
+
+    limit_to_one_core()
+    tile = TileGrid(1500, 1500).split(generate_map(1500, seed=seed).image)[5]
+    uplink = Uplink(ChannelConfig("awgn", 12.0), seed=seed)
+    result: dict = {
+        "tile": "375x375, held-out synthetic map seed 7, UAV 5",
+        "threads": 1,
+        "psnr_channel": "awgn 12 dB",
+        "codecs": {},
+    }
+    for name in ("path_sc", "deit_sc", "mae_sc", "jpeg"):
+        transceiver = load_transceiver(name)
+        rows = {}
+        for delta in (1.0, 0.7, 0.5, 0.3):
+            packet = transceiver.encode(tile, delta)
+            received = uplink.send(packet)
+            row = {
+                "encode_ms": median_ms(lambda t=transceiver, d=delta: t.encode(tile, d), repeats),
+                "decode_ms": median_ms(lambda t=transceiver, r=received: t.decode(r), repeats),
+                "bits_per_tile": int(packet.payload_bits),
+                "psnr_db": psnr(transceiver.decode(received).image, tile),
+                "tokens_sent": len(packet.kept_indices),
+            }
+            if name != "jpeg":
+                images = torch.from_numpy(tile).permute(2, 0, 1)[None].float() / 255
+                with FlopCounterMode(display=False) as counter:
+                    if name == "mae_sc":
+                        transceiver.encoder.forward_infer(images, 1.0, 0, 0.3)
+                    else:
+                        transceiver.encoder.forward_infer(
+                            images, transceiver.effective_delta(delta)
+                        )
+                row["encoder_flops"] = int(counter.get_total_flops())
+            rows[f"{delta:g}"] = row
+        result["codecs"][name] = rows
+    path_sc = result["codecs"]["path_sc"]
+    result["path_sc_flops_ratio_0.5_vs_1.0"] = (
+        path_sc["0.5"]["encoder_flops"] / path_sc["1"]["encoder_flops"]
+    )
+    result["goal_flops_ratio"] = 0.65
+    result["goal_met"] = result["path_sc_flops_ratio_0.5_vs_1.0"] <= 0.65
+    return result

@@ -64,32 +64,9 @@ class DirectPipeline:
     def run_epoch(self, image: np.ndarray) -> EpochResult:
         start = time.perf_counter()
         epoch = self.epoch
-        tiles = self.grid.split(image)
         delta_sent = self.delta.copy()
-        packets, encode, decode = [], [], []
-        assembler = EpochAssembler(self.grid, timeout_s=float("inf"))
-        finished: list[AssembledMap] = []
-        for uav_id, tile in enumerate(tiles):
-            t0 = time.perf_counter()
-            packet = self.codec.encode(tile, float(delta_sent[uav_id]))
-            encode.append((time.perf_counter() - t0) * 1e3)
-            row, col = self.grid.position(uav_id)
-            packet = packet.with_channel(uav_id=uav_id, epoch=epoch, tile_row=row, tile_col=col)
-            received = self.uplink.send(packet)
-            packets.append(received)
-            t1 = time.perf_counter()
-            decoded: DecodedTile = self.codec.decode(received)
-            decode.append((time.perf_counter() - t1) * 1e3)
-            finished += assembler.add(
-                epoch,
-                uav_id,
-                decoded.image if decoded.ok else None,
-                received.delta,
-                received.payload_bits,
-                received.airtime_s,
-                now=0.0,
-            )
-        assembled = finished[-1]
+        sent = send_map(self.codec, self.grid, image, delta_sent, self.uplink, epoch)
+        assembled = sent.assembled
         plan = self.planner.plan(
             epoch,
             assembled.image,
@@ -104,11 +81,55 @@ class DirectPipeline:
         self.epoch += 1
         return EpochResult(
             epoch,
-            packets,
+            sent.packets,
             assembled,
             plan,
             delta_sent,
-            float(np.median(encode)),
-            float(np.median(decode)),
+            float(np.median(sent.encode_ms)),
+            float(np.median(sent.decode_ms)),
             (time.perf_counter() - start) * 1e3,
         )
+
+
+@dataclass
+class SentMap:
+    packets: list[Packet]
+    assembled: AssembledMap
+    encode_ms: list[float]
+    decode_ms: list[float]
+
+
+def send_map(
+    codec: Transceiver,
+    grid: TileGrid,
+    image: np.ndarray,
+    delta: np.ndarray,
+    uplink: Uplink,
+    epoch: int = 0,
+) -> SentMap:
+    """Every UAV encodes its tile at its δ, the uplink carries it, the UGV decodes and
+    stitches: one epoch of the transmission, timed per tile."""
+    assembler = EpochAssembler(grid, timeout_s=float("inf"))
+    packets, encode, decode, finished = [], [], [], []
+    for uav_id, tile in enumerate(grid.split(image)):
+        t0 = time.perf_counter()
+        packet = codec.encode(tile, float(delta[uav_id]))
+        encode.append((time.perf_counter() - t0) * 1e3)
+        row, col = grid.position(uav_id)
+        received = uplink.send(
+            packet.with_channel(uav_id=uav_id, epoch=epoch, tile_row=row, tile_col=col)
+        )
+        packets.append(received)
+        t1 = time.perf_counter()
+        decoded: DecodedTile = codec.decode(received)
+        decode.append((time.perf_counter() - t1) * 1e3)
+        finished += assembler.add(
+            epoch,
+            uav_id,
+            decoded.image if decoded.ok else None,
+            received.delta,
+            received.payload_bits,
+            received.airtime_s,
+            now=0.0,
+        )
+    return SentMap(packets, finished[-1], encode, decode)

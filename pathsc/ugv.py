@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pathsc.allocation import AllocationParams, AllocationResult, MCLBCAllocator
-from pathsc.allocation.perturbation import AnalyticPerturbation, PerturbationModel
+from pathsc.allocation.perturbation import PerturbationModel, default_perturbation
 from pathsc.planning import CostModel, PlannedPath, choose_endpoints, grid_graph, shortest_path
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
@@ -64,7 +64,7 @@ class UgvPlanner:
         self.allocator = MCLBCAllocator(
             grid,
             self.config.cost,
-            perturbation or AnalyticPerturbation(),
+            perturbation or default_perturbation(),
             self.config.allocation,
             seed=self.config.seed,
         )

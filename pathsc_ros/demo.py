@@ -113,61 +113,43 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     apply_ros_environment(domain_id=claim_domain_id(first=60, last=99))
 
-    import rclpy
-    import torch
+    from nav_msgs.msg import Path as PathMsg
     from pathsc_msgs.msg import PlanStats
-    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Image
 
     from pathsc_ros.bags import SYSTEM_TOPICS, Recorder
     from pathsc_ros.conversions import from_msg_array, image_from_msg
-    from pathsc_ros.qos import LATEST
-    from pathsc_ros.system import node_factories
+    from pathsc_ros.system import InProcessSystem
 
-    torch.set_num_threads(1)
     params = system_params(args)
     aerial = generate_map(params.map_size, seed=params.map_seed, preset=params.map_preset)
     model, cell = CostModel(), 10
     tau_original = estimate_traversability(aerial.image, cell)
     costs_original = model.vertex_costs(tau_original)
     blocked = ~model.traversable(tau_original)
+    resolution = cell * 0.25  # the planner's default metres per cell
 
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
-    started = time.monotonic()
-    bar = tqdm(total=params.uavs + 3, desc="starting nodes", leave=False)
-    nodes = []
-    for factory in node_factories(params, context):
-        nodes.append(factory())
-        executor.add_node(nodes[-1])
-        bar.update(1)
-    bar.close()
-    observer = rclpy.create_node("demo_observer", context=context)
-    executor.add_node(observer)
-    stats: list[PlanStats] = []
-    paths: dict[int, np.ndarray] = {}
-    maps: list[np.ndarray] = []
-    observer.create_subscription(PlanStats, "/ugv/plan_stats", stats.append, LATEST)
-    observer.create_subscription(
-        Image, "/ugv/map", lambda m: maps.append(image_from_msg(m)), LATEST
-    )
-    from nav_msgs.msg import Path as PathMsg
-
-    def on_path(msg: PathMsg) -> None:
-        res = cell * 0.25
-        paths[len(paths)] = np.array(
-            [(int(p.pose.position.y / res), int(p.pose.position.x / res)) for p in msg.poses]
+    def cells(msg: PathMsg) -> np.ndarray:
+        return np.array(
+            [
+                (int(p.pose.position.y / resolution), int(p.pose.position.x / resolution))
+                for p in msg.poses
+            ]
         )
 
-    observer.create_subscription(PathMsg, "/ugv/path", on_path, LATEST)
+    started = time.monotonic()
+    print("starting 19 nodes ...", flush=True)
+    system = InProcessSystem(params, "demo_observer")
+    stats = system.collect(PlanStats, "/ugv/plan_stats")
+    paths = system.collect(PathMsg, "/ugv/path", transform=cells)
+    maps = system.collect(Image, "/ugv/map", transform=image_from_msg)
     bag_path = args.out / "demo_bag"
     if bag_path.exists():
         import shutil
 
         shutil.rmtree(bag_path)
     recorder = Recorder(
-        observer,
+        system.observer,
         bag_path,
         {
             t: SYSTEM_TOPICS[t]
@@ -175,49 +157,47 @@ def main(argv: list[str] | None = None) -> int:
         },
     )
     print(
-        f"{len(nodes)} nodes up in {time.monotonic() - started:.1f} s; codec {params.codec}, "
-        f"{params.channel_model} {params.snr_db} dB",
+        f"{len(system.nodes)} nodes up in {time.monotonic() - started:.1f} s; codec "
+        f"{params.codec}, {params.channel_model} {params.snr_db} dB",
         flush=True,
     )
-    header = (
+    print(
         f"{'epoch':>5} {'kb':>8} {'/DeiT':>6} {'W err':>9} {'rel':>6} {'NT':>3} "
         f"{'UGV ms':>7}  δ_k per UAV"
     )
-    print(header)
-    rows = []
-    reference = None
+    rows: list = []
+    reference: list[np.ndarray] = []
     bar = tqdm(total=args.epochs, desc="closed loop", unit="epoch", leave=False)
-    deadline = time.monotonic() + 170.0
-    try:
-        while len(rows) < args.epochs and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-            while len(rows) < len(stats) and len(paths) >= len(stats):
-                s = stats[len(rows)]
-                planned = paths[len(rows)]
-                if reference is None:
-                    start, goal = tuple(planned[0]), tuple(planned[-1])
-                    reference = shortest_path(costs_original, start, goal).vertices
-                comparison = compare_paths(costs_original, blocked, reference, planned)
-                delta = from_msg_array(s.delta, np.float32)
-                rows.append((s, comparison, delta))
-                bar.update(1)
-                bar.clear()
-                print(
-                    f"{s.epoch:>5} {s.data_volume_bits / 1e3:>8.1f} "
-                    f"{s.data_volume_bits / deit_bits(params.grid_n):>6.2f} "
-                    f"{comparison.weight_error:>9.1f} "
-                    f"{comparison.relative_weight_error:>6.3f} "
-                    f"{comparison.non_traversable_traversals:>3} {s.ugv_ms:>7.1f}  "
-                    + " ".join(f"{d:.2f}" for d in delta),
-                    flush=True,
+
+    def report() -> None:
+        while len(rows) < min(len(stats), len(paths)):
+            s, planned = stats[len(rows)], paths[len(rows)]
+            if not reference:
+                reference.append(
+                    shortest_path(costs_original, tuple(planned[0]), tuple(planned[-1])).vertices
                 )
+            comparison = compare_paths(costs_original, blocked, reference[0], planned)
+            delta = from_msg_array(s.delta, np.float32)
+            rows.append((s, comparison, delta))
+            bar.update(1)
+            bar.clear()
+            print(
+                f"{s.epoch:>5} {s.data_volume_bits / 1e3:>8.1f} "
+                f"{s.data_volume_bits / deit_bits(params.grid_n):>6.2f} "
+                f"{comparison.weight_error:>9.1f} {comparison.relative_weight_error:>6.3f} "
+                f"{comparison.non_traversable_traversals:>3} {s.ugv_ms:>7.1f}  "
+                + " ".join(f"{d:.2f}" for d in delta),
+                flush=True,
+            )
+
+    try:
+        system.spin_until(
+            lambda: len(rows) >= args.epochs, timeout_s=170.0, period_s=0.05, on_spin=report
+        )
     finally:
         bar.close()
         recorder.close()
-        for node in [*nodes, observer]:
-            node.destroy_node()
-        executor.shutdown()
-        context.try_shutdown()
+        system.close()
     if not rows:
         print("demo: no epoch was planned in time", file=sys.stderr)
         return 1
@@ -229,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         aerial.image,
         maps[-1] if maps else None,
         tau_received,
-        reference,
+        reference[0],
         paths[len(rows) - 1],
         delta,
         cell,

@@ -88,6 +88,18 @@ class PathScNode(Node):
             self._on_change[name] = on_change
         return value
 
+    def declare_map_geometry(self, get: Callable[[str, object], object]) -> tuple[int, int]:
+        """``grid_n`` (tiles per map side) and ``map_size`` (pixels), as every node needs."""
+        grid_n = int(
+            self.declare("grid_n", get("grid_n", 4), "tiles per map side", in_range(1, 16))
+        )
+        size = int(
+            self.declare(
+                "map_size", get("map_size", 1500), "map side in pixels", in_range(64, 10000)
+            )
+        )
+        return grid_n, size
+
     def _validate(self, parameters: Sequence[rclpy.parameter.Parameter]) -> SetParametersResult:
         for parameter in parameters:
             check = self._checks.get(parameter.name)

@@ -109,3 +109,74 @@ def node_factories(params: SystemParams, context: object | None = None) -> list[
         return lambda: kinds[module](overrides=parameters, namespace=namespace, **extra)
 
     return [factory(module, ns, p) for _, module, ns, p in params.processes()]
+
+
+class InProcessSystem:
+    """Every node of a system on one executor in this process, plus an observer node.
+
+    The runner behind ``--single-process``, the demo, the ROS check and the system benchmark::
+
+        with InProcessSystem(params) as system:
+            stats = system.collect(PlanStats, "/ugv/plan_stats")
+            system.spin_until(lambda: len(stats) >= 3, timeout_s=120)
+    """
+
+    def __init__(self, params: SystemParams, observer_name: str = "observer") -> None:
+        import rclpy
+        import torch
+        from rclpy.executors import SingleThreadedExecutor
+
+        torch.set_num_threads(1)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes: list[Node] = []
+        self.observer = rclpy.create_node(observer_name, context=self.context)
+        self.executor.add_node(self.observer)
+        for factory in node_factories(params, self.context):
+            self.nodes.append(factory())
+            self.executor.add_node(self.nodes[-1])
+
+    def collect(
+        self,
+        msg_type: type,
+        topic: str,
+        qos: object | None = None,
+        transform: Callable | None = None,
+    ) -> list:
+        from pathsc_ros.qos import LATEST
+
+        received: list = []
+        handler = (
+            received.append if transform is None else (lambda msg: received.append(transform(msg)))
+        )
+        self.observer.create_subscription(msg_type, topic, handler, qos or LATEST)
+        return received
+
+    def spin_until(
+        self,
+        condition: Callable[[], bool],
+        timeout_s: float,
+        period_s: float = 0.02,
+        on_spin: Callable[[], None] | None = None,
+    ) -> bool:
+        import time
+
+        deadline = time.monotonic() + timeout_s
+        while not condition() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=period_s)
+            if on_spin is not None:
+                on_spin()
+        return condition()
+
+    def close(self) -> None:
+        for node in [*self.nodes, self.observer]:
+            node.destroy_node()
+        self.executor.shutdown()
+        self.context.try_shutdown()
+
+    def __enter__(self) -> InProcessSystem:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Benchmarks, JSON out: ``scripts/bench.py SUITE --json OUT``.
 
-Suites: planning, allocation. Medians of repeated runs in one process on one core; these
-machines are shared and noisy, so compare ratios measured in one run, not absolute numbers.
+Suites: planning, allocation, codec, system. Medians of repeated runs in one process on
+one core; these machines are shared and noisy, so compare ratios measured in one run.
 """
 
 from __future__ import annotations
@@ -16,7 +16,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pathsc import benchmarks
 
-SUITES = {"planning": benchmarks.planning, "allocation": benchmarks.allocation}
+
+def _system() -> dict:
+    from pathsc_ros.bench_system import system
+
+    return system()
+
+
+SUITES = {
+    "planning": benchmarks.planning,
+    "allocation": benchmarks.allocation,
+    "codec": benchmarks.codec,
+    "system": _system,
+}
 
 
 def main() -> int:

@@ -57,9 +57,7 @@ class UavEncoderNode(PathScNode):
         self.uav_id = int(
             self.declare("uav_id", get("uav_id", 0), "this UAV's index k", in_range(0, 255))
         )
-        self.grid_n = int(
-            self.declare("grid_n", get("grid_n", 4), "tiles per map side", in_range(1, 16))
-        )
+        self.grid_n, map_size = self.declare_map_geometry(get)
         codec = self.declare("codec", get("codec", "path_sc"), "transceiver", one_of(CODECS))
         self.delta = float(
             self.declare("delta", get("delta", 0.5), "initial keep ratio δ_k", in_range(0.0, 1.0))
@@ -74,11 +72,6 @@ class UavEncoderNode(PathScNode):
         map_seed = int(self.declare("map_seed", get("map_seed", 0), "synthetic map seed"))
         preset = self.declare(
             "map_preset", get("map_preset", "rural"), "synthetic preset", one_of(("rural", "urban"))
-        )
-        map_size = int(
-            self.declare(
-                "map_size", get("map_size", 1500), "map side in pixels", in_range(64, 10000)
-            )
         )
         self.pacing = self.declare(
             "pacing", get("pacing", "event"), "epoch pacing", one_of(("event", "rate"))

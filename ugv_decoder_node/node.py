@@ -27,14 +27,7 @@ class UgvDecoderNode(PathScNode):
     def __init__(self, overrides: dict | None = None, **kwargs: object) -> None:
         super().__init__("ugv_decoder", **kwargs)
         get = (overrides or {}).get
-        grid_n = int(
-            self.declare("grid_n", get("grid_n", 4), "tiles per map side", in_range(1, 16))
-        )
-        size = int(
-            self.declare(
-                "map_size", get("map_size", 1500), "map side in pixels", in_range(64, 10000)
-            )
-        )
+        grid_n, size = self.declare_map_geometry(get)
         timeout = float(
             self.declare(
                 "timeout_s",

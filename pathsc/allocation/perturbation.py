@@ -104,3 +104,29 @@ def vertex_cost_variance(
     tau = np.maximum(np.asarray(tau_hat, float), tau_min)
     slope = 2.0 * kappa**2 / tau**3
     return slope**2 * tau_variance
+
+
+SHIPPED_TABLE = Path(__file__).with_name("sigma2_table.json")
+
+
+def default_perturbation() -> PerturbationModel:
+    """The shipped calibration table when there is one, the analytic model otherwise."""
+    if SHIPPED_TABLE.exists():
+        return _TableWithFallback(CalibrationTable.load(SHIPPED_TABLE), AnalyticPerturbation())
+    return AnalyticPerturbation()
+
+
+@dataclass(frozen=True)
+class _TableWithFallback:
+    """The table for the codecs and channels it covers, the analytic model for the rest."""
+
+    table: CalibrationTable
+    fallback: AnalyticPerturbation
+
+    def tau_variance(
+        self, codec: str, delta: np.ndarray, snr_db: float, channel: str
+    ) -> np.ndarray:
+        try:
+            return self.table.tau_variance(codec, delta, snr_db, channel)
+        except KeyError:
+            return self.fallback.tau_variance(codec, delta, snr_db, channel)

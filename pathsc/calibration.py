@@ -1,0 +1,98 @@
+"""Held-out measurements of the transceivers: the σ² table the allocator reads, and the
+quality figures of the model card.
+
+For a codec sent at a uniform δ over a channel, the received map's traversability τ̂ is
+compared cell by cell with the original's τ: ε_u = τ̂_u − τ_u. Var(ε) per (codec, δ, SNR,
+channel) is the perturbation model of Section IV (:class:`CalibrationTable`); the share of
+cells whose traversable/non-traversable class survives, the τ MAE and the PSNR are the model
+card's quality figures.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pathsc.allocation.perturbation import CalibrationTable
+from pathsc.channels import ChannelConfig, DigitalLink
+from pathsc.link import Uplink
+from pathsc.pipeline import send_map
+from pathsc.planning import CostModel
+from pathsc.tiling import TileGrid
+from pathsc.traversability import estimate_traversability
+
+
+@dataclass(frozen=True)
+class Quality:
+    psnr_db: float
+    class_agreement: float  # share of cells with the same traversable/non-traversable class
+    tau_mae: float
+    tau_variance: float  # Var(τ̂ − τ)
+    bits_per_map: float
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
+    return float("inf") if mse == 0 else 10.0 * np.log10(255.0**2 / mse)
+
+
+def measure(
+    codec: object,
+    images: list[np.ndarray],
+    delta: float,
+    channel: str,
+    snr_db: float,
+    seed: int = 0,
+    digital: str = "qpsk",
+) -> Quality:
+    """Send every image at a uniform δ and compare what arrives with the original."""
+    model = CostModel()
+    errors, agreement, psnrs, bits = [], [], [], []
+    for index, image in enumerate(images):
+        grid = TileGrid(image.shape[0], image.shape[1], 4)
+        uplink = Uplink(ChannelConfig(channel, snr_db), DigitalLink(digital), seed + index)
+        sent = send_map(codec, grid, image, np.full(grid.count, delta), uplink)
+        tau = estimate_traversability(image)
+        tau_hat = estimate_traversability(sent.assembled.image)
+        errors.append((tau_hat - tau).ravel())
+        agreement.append(np.mean(model.traversable(tau) == model.traversable(tau_hat)))
+        psnrs.append(psnr(sent.assembled.image, image))
+        bits.append(sent.assembled.data_bits)
+    error = np.concatenate(errors)
+    return Quality(
+        float(np.mean(psnrs)),
+        float(np.mean(agreement)),
+        float(np.mean(np.abs(error))),
+        float(np.var(error)),
+        float(np.mean(bits)),
+    )
+
+
+def calibrate(
+    codecs: dict[str, object],
+    images: list[np.ndarray],
+    deltas: tuple[float, ...],
+    snrs: tuple[float, ...],
+    channels: tuple[str, ...],
+    progress=None,
+) -> tuple[CalibrationTable, dict]:
+    """The σ_τ² table on a δ x SNR grid per codec/channel, and every measurement made."""
+    tables, measured = {}, {}
+    for name, codec in codecs.items():
+        fixed = name != "path_sc"  # DeiT-SC, MAE-SC and JPEG do not depend on δ
+        for channel in channels:
+            grid = np.zeros((len(deltas), len(snrs)))
+            for j, snr in enumerate(snrs):
+                column = None
+                for i, delta in enumerate(deltas):
+                    if fixed and column is not None:
+                        grid[i, j] = column
+                        continue
+                    quality = measure(codec, images, 1.0 if fixed else delta, channel, snr)
+                    measured[f"{name}/{channel}/{delta:g}/{snr:g}"] = quality.__dict__
+                    grid[i, j] = column = quality.tau_variance
+                    if progress:
+                        progress()
+            tables[f"{name}/{'rayleigh' if channel.startswith('rayleigh') else channel}"] = grid
+    return CalibrationTable(np.array(deltas, float), np.array(snrs, float), tables), measured

@@ -1,0 +1,374 @@
+"""The paper's evaluation (Section VI; Figs. 4-6, Table I) as a resumable, parallel sweep.
+
+Per map: the reference path p* on the ORIGINAL map's graph G for each start/goal pair; then
+for every channel, SNR and codec the received map, its graph Ĝ, p̂* and the metrics of
+:mod:`pathsc.metrics`, all weights on G.
+
+Variants: ``path_sc`` runs the MC-LBC loop closed over ``epochs`` epochs (epoch 0 at a uniform
+δ) and reports the last epoch; the ablations re-send that epoch's map at ``uniform`` δ (the
+same mean), ``path_only`` (δ_max on the tiles the previous epoch's p̂* crosses) and
+``oracle`` (the same with p* of the original map); ``deit_sc``, ``mae_sc``, ``jpeg_uncoded``
+(QPSK with bit errors) and ``jpeg_ideal`` (ideal code with outage) are sent once.
+
+Timings (Table I): UGV computation = traversability + graph + Dijkstra (+ allocation for
+Path-SC); end-to-end = the median tile encode (the UAVs encode in parallel) + the airtime of
+all 16 packets on the one shared uplink + the UGV decoding all 16 tiles; total = end-to-end +
+UGV computation.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pathsc.allocation import oracle_delta, path_only_delta, uniform_delta
+from pathsc.channels import ChannelConfig, DigitalLink
+from pathsc.link import Uplink
+from pathsc.metrics import compare_paths
+from pathsc.pipeline import send_map
+from pathsc.planning import CostModel, choose_endpoints, shortest_path
+from pathsc.tiling import TileGrid
+from pathsc.traversability import estimate_traversability
+from pathsc.ugv import PlannerConfig, UgvPlanner
+
+SNRS = (0, 3, 6, 9, 12, 15, 18)
+CHANNELS = ("awgn", "rayleigh_block")
+CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg_uncoded", "jpeg_ideal")
+ABLATIONS = ("path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
+VARIANT_CODEC = {
+    "path_sc": "path_sc",
+    "deit_sc": "deit_sc",
+    "mae_sc": "mae_sc",
+    "jpeg_uncoded": "jpeg",
+    "jpeg_ideal": "jpeg",
+    **{a: "path_sc" for a in ABLATIONS},
+}
+METRICS = (
+    "weight_error",
+    "relative_weight_error",
+    "non_traversable_traversals",
+    "non_traversable_vertices",
+    "exact_match",
+    "mean_deviation_cells",
+    "data_kb",
+    "ugv_ms",
+    "encode_ms",
+    "decode_ms",
+    "airtime_ms",
+    "end_to_end_ms",
+    "total_ms",
+    "mean_delta",
+)
+
+
+@dataclass(frozen=True)
+class MapSpec:
+    """A map of the sweep: synthetic (kind rural/urban, seed) or real (name)."""
+
+    kind: str
+    seed: int = 0
+    name: str = ""
+
+    @property
+    def label(self) -> str:
+        return f"{self.kind}-{self.name or self.seed}"
+
+    def load(self) -> np.ndarray:
+        if self.kind == "real":
+            from pathsc.maps.real import real_map
+
+            return real_map(self.name, size=1500).image
+        from pathsc.maps import generate_map
+
+        return generate_map(1500, seed=self.seed, preset=self.kind).image
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    maps: tuple[MapSpec, ...]
+    snrs: tuple[float, ...] = SNRS
+    channels: tuple[str, ...] = CHANNELS
+    codecs: tuple[str, ...] = CODECS
+    ablations: bool = True
+    pairs: int = 2
+    epochs: int = 3
+    jpeg_quality: int = 50
+    seed: int = 0
+    workers: int = 2
+
+    def task_key(self, spec: MapSpec) -> str:
+        payload = json.dumps({**asdict(self), "maps": [asdict(spec)], "workers": 0}, sort_keys=True)
+        return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+def default_maps() -> tuple[MapSpec, ...]:
+    """Held-out maps: synthetic seeds below the training base, and the held-out real map."""
+    return (
+        *(MapSpec("rural", s) for s in (101, 102, 103, 104)),
+        *(MapSpec("urban", s) for s in (201, 202)),
+        MapSpec("real", name="yell-forest-road"),
+    )
+
+
+def quick_maps() -> tuple[MapSpec, ...]:
+    return (MapSpec("rural", 101), MapSpec("urban", 201))
+
+
+@dataclass
+class _Codecs:
+    """Transceivers loaded once per worker."""
+
+    jpeg_quality: int
+    seed: int
+    cache: dict = field(default_factory=dict)
+
+    def get(self, variant: str):
+        from pathsc.codecs import load_transceiver
+
+        name = VARIANT_CODEC[variant]
+        if name not in self.cache:
+            self.cache[name] = load_transceiver(
+                name, jpeg_quality=self.jpeg_quality, seed=self.seed
+            )
+        return self.cache[name]
+
+
+def evaluate_map(spec: MapSpec, config: SweepConfig) -> list[dict]:
+    """Every run of one map: all channels, SNRs, codecs, pairs and ablations."""
+    import torch
+
+    torch.set_num_threads(1)
+    image = spec.load()
+    grid = TileGrid(image.shape[0], image.shape[1], 4)
+    model = CostModel()
+    tau = estimate_traversability(image, 10)
+    costs, blocked = model.vertex_costs(tau), ~model.traversable(tau)
+    pairs = [
+        choose_endpoints(model.traversable(tau), seed=config.seed + i) for i in range(config.pairs)
+    ]
+    references = [shortest_path(costs, s, g).vertices for s, g in pairs]
+    codecs = _Codecs(config.jpeg_quality, config.seed)
+
+    def send_and_plan(variant, delta, epoch, pair_index, link, digital="qpsk", planner=None):
+        codec = codecs.get(variant)
+        sent = send_map(
+            codec, grid, image, delta, Uplink(link, DigitalLink(digital), config.seed), epoch
+        )
+        start, goal = pairs[pair_index]
+        planner = planner or UgvPlanner(
+            grid, PlannerConfig(start=start, goal=goal, adaptive=False, seed=config.seed)
+        )
+        plan = planner.plan(
+            epoch,
+            sent.assembled.image,
+            sent.assembled.received,
+            sent.assembled.delta,
+            codec.name,
+            link.snr_db,
+            link.model,
+        )
+        return sent, plan
+
+    rows = []
+    for channel in config.channels:
+        for snr in config.snrs:
+            link = ChannelConfig(channel, float(snr))
+            context = dict(map=spec.label, kind=spec.kind, channel=channel, snr_db=float(snr))
+            for variant in config.codecs:
+                if variant == "path_sc":
+                    continue
+                digital = "ideal_code" if variant == "jpeg_ideal" else "qpsk"
+                for pair_index in range(config.pairs):
+                    sent, plan = send_and_plan(variant, np.ones(16), 0, pair_index, link, digital)
+                    rows.append(
+                        _row(
+                            context,
+                            variant,
+                            pair_index,
+                            sent,
+                            plan,
+                            costs,
+                            blocked,
+                            references[pair_index],
+                        )
+                    )
+            if "path_sc" not in config.codecs:
+                continue
+            for pair_index, (start, goal) in enumerate(pairs):
+                planner = UgvPlanner(
+                    grid, PlannerConfig(start=start, goal=goal, adaptive=True, seed=config.seed)
+                )
+                delta = np.full(16, 0.5)
+                known = None  # p̂* the UGV had when it chose the δ of the last epoch
+                for epoch in range(config.epochs):
+                    if epoch == config.epochs - 1 and epoch > 0:
+                        known = plan.path.vertices
+                    sent, plan = send_and_plan(
+                        "path_sc", delta, epoch, pair_index, link, planner=planner
+                    )
+                    delta_used, delta = delta, plan.delta_next
+                rows.append(
+                    _row(
+                        context,
+                        "path_sc",
+                        pair_index,
+                        sent,
+                        plan,
+                        costs,
+                        blocked,
+                        references[pair_index],
+                        delta_used,
+                    )
+                )
+                if not config.ablations:
+                    continue
+                known = plan.path.vertices if known is None else known
+                ablation_deltas = {
+                    "path_sc_uniform": uniform_delta(16, float(np.mean(delta_used))),
+                    "path_sc_path_only": path_only_delta(grid, known, tau.shape),
+                    "path_sc_oracle": oracle_delta(grid, references[pair_index], tau.shape),
+                }
+                for variant, ablation in ablation_deltas.items():
+                    sent_a, plan_a = send_and_plan(
+                        variant, ablation, config.epochs - 1, pair_index, link
+                    )
+                    rows.append(
+                        _row(
+                            context,
+                            variant,
+                            pair_index,
+                            sent_a,
+                            plan_a,
+                            costs,
+                            blocked,
+                            references[pair_index],
+                            ablation,
+                        )
+                    )
+    return rows
+
+
+def _row(context, variant, pair_index, sent, plan, costs, blocked, reference, delta=None):
+    comparison = compare_paths(costs, blocked, reference, plan.path.vertices)
+    airtime_ms = sum(p.airtime_s for p in sent.packets) * 1e3
+    encode_ms = float(np.median(sent.encode_ms))
+    decode_ms = float(np.sum(sent.decode_ms))
+    end_to_end = encode_ms + airtime_ms + decode_ms
+    row = {
+        **context,
+        "codec": variant,
+        "pair": pair_index,
+        **comparison.as_dict(),
+        "data_kb": sent.assembled.data_bits / 1e3,
+        "ugv_ms": plan.ugv_ms,
+        "encode_ms": encode_ms,
+        "decode_ms": decode_ms,
+        "airtime_ms": airtime_ms,
+        "end_to_end_ms": end_to_end,
+        "total_ms": end_to_end + plan.ugv_ms,
+        "mean_delta": float(np.mean(delta))
+        if delta is not None
+        else float(np.nanmean(sent.assembled.delta)),
+        "tiles_lost": int((~sent.assembled.received).sum()),
+    }
+    row["exact_match"] = int(row["exact_match"])
+    return row
+
+
+def run_sweep(config: SweepConfig, out: Path, progress: bool = True) -> list[dict]:
+    """All maps, in a process pool, each map's runs cached under ``out/cache``."""
+    from tqdm import tqdm
+
+    cache = out / "cache"
+    cache.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    todo = []
+    for spec in config.maps:
+        path = cache / f"{spec.label}-{config.task_key(spec)}.json"
+        if path.exists():
+            rows += json.loads(path.read_text())
+        else:
+            todo.append((spec, path))
+    bar = tqdm(
+        total=len(config.maps),
+        initial=len(config.maps) - len(todo),
+        desc="maps",
+        disable=not progress,
+    )
+    if todo:
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+        with ProcessPoolExecutor(max_workers=max(1, config.workers)) as pool:
+            futures = {pool.submit(evaluate_map, spec, config): (spec, path) for spec, path in todo}
+            for future in as_completed(futures):
+                spec, path = futures[future]
+                result = future.result()
+                path.write_text(json.dumps(result))
+                rows += result
+                bar.update(1)
+    bar.close()
+    return rows
+
+
+def mean_ci(values: Iterable[float]) -> dict[str, float]:
+    """Mean and the half-width of a 95 % confidence interval (Student t)."""
+    from scipy import stats
+
+    data = np.asarray([v for v in values if v is not None and math.isfinite(v)], float)
+    if data.size == 0:
+        return {"mean": float("nan"), "ci95": float("nan"), "n": 0}
+    if data.size == 1:
+        return {"mean": float(data[0]), "ci95": 0.0, "n": 1}
+    half = stats.t.ppf(0.975, data.size - 1) * data.std(ddof=1) / np.sqrt(data.size)
+    return {"mean": float(data.mean()), "ci95": float(half), "n": int(data.size)}
+
+
+def summarise(rows: list[dict]) -> dict:
+    groups: dict[tuple, list[dict]] = {}
+    for row in rows:
+        groups.setdefault((row["codec"], row["channel"], row["snr_db"]), []).append(row)
+    summary = {
+        f"{c}/{ch}/{snr:g}": {m: mean_ci(r[m] for r in runs) for m in METRICS}
+        for (c, ch, snr), runs in sorted(groups.items())
+    }
+    table = {}
+    for codec in sorted({r["codec"] for r in rows}):
+        runs = groups.get((codec, "awgn", 12.0), [])
+        if runs:
+            table[codec] = {
+                m: mean_ci(r[m] for r in runs)["mean"]
+                for m in (
+                    "data_kb",
+                    "ugv_ms",
+                    "end_to_end_ms",
+                    "total_ms",
+                    "weight_error",
+                    "non_traversable_traversals",
+                )
+            }
+    urban = {}
+    for subset in ("all", "urban"):
+        for channel in {r["channel"] for r in rows}:
+            for codec in sorted({r["codec"] for r in rows}):
+                values = [
+                    r["weight_error"]
+                    for r in rows
+                    if r["codec"] == codec
+                    and r["channel"] == channel
+                    and (subset == "all" or r["kind"] == "urban")
+                ]
+                if values:
+                    urban[f"{subset}/{channel}/{codec}"] = mean_ci(values)
+    return {
+        "runs": len(rows),
+        "by_condition": summary,
+        "table_i_awgn_12db": table,
+        "fig6_weight_error": urban,
+    }

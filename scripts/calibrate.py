@@ -1,0 +1,154 @@
+#!/usr/bin/env python3
+"""Measure the σ² table and the model card's held-out figures of the shipped codecs.
+
+    scripts/calibrate.py [--maps 2] [--table pathsc/allocation/sigma2_table.json]
+                         [--card docs/model_card.md]
+
+σ²(codec, δ, SNR, channel) = Var(τ̂ − τ) on held-out synthetic maps (seeds 300+, never
+trained on); the model card adds PSNR, traversability class agreement and τ MAE at SNR
+0/6/12/18 dB, AWGN and Rayleigh, on those maps and on the held-out real map.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import torch
+from tqdm import tqdm
+
+from pathsc.allocation.perturbation import SHIPPED_TABLE
+from pathsc.calibration import calibrate, measure
+from pathsc.codecs import load_transceiver
+from pathsc.codecs.checkpoints import CHECKPOINT_DIR, read_checkpoint
+from pathsc.maps import generate_map
+
+ROOT = Path(__file__).resolve().parents[1]
+CARD_SNRS = (0.0, 6.0, 12.0, 18.0)
+CARD_CHANNELS = ("awgn", "rayleigh_block")
+
+
+def held_out_maps(count: int) -> list:
+    presets = ("rural", "urban")
+    return [generate_map(1500, seed=300 + i, preset=presets[i % 2]).image for i in range(count)]
+
+
+def real_held_out() -> list:
+    try:
+        from pathsc.maps.real import real_map
+
+        return [real_map("yell-forest-road", size=1500).image]
+    except Exception as error:
+        print(f"no real held-out map: {error}", file=sys.stderr)
+        return []
+
+
+def model_card(codecs: dict, synthetic: list, real: list) -> str:
+    lines = ["# Model card: Path-SC, DeiT-SC and MAE-SC transceivers", ""]
+    lines += [
+        "**Deviation from the paper.** The paper fine-tunes a pretrained DeiT (12 encoder and 8 "
+        "decoder layers, 12 heads). No pretrained weights can be fetched on these machines, so "
+        "every model here is trained from scratch, smaller, on CPU: see the architecture and "
+        "training rows below.",
+        "",
+        "## Architecture",
+        "",
+        "| | value |",
+        "|---|---|",
+    ]
+    config = codecs["path_sc"].config
+    for key, value in config.as_dict().items():
+        lines.append(f"| {key} | {value} |")
+    lines += [
+        f"| tokens per 375x375 tile | {config.tokens} |",
+        f"| bits per token | {config.symbol_dim} reals x 8 bits = {config.symbol_dim * 8} |",
+        "",
+    ]
+    lines += [
+        "## Training",
+        "",
+        "| codec | steps | wall time (s) | hardware | final MSE |",
+        "|---|---|---|---|---|",
+    ]
+    for name in ("deit_sc", "mae_sc", "path_sc"):
+        meta = read_checkpoint(CHECKPOINT_DIR / f"{name}.pt")["metadata"]
+        final = (meta.get("final_loss") or {}).get("mse", float("nan"))
+        lines.append(
+            f"| {name} | {meta['steps']} | {meta['wall_s']} | {meta['hardware']} | {final:.4f} |"
+        )
+    train = read_checkpoint(CHECKPOINT_DIR / "path_sc.pt")["metadata"]["train_config"]
+    lines += [
+        "",
+        f"Data: {train['maps']} synthetic training maps (seeds 10000+, rural and "
+        f"urban), random 375 px windows with flips and rotations, plus the NEON "
+        f"yell-grassland orthophoto ({train['real_share']:.0%} of samples). SNR uniform "
+        f"in [{train['snr_low']}, {train['snr_high']}] dB, AWGN or Rayleigh block "
+        f"fading with equal odds; Path-SC δ uniform in [{train['delta_low']}, 1]. "
+        "Held out: synthetic seeds 300+ and 101-204 (evaluation), the NEON "
+        "yell-forest-road image and the 400 px crops.",
+        "",
+    ]
+    for title, images in (
+        ("Held-out synthetic maps", synthetic),
+        ("Held-out real map (NEON yell-forest-road)", real),
+    ):
+        if not images:
+            lines += [f"## {title}", "", "not measured (no registry access)", ""]
+            continue
+        lines += [
+            f"## {title}",
+            "",
+            "Class agreement: share of grid cells whose "
+            "traversable/non-traversable class under the default estimator matches the "
+            "original's. Path-SC at δ = 0.5.",
+            "",
+            "| codec | channel | SNR (dB) | PSNR (dB) | class agreement | τ MAE | kb/map |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for name in ("deit_sc", "path_sc", "mae_sc"):
+            for channel in CARD_CHANNELS:
+                for snr in CARD_SNRS:
+                    q = measure(codecs[name], images, 0.5, channel, snr)
+                    lines.append(
+                        f"| {name} | {channel} | {snr:g} | {q.psnr_db:.2f} | "
+                        f"{q.class_agreement:.4f} | {q.tau_mae:.4f} | "
+                        f"{q.bits_per_map / 1e3:.1f} |"
+                    )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--maps", type=int, default=2)
+    parser.add_argument("--table", type=Path, default=SHIPPED_TABLE)
+    parser.add_argument("--card", type=Path, default=ROOT / "docs" / "model_card.md")
+    parser.add_argument("--skip-card", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(2)
+    codecs = {name: load_transceiver(name) for name in ("path_sc", "deit_sc", "mae_sc")}
+    images = held_out_maps(args.maps)
+    deltas, snrs, channels = (
+        (0.1, 0.3, 0.5, 0.7, 1.0),
+        (0.0, 6.0, 12.0, 18.0),
+        ("awgn", "rayleigh_block"),
+    )
+    bar = tqdm(total=len(snrs) * len(channels) * (len(deltas) + 2), desc="calibration")
+    table, measured = calibrate(codecs, images, deltas, snrs, channels, progress=bar.update)
+    bar.close()
+    table.save(args.table)
+    args.table.with_suffix(".measurements.json").write_text(json.dumps(measured, indent=1))
+    print(f"σ² table: {args.table}")
+    if not args.skip_card:
+        args.card.parent.mkdir(parents=True, exist_ok=True)
+        args.card.write_text(model_card(codecs, images, real_held_out()))
+        print(f"model card: {args.card}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

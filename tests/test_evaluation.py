@@ -1,0 +1,142 @@
+"""The evaluation: --quick end to end, its schema and invariants, and one run recomputed."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pathsc.codecs.checkpoints import CHECKPOINT_DIR
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.skipif(
+    not (CHECKPOINT_DIR / "path_sc.pt").exists(), reason="no shipped checkpoints"
+)
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval")
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--quick", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    with (out / "runs.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    return out, rows, json.loads((out / "summary.json").read_text())
+
+
+def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
+    out, rows, summary = quick
+    for name in (
+        "fig4_weight_error.png",
+        "fig5_non_traversable.png",
+        "fig6_urban.png",
+        "ablation_allocators.png",
+        "table_i.md",
+        "summary.json",
+        "runs.csv",
+    ):
+        assert (out / name).stat().st_size > 0, name
+    codecs = {r["codec"] for r in rows}
+    assert codecs == {
+        "path_sc",
+        "deit_sc",
+        "mae_sc",
+        "jpeg_uncoded",
+        "jpeg_ideal",
+        "path_sc_uniform",
+        "path_sc_path_only",
+        "path_sc_oracle",
+    }
+    assert {r["channel"] for r in rows} == {"awgn", "rayleigh_block"}
+    assert {float(r["snr_db"]) for r in rows} == {0.0, 12.0}
+    key = "path_sc/awgn/12"
+    assert set(summary["by_condition"][key]) >= {
+        "weight_error",
+        "data_kb",
+        "ugv_ms",
+        "total_ms",
+        "non_traversable_traversals",
+    }
+    assert {"mean", "ci95", "n"} == set(summary["by_condition"][key]["weight_error"])
+    table = summary["table_i_awgn_12db"]
+    assert set(table) == codecs
+    assert "| DeiT-SC |" in (out / "table_i.md").read_text()
+
+
+def test_quick_sweep_invariants(quick):
+    _, rows, summary = quick
+    for row in rows:
+        assert float(row["weight_error"]) >= 0.0
+        assert float(row["data_kb"]) > 0 and float(row["total_ms"]) >= float(row["ugv_ms"])
+    table = summary["table_i_awgn_12db"]
+    assert table["mae_sc"]["data_kb"] < table["path_sc"]["data_kb"] < table["deit_sc"]["data_kb"]
+    # Errors fall as SNR rises, on average over codecs and channels.
+    by_snr = {
+        snr: np.mean([float(r["weight_error"]) for r in rows if float(r["snr_db"]) == snr])
+        for snr in (0.0, 12.0)
+    }
+    assert by_snr[12.0] <= by_snr[0.0]
+
+
+def test_an_ideal_channel_at_full_delta_gives_deit_sc_a_near_zero_error():
+    from pathsc.evaluation import MapSpec, SweepConfig, evaluate_map
+
+    config = SweepConfig(
+        maps=(MapSpec("rural", 101),),
+        snrs=(60.0,),
+        channels=("ideal",),
+        codecs=("deit_sc",),
+        ablations=False,
+        pairs=1,
+        epochs=1,
+    )
+    (row,) = evaluate_map(config.maps[0], config)
+    assert row["relative_weight_error"] < 0.05
+    assert row["non_traversable_traversals"] == 0
+
+
+def test_one_run_recomputed_directly():
+    from pathsc.channels import ChannelConfig, DigitalLink
+    from pathsc.codecs import load_transceiver
+    from pathsc.evaluation import MapSpec, SweepConfig, evaluate_map
+    from pathsc.link import Uplink
+    from pathsc.metrics import compare_paths
+    from pathsc.pipeline import send_map
+    from pathsc.planning import CostModel, choose_endpoints, shortest_path
+    from pathsc.tiling import TileGrid
+    from pathsc.traversability import estimate_traversability
+
+    spec = MapSpec("urban", 201)
+    config = SweepConfig(
+        maps=(spec,), snrs=(6.0,), channels=("awgn",), codecs=("mae_sc",), ablations=False, pairs=1
+    )
+    (row,) = evaluate_map(spec, config)
+    image = spec.load()
+    model = CostModel()
+    tau = estimate_traversability(image)
+    costs = model.vertex_costs(tau)
+    start, goal = choose_endpoints(model.traversable(tau), seed=0)
+    reference = shortest_path(costs, start, goal).vertices
+    sent = send_map(
+        load_transceiver("mae_sc"),
+        TileGrid(1500, 1500),
+        image,
+        np.ones(16),
+        Uplink(ChannelConfig("awgn", 6.0), DigitalLink("qpsk"), 0),
+    )
+    received_costs = model.vertex_costs(estimate_traversability(sent.assembled.image))
+    planned = shortest_path(received_costs, start, goal).vertices
+    expected = compare_paths(costs, ~model.traversable(tau), reference, planned)
+    assert row["weight_error"] == pytest.approx(expected.weight_error)
+    assert row["non_traversable_traversals"] == expected.non_traversable_traversals
+    assert row["data_kb"] == pytest.approx(sent.assembled.data_bits / 1e3)
