@@ -10,7 +10,7 @@ card's quality figures.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -90,7 +90,7 @@ def calibrate(
                         grid[i, j] = column
                         continue
                     quality = measure(codec, images, 1.0 if fixed else delta, channel, snr)
-                    measured[f"{name}/{channel}/{delta:g}/{snr:g}"] = quality.__dict__
+                    measured[f"{name}/{channel}/{delta:g}/{snr:g}"] = asdict(quality)
                     grid[i, j] = column = quality.tau_variance
                     if progress:
                         progress()

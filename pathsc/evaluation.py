@@ -100,7 +100,7 @@ class SweepConfig:
     ablations: bool = True
     pairs: int = 2
     epochs: int = 3
-    jpeg_quality: int = 50
+    jpeg_quality: int = 30  # ≈ 1.2 Mbit per map, the paper's JPEG data volume
     seed: int = 0
     workers: int = 2
 

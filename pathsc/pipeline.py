@@ -7,7 +7,7 @@ reference they are checked against, the evaluation's engine and the benchmark's 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -56,7 +56,7 @@ class DirectPipeline:
         self.uplink = Uplink(self.config.channel, self.config.digital, self.config.seed)
         planner = self.config.planner
         if planner.adaptive and self.config.codec != "path_sc":
-            planner = PlannerConfig(**{**planner.__dict__, "adaptive": False})
+            planner = replace(planner, adaptive=False)
         self.planner = UgvPlanner(self.grid, planner)
         self.delta = np.full(self.grid.count, self.config.initial_delta)
         self.epoch = 0

@@ -236,6 +236,7 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     )
     assert channel.drops.counts["malformed_packet"] == 3
     assert channel.drops.counts["uav_id_mismatch"] == 1
+    assert decoder.drops.counts["unknown_uav"] == 1
     assert uav.drops.counts["bad_image"] == 2 and uav.drops.counts["wrong_tile_size"] == 1
     # The pipeline still works: a good tile for UAV 1, then the rest of epoch 0 directly.
     images.publish(image_to_msg(tiles[1], epoch_frame_id(0)))

@@ -97,7 +97,7 @@ class UavEncoderNode(PathScNode):
         )
         seed = int(self.declare("seed", get("seed", 0), "random seed (MAE-SC masks)"))
         quality = int(
-            self.declare("jpeg_quality", get("jpeg_quality", 75), "JPEG quality", in_range(1, 100))
+            self.declare("jpeg_quality", get("jpeg_quality", 30), "JPEG quality", in_range(1, 100))
         )
         if self.uav_id >= self.grid_n**2:
             raise ValueError(f"uav_id {self.uav_id} outside a {self.grid_n}x{self.grid_n} grid")

@@ -57,9 +57,10 @@ class UgvDecoderNode(PathScNode):
         try:
             packet = packet_from_msg(msg)
             packet.validate()
-            if (packet.tile_height, packet.tile_width) != self.grid.tile_shape(
-                min(packet.uav_id, self.grid.count - 1)
-            ):
+            if packet.uav_id >= self.grid.count:
+                self.drops.drop("unknown_uav", f"uav_id {packet.uav_id}")
+                return
+            if (packet.tile_height, packet.tile_width) != self.grid.tile_shape(packet.uav_id):
                 raise ValueError(
                     f"tile {packet.tile_height}x{packet.tile_width} does not fit "
                     f"UAV {packet.uav_id}'s place in the map"

@@ -8,6 +8,7 @@ Publishes ``/ugv/traversability`` (nav_msgs/OccupancyGrid: 100·(1 − τ), −1
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -129,9 +130,7 @@ class UgvPlannerNode(PathScNode):
         delta = np.where(received, delta, np.nan)
         adaptive = msg.codec == "path_sc"
         if self.planner.config.adaptive != adaptive:
-            self.planner.config = PlannerConfig(
-                **{**self.planner.config.__dict__, "adaptive": adaptive}
-            )
+            self.planner.config = replace(self.planner.config, adaptive=adaptive)
         result = self.planner.plan(
             int(msg.epoch),
             image,

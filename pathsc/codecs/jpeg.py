@@ -15,7 +15,7 @@ from pathsc.codecs.base import DecodedTile, Packet, grey_tile
 class JpegTransceiver:
     name = "jpeg"
 
-    def __init__(self, quality: int = 75) -> None:
+    def __init__(self, quality: int = 30) -> None:
         if not 1 <= quality <= 100:
             raise ValueError(f"JPEG quality must be in [1, 100], got {quality}")
         self.quality = quality

@@ -8,7 +8,7 @@ from pathsc.codecs.base import CODECS, Transceiver
 
 
 def load_transceiver(
-    name: str, checkpoint: str | Path | None = None, jpeg_quality: int = 75, seed: int = 0
+    name: str, checkpoint: str | Path | None = None, jpeg_quality: int = 30, seed: int = 0
 ) -> Transceiver:
     """``path_sc``, ``deit_sc`` and ``mae_sc`` load their shipped checkpoint by default."""
     if name == "jpeg":
