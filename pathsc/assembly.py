@@ -97,7 +97,7 @@ class EpochAssembler:
         delta = np.array([pending.delta.get(k, np.nan) for k in range(self.grid.count)])
         return AssembledMap(
             epoch,
-            self.grid.stitch(tiles),
+            self.grid.stitch(tiles, channels=3),
             received,
             delta,
             pending.bits,

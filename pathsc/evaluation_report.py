@@ -36,7 +36,7 @@ def write_outputs(rows: list[dict], out: Path, title: str) -> dict:
     figures = {
         "fig4_weight_error.png": _versus_snr(rows, "weight_error", "total weight error", MAIN),
         "fig5_non_traversable.png": _versus_snr(
-            rows, "non_traversable_traversals", "non-traversable traversals", MAIN
+            rows, "non_traversable_traversals", "non-traversable traversals", MAIN, log=False
         ),
         "fig6_urban.png": _urban(rows),
         "ablation_allocators.png": _versus_snr(
@@ -60,7 +60,7 @@ def _plt():
     return plt
 
 
-def _versus_snr(rows, metric, ylabel, codecs):
+def _versus_snr(rows, metric, ylabel, codecs, log=True):
     plt = _plt()
     channels = sorted({r["channel"] for r in rows})
     present = [c for c in codecs if any(r["codec"] == c for r in rows)]
@@ -78,10 +78,15 @@ def _versus_snr(rows, metric, ylabel, codecs):
                 )
                 for s in snrs
             ]
+            means = np.array([s["mean"] for s in stats])
+            half = np.array([s["ci95"] for s in stats])
+            # Log axis: the lower whisker stops above zero (the 95 % CI of a heavy-tailed mean
+            # can reach below it; summary.json holds the exact intervals).
+            lower = np.minimum(half, 0.9 * means) if log else half
             axis.errorbar(
                 snrs,
-                [s["mean"] for s in stats],
-                yerr=[s["ci95"] for s in stats],
+                np.maximum(means, 1e-2) if log else means,
+                yerr=[lower, half],
                 marker="o",
                 capsize=3,
                 label=LABELS[codec],
@@ -89,7 +94,8 @@ def _versus_snr(rows, metric, ylabel, codecs):
         axis.set_xlabel("SNR (dB)")
         axis.set_ylabel(ylabel)
         axis.set_title(CHANNEL_NAMES.get(channel, channel))
-        axis.set_yscale("symlog", linthresh=10)
+        if log:
+            axis.set_yscale("log")
         axis.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
     figure.tight_layout()
@@ -116,11 +122,13 @@ def _urban(rows):
                 )
                 for c in present
             ]
+            means = np.array([s["mean"] for s in stats])
+            half = np.array([s["ci95"] for s in stats])
             axis.bar(
                 positions + slot * width,
-                [s["mean"] for s in stats],
+                np.maximum(means, 1e-2),
                 width,
-                yerr=[s["ci95"] for s in stats],
+                yerr=[np.minimum(half, 0.9 * means), half],
                 capsize=2,
                 label=f"{CHANNEL_NAMES.get(channel, channel)}, "
                 f"{'all maps' if subset == 'all' else 'urban subset'}",
@@ -128,7 +136,7 @@ def _urban(rows):
             slot += 1
     axis.set_xticks(positions + width * (slot - 1) / 2, [LABELS[c] for c in present], fontsize=8)
     axis.set_ylabel("total weight error (mean over SNRs)")
-    axis.set_yscale("symlog", linthresh=10)
+    axis.set_yscale("log")
     axis.legend(fontsize=8)
     figure.tight_layout()
     return figure

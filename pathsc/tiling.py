@@ -60,12 +60,19 @@ class TileGrid:
             raise ValueError(f"image {image.shape[:2]} is not {self.height}x{self.width}")
         return [np.ascontiguousarray(image[self.bounds(k)]) for k in range(self.count)]
 
-    def stitch(self, tiles: list[np.ndarray | None], fill: int = 128) -> np.ndarray:
-        """The map from its tiles; a missing tile (None) is filled with ``fill``."""
+    def stitch(
+        self, tiles: list[np.ndarray | None], fill: int = 128, channels: int | None = None
+    ) -> np.ndarray:
+        """The map from its tiles; a missing tile (None) is filled with ``fill``.
+
+        ``channels`` fixes the output's channel count, which matters when no tile arrived.
+        """
         if len(tiles) != self.count:
             raise ValueError(f"expected {self.count} tiles, got {len(tiles)}")
         sample = next((t for t in tiles if t is not None), None)
         extra = () if sample is None else sample.shape[2:]
+        if channels is not None:
+            extra = (channels,)
         dtype = np.uint8 if sample is None else sample.dtype
         out = np.full((self.height, self.width, *extra), fill, dtype=dtype)
         for k, tile in enumerate(tiles):

@@ -161,6 +161,7 @@ class Trainer:
             parameters, lr=config.lr, weight_decay=config.weight_decay
         )
         self.step = 0
+        self.wall_s = 0.0  # training time over all sessions, resumptions included
         self.history: list[dict] = []
         self.rng = torch.Generator().manual_seed(config.seed + 1)
 
@@ -267,6 +268,7 @@ class Trainer:
                 "optimiser": self.optimiser.state_dict(),
                 "history": self.history,
                 "rng": self.rng.get_state(),
+                "wall_s": self.wall_s,
                 "config": asdict(self.config),
             },
             self.state_path,
@@ -282,6 +284,7 @@ class Trainer:
         self.decoder.load_state_dict(state["decoder"])
         self.optimiser.load_state_dict(state["optimiser"])
         self.history, self.step = state["history"], state["step"]
+        self.wall_s = state.get("wall_s", 0.0)
         self.rng.set_state(state["rng"])
         return True
 
@@ -313,6 +316,7 @@ def run_training(
         config.maps, trainer.model_config.tile, config.seed + trainer.step, config.real_share
     )
     start = time.perf_counter()
+    spent_before = trainer.wall_s
     bar = tqdm(
         total=config.steps,
         initial=trainer.step,
@@ -325,10 +329,11 @@ def run_training(
         trainer.history.append({"step": trainer.step, **parts})
         bar.set_postfix({k: f"{v:.4f}" for k, v in parts.items() if k in ("loss", "mse", "keep")})
         bar.update(1)
+        trainer.wall_s = spent_before + time.perf_counter() - start
         if trainer.step % config.checkpoint_every == 0 or trainer.step == config.steps:
             trainer.save_state()
     bar.close()
-    wall = time.perf_counter() - start
+    wall = trainer.wall_s
     hardware = (
         torch.cuda.get_device_name()
         if config.device.startswith("cuda")

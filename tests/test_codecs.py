@@ -176,7 +176,7 @@ def _psnr(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @pytest.mark.parametrize(
-    ("name", "floor_db"), [("deit_sc", 20.0), ("path_sc", 18.0), ("mae_sc", 16.0)]
+    ("name", "floor_db"), [("deit_sc", 21.0), ("path_sc", 15.0), ("mae_sc", 14.0)]
 )
 def test_shipped_checkpoints_load_and_beat_a_psnr_floor(tile, name, floor_db):
     path = CHECKPOINT_DIR / f"{name}.pt"

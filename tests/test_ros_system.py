@@ -323,11 +323,16 @@ def test_run_system_multi_process_runs_and_cleans_up():
         ["pgrep", "-f", "uav_encoder_node --ros-args"], capture_output=True, text=True
     )
     assert leftovers.stdout.strip() == ""
-    after = {p.name for p in Path("/dev/shm").glob("*fastrtps*")}
-    assert not any(
-        name.startswith("fastrtps_") and not name.startswith("fastrtps_port")
-        for name in after - before
-    )
+    # Files other tests' live participants hold are theirs; nothing of ours may be left over.
+    from pathsc_ros.launcher import shm_files_in_use
+
+    in_use = shm_files_in_use()
+    leftover = [
+        p
+        for p in Path("/dev/shm").glob("fastrtps_*")
+        if p.name not in before and str(p) not in in_use and "port" not in p.name
+    ]
+    assert leftover == []
 
 
 def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path):

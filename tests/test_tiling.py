@@ -50,3 +50,9 @@ def test_cell_owners_follow_the_tiles():
     assert owners[149, 149] == 15 and owners[40, 80] == 1 * 4 + 2
     counts = np.bincount(owners.ravel(), minlength=16)
     assert counts.sum() == 150 * 150 and counts.min() >= 37 * 37
+
+
+def test_a_map_with_no_tile_at_all_is_still_rgb():
+    grid = TileGrid(40, 40, 2)
+    stitched = grid.stitch([None] * 4, channels=3)
+    assert stitched.shape == (40, 40, 3) and np.all(stitched == 128)

@@ -150,6 +150,8 @@ class UavEncoderNode(PathScNode):
             delta = min(1.0, max(0.0, delta))
         self.pending_delta = delta
         self.command_epoch = max(self.command_epoch, int(msg.epoch))
+        if self.map_source != "topic" and self.pacing == "event":
+            self.on_tick()  # the command is the event: capture now, not at the next tick
 
     def on_image(self, msg: Image) -> None:
         try:

@@ -37,11 +37,17 @@ def _bound_udp_ports(inodes: set[int]) -> list[int]:
 
 
 def main() -> None:
-    shm = Path("/dev/shm")
-    before = set(shm.iterdir())
     rclpy.init()
     node = rclpy.create_node("dds_probe")
-    segments = [p.stat().st_size for p in set(shm.iterdir()) - before if "fastrtps" in p.name]
+    # Only the segments this process maps: other DDS processes may create theirs meanwhile.
+    mapped = {
+        line.split()[-1]
+        for line in Path("/proc/self/maps").read_text().splitlines()
+        if "/dev/shm/fastrtps_" in line
+    }
+    segments = [
+        Path(p).stat().st_size for p in mapped if Path(p).exists() and "port" not in Path(p).name
+    ]
     report = {
         "udp_ports": _bound_udp_ports(_socket_inodes()),
         "shm_segment_bytes": sorted(segments),
