@@ -51,6 +51,9 @@ class UavEncoderNode(PathScNode):
         self, uav_id: int | None = None, overrides: dict | None = None, **kwargs: object
     ) -> None:
         parameter_overrides = kwargs.pop("parameter_overrides", [])
+        # Every parameter is read-only: no parameter services, which keeps 16 UAVs on one
+        # executor from multiplying the entities each spin has to wait on.
+        kwargs.setdefault("start_parameter_services", False)
         super().__init__("uav_encoder", parameter_overrides=parameter_overrides, **kwargs)
         defaults = {"uav_id": 0 if uav_id is None else uav_id, **(overrides or {})}
         get = defaults.get
