@@ -96,6 +96,8 @@ def draw(
             va="center",
             color="w" if value < 0.6 else "k",
         )
+    axes[1][2].set_xticks(range(n), [f"col {c}" for c in range(n)])
+    axes[1][2].set_yticks(range(n), [f"row {r}" for r in range(n)])
     axes[1][2].set_title("δ_k per UAV (next epoch)")
     figure.colorbar(heat, ax=axes[1][2], fraction=0.046)
     figure.suptitle(title)
