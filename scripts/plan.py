@@ -14,8 +14,7 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
+import _bootstrap  # noqa: F401  (re-execs with the project venv)
 import numpy as np
 
 from pathsc.planning import CostModel, shortest_path

@@ -16,8 +16,7 @@ import sys
 from dataclasses import fields
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
+import _bootstrap  # noqa: F401  (re-execs with the project venv)
 import torch
 
 from pathsc.codecs.checkpoints import CHECKPOINT_DIR
