@@ -7,7 +7,7 @@ differ by at most one pixel, and split and stitch stay exact inverses.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -84,9 +84,19 @@ class TileGrid:
         return out
 
     def cell_owners(self, grid_rows: int, grid_cols: int) -> np.ndarray:
-        """For a traversability grid over this map: the UAV whose tile holds each cell's centre."""
-        centre_r = (np.arange(grid_rows) + 0.5) * self.height / grid_rows
-        centre_c = (np.arange(grid_cols) + 0.5) * self.width / grid_cols
-        tile_r = np.searchsorted(self.row_edges, centre_r, side="right") - 1
-        tile_c = np.searchsorted(self.col_edges, centre_c, side="right") - 1
-        return (tile_r[:, None] * self.n + tile_c[None, :]).astype(np.int32)
+        """For a traversability grid over this map: the UAV whose tile holds each cell's centre.
+
+        Cached (read-only): the planner, the allocator and the planner node ask every epoch.
+        """
+        return _cell_owners(self, grid_rows, grid_cols)
+
+
+@lru_cache(maxsize=16)
+def _cell_owners(grid: TileGrid, grid_rows: int, grid_cols: int) -> np.ndarray:
+    centre_r = (np.arange(grid_rows) + 0.5) * grid.height / grid_rows
+    centre_c = (np.arange(grid_cols) + 0.5) * grid.width / grid_cols
+    tile_r = np.searchsorted(grid.row_edges, centre_r, side="right") - 1
+    tile_c = np.searchsorted(grid.col_edges, centre_c, side="right") - 1
+    owners = (tile_r[:, None] * grid.n + tile_c[None, :]).astype(np.int32)
+    owners.setflags(write=False)
+    return owners

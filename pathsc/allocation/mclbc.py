@@ -101,7 +101,6 @@ class MCLBCAllocator:
         self._rng = np.random.default_rng(self.seed)
         self._psi_offline: np.ndarray | None = None
         self._previous_tau: np.ndarray | None = None
-        self._owner_cache: tuple[tuple[int, int], np.ndarray] | None = None
 
     def reseed(self, seed: int | list[int]) -> None:
         """Restart the sampler's random stream, e.g. per epoch, for order-free reproducibility."""
@@ -179,7 +178,7 @@ class MCLBCAllocator:
                 f"delta must have one value per UAV ({self.tiles.count}), got shape {delta.shape}"
             )
         costs = self.cost_model.vertex_costs(tau)
-        owners = self._owners(tau.shape)
+        owners = self.tiles.cell_owners(*tau.shape)
         tau_variance = self.perturbation.tau_variance(codec, delta, snr_db, channel)[owners]
         variance = vertex_cost_variance(
             tau, tau_variance, self.cost_model.kappa, self.cost_model.tau_min
@@ -191,11 +190,6 @@ class MCLBCAllocator:
         ):
             raise ValueError("the given shortest path does not join start and goal")
         return _Epoch(costs, variance, owners, optimal, start, goal)
-
-    def _owners(self, shape: tuple[int, int]) -> np.ndarray:
-        if self._owner_cache is None or self._owner_cache[0] != shape:
-            self._owner_cache = (shape, self.tiles.cell_owners(*shape))
-        return self._owner_cache[1]
 
     def _sample(self, context: _Epoch, region: Region) -> SampledPaths:
         p = self.params
