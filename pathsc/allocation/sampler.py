@@ -147,11 +147,14 @@ def sample_paths(
     count_nonzero = np.count_nonzero
     # Compact state of the walks still going: which walk, where it stands, its table row,
     # and how many draws in a row it had rejected. Each step's moves are appended to
-    # ``moves`` and scattered into the paths once at the end: the loop body is the hot path.
+    # ``moves`` and put in order once at the end: the loop body is the hot path, and a
+    # rejected draw costs it one ``where`` (the walk "moves" to where it stands; such
+    # repeats are removed at the end, as a self-avoiding walk never repeats a vertex).
     active = np.arange(n_paths)
     here = np.full(n_paths, source, dtype=np.int64)
     base = active * n_local
     rejected = np.zeros(n_paths, dtype=np.int32)
+    any_rejected = False
     moves: list[tuple[np.ndarray, np.ndarray]] = []
     for step in range(max_steps):
         if active.size == 0:
@@ -162,37 +165,37 @@ def sample_paths(
         nxt = flat_neighbours.take(choice)
         slot = base + nxt
         clash = visited.take(slot)
+        dead = None
         if count_nonzero(clash):
             # Rejection sampling: a walk that drew a visited vertex stays put and draws again
             # at the next step, which samples exactly from eq. (16) renormalised over the
-            # unvisited neighbours. After repeated rejections the walk is redrawn exactly
-            # (or found to be at a dead end), so no walk stalls for long.
-            rejected = np.where(clash, rejected + 1, 0)
-            stubborn = np.flatnonzero(rejected >= _REJECTIONS_BEFORE_REDRAW)
-            dead = None
-            if stubborn.size:
-                redrawn, stuck = _redraw(
+            # unvisited neighbours. Walks with repeated rejections in a row are redrawn
+            # exactly (or found at a dead end) every few steps, together, so that no walk
+            # stalls for long and the redraws cost few calls.
+            nxt = np.where(clash, here, nxt)
+            rejected += 1
+            rejected *= clash
+            any_rejected = True
+            if step % _REDRAW_EVERY == 0 and rejected.max() >= _REJECTIONS_BEFORE_REDRAW:
+                stubborn = np.flatnonzero(rejected >= _REJECTIONS_BEFORE_REDRAW)
+                nxt[stubborn], stuck = _redraw(
                     here[stubborn], base[stubborn], q, neighbours, visited, rng
                 )
-                nxt[stubborn] = redrawn
-                clash[stubborn] = stuck
+                visited[base[stubborn] + nxt[stubborn]] = True
                 rejected[stubborn] = 0
                 if stuck.any():
                     dead = np.zeros(active.size, dtype=bool)
                     dead[stubborn[stuck]] = True
-            moved = ~clash
-            nxt = np.where(clash, here, nxt)
-            moves.append((active[moved], nxt[moved]))
-            visited[base + nxt] = True
-            done = moved & (nxt == target)
-            here = nxt
-            if dead is not None:
-                done |= dead  # leaves the active set without arriving
-        else:
-            visited[slot] = True
-            moves.append((active, nxt))
-            here = nxt
-            done = nxt == target
+        elif any_rejected:
+            rejected[:] = 0
+            any_rejected = False
+        # A rejected walk's slot is a vertex it visited already: marking it again is harmless.
+        visited[slot] = True
+        moves.append((active, nxt))
+        here = nxt
+        done = nxt == target
+        if dead is not None:
+            done |= dead  # leaves the active set without arriving
         if count_nonzero(done):
             arrived[active[done & (here == target)]] = True
             keep = ~done
@@ -203,8 +206,18 @@ def sample_paths(
     vertex_of = np.concatenate([m[1] for m in moves]) if moves else np.zeros(0, np.int64)
     on_complete = arrived[walk_of]
     walk_of, vertex_of = walk_of[on_complete], vertex_of[on_complete]
-    order = np.argsort(walk_of, kind="stable")
+    # (numpy's stable sort is a radix sort for 16-bit keys: several times faster here)
+    keys = walk_of.astype(np.uint16) if n_paths <= np.iinfo(np.uint16).max + 1 else walk_of
+    order = np.argsort(keys, kind="stable")
     walk_of, vertex_of = walk_of[order], vertex_of[order]
+    # Drop the repeats left by rejected draws: a move to the vertex the walk stood on.
+    previous = np.empty_like(vertex_of)
+    previous[1:] = vertex_of[:-1]
+    first_move = np.ones(len(walk_of), dtype=bool)
+    first_move[1:] = walk_of[1:] != walk_of[:-1]
+    previous[first_move] = source
+    real_move = vertex_of != previous
+    walk_of, vertex_of = walk_of[real_move], vertex_of[real_move]
     complete = np.flatnonzero(arrived)
     lengths = np.bincount(walk_of, minlength=n_paths)[complete] + 1  # + the start vertex
     offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
@@ -216,16 +229,18 @@ def sample_paths(
     return SampledPaths(region.vertices[local_paths], offsets, n_paths)
 
 
-_REJECTIONS_BEFORE_REDRAW = 3
+_REJECTIONS_BEFORE_REDRAW = 2
+_REDRAW_EVERY = 4  # steps
 
 
 def _redraw(here, bases, q, neighbours, visited, rng):
     """Draw exactly among each walk's unvisited neighbours; (next vertex, at a dead end)."""
     options = neighbours[here].astype(np.int64)
-    taken = visited[np.maximum(bases[:, None] + options, 0)]
-    weights = np.where((options >= 0) & ~taken, q[here], 0.0)
-    totals = weights.sum(axis=1)
+    # An off-grid option (−1) reads some other slot of the table; ``options >= 0`` masks it.
+    free = (options >= 0) & ~visited[bases[:, None] + options]
+    cumulative = np.cumsum(q[here] * free, axis=1)
+    totals = cumulative[:, -1]
     dead = totals <= 0
     draw = rng.random(len(here)) * totals
-    choice = np.argmax(np.cumsum(weights, axis=1) > draw[:, None], axis=1)
+    choice = (cumulative > draw[:, None]).argmax(axis=1)
     return np.where(dead, here, options[np.arange(len(here)), choice]), dead
