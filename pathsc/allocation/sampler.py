@@ -145,16 +145,14 @@ def sample_paths(
     draws = rng.random((max_steps, n_paths), dtype=np.float32)
     flat_neighbours = neighbours.ravel().astype(np.int64)
     count_nonzero = np.count_nonzero
-    # Compact state of the walks still going: which walk, where it stands, its table row,
-    # and how many draws in a row it had rejected. Each step's moves are appended to
+    # Compact state of the walks still going: which walk, where it stands and its row of
+    # the visited table. Each step's moves are appended to
     # ``moves`` and put in order once at the end: the loop body is the hot path, and a
     # rejected draw costs it one ``where`` (the walk "moves" to where it stands; such
     # repeats are removed at the end, as a self-avoiding walk never repeats a vertex).
     active = np.arange(n_paths)
     here = np.full(n_paths, source, dtype=np.int64)
     base = active * n_local
-    rejected = np.zeros(n_paths, dtype=np.int32)
-    any_rejected = False
     moves: list[tuple[np.ndarray, np.ndarray]] = []
     for step in range(max_steps):
         if active.size == 0:
@@ -169,26 +167,20 @@ def sample_paths(
         if count_nonzero(clash):
             # Rejection sampling: a walk that drew a visited vertex stays put and draws again
             # at the next step, which samples exactly from eq. (16) renormalised over the
-            # unvisited neighbours. Walks with repeated rejections in a row are redrawn
-            # exactly (or found at a dead end) every few steps, together, so that no walk
-            # stalls for long and the redraws cost few calls.
-            nxt = np.where(clash, here, nxt)
-            rejected += 1
-            rejected *= clash
-            any_rejected = True
-            if step % _REDRAW_EVERY == 0 and rejected.max() >= _REJECTIONS_BEFORE_REDRAW:
-                stubborn = np.flatnonzero(rejected >= _REJECTIONS_BEFORE_REDRAW)
-                nxt[stubborn], stuck = _redraw(
-                    here[stubborn], base[stubborn], q, neighbours, visited, rng
+            # unvisited neighbours. Every few steps the walks rejected in that step are
+            # instead redrawn exactly among their unvisited neighbours (or found at a dead
+            # end), all in one call: no walk stalls for long and redraws cost few calls.
+            if step % _REDRAW_EVERY:
+                nxt = np.where(clash, here, nxt)
+            else:
+                rejected = np.flatnonzero(clash)
+                nxt[rejected], stuck = _redraw(
+                    here[rejected], base[rejected], q, neighbours, visited, rng
                 )
-                visited[base[stubborn] + nxt[stubborn]] = True
-                rejected[stubborn] = 0
+                visited[base[rejected] + nxt[rejected]] = True
                 if stuck.any():
                     dead = np.zeros(active.size, dtype=bool)
-                    dead[stubborn[stuck]] = True
-        elif any_rejected:
-            rejected[:] = 0
-            any_rejected = False
+                    dead[rejected[stuck]] = True
         # A rejected walk's slot is a vertex it visited already: marking it again is harmless.
         visited[slot] = True
         moves.append((active, nxt))
@@ -199,7 +191,7 @@ def sample_paths(
         if count_nonzero(done):
             arrived[active[done & (here == target)]] = True
             keep = ~done
-            active, here, base, rejected = (x[keep] for x in (active, here, base, rejected))
+            active, here, base = active[keep], here[keep], base[keep]
 
     # Stable sort of every move by walk keeps each walk's moves in step order.
     walk_of = np.concatenate([m[0] for m in moves]) if moves else np.zeros(0, np.int64)
@@ -229,7 +221,6 @@ def sample_paths(
     return SampledPaths(region.vertices[local_paths], offsets, n_paths)
 
 
-_REJECTIONS_BEFORE_REDRAW = 2
 _REDRAW_EVERY = 4  # steps
 
 
