@@ -14,6 +14,15 @@ Path-SC's loss (eq. 23):
   (δ^(s/S) − mean keep)², as DynamicViT does.
 * Token distillation on the tokens the student keeps, against the teacher's at the same
   positions.
+* Train-inference consistency (our addition; ``topk_steps`` = 0 leaves the paper's recipe):
+  after ``steps`` steps of Gumbel-softmax decisions, ``topk_steps`` more steps take
+  Gumbel-top-k decisions (exactly the inference counts, noise annealed linearly from 1 to 0,
+  so the last steps see inference's own top-k masks) on a fresh cosine schedule from
+  ``topk_lr``. Independent per-token decisions show the decoder scattered masks, while
+  inference's top-k masks cluster; before this phase, top-k at δ = 0.5 reconstructed worse
+  than a random mask of the same size. In this phase the prediction modules also learn the
+  cost of dropping each token from the reconstruction error of the tokens dropped
+  (``lambda_rank``, :func:`drop_cost_ranking`).
 The optional task-aware term (``task_weight`` > 0, off by default so that the paper's recipe is
 reproducible) penalises the difference of per-cell grey dispersion and mean colour between the
 reconstruction and the original, the two things the traversability estimator looks at.
@@ -35,7 +44,7 @@ from tqdm import tqdm
 from pathsc.codecs.checkpoints import CHECKPOINT_DIR, load_modules, save_checkpoint
 from pathsc.codecs.semantic import MAE_KEEP, architecture
 from pathsc.codecs.symbols import normalise_and_quantise
-from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder
+from pathsc.codecs.vit import EncoderOutput, ModelConfig, SemanticDecoder, SemanticEncoder
 from pathsc.maps import generate_map
 
 # Map seeds: training draws from here; evaluation and calibration use seeds below 10000.
@@ -61,6 +70,13 @@ class TrainConfig:
     seed: int = 0
     device: str = "cpu"
     checkpoint_every: int = 250
+    topk_steps: int = 0  # Path-SC: Gumbel-top-k fine-tuning steps after ``steps``
+    topk_lr: float = 1.5e-4
+    lambda_rank: float = 0.05  # drop-cost ranking of the prediction modules, top-k phase only
+
+    @property
+    def total_steps(self) -> int:
+        return self.steps + self.topk_steps
 
 
 class TileSampler:
@@ -143,6 +159,37 @@ def task_loss(reconstruction: torch.Tensor, original: torch.Tensor, cell: int = 
     return F.l1_loss(spread_a, spread_b) + F.l1_loss(colour_a, colour_b)
 
 
+def drop_cost_ranking(
+    out: EncoderOutput, reconstruction: torch.Tensor, images: torch.Tensor, patch: int
+) -> torch.Tensor:
+    """Teach each prediction module which tokens are costly to drop.
+
+    The straight-through gradient of a hard decision is a weak, first-order signal of what
+    keeping a token is worth; trained on it alone our predictors learnt to keep bright tokens
+    and dropped whole lakes. The reconstruction error of a token that was dropped is the
+    direct measure of what dropping it cost (as in hard-patch mining for MAE). Over the
+    dropped tokens a stage chose among, the target distribution is their error share
+    e_i / Σ e_j and the prediction the softmax of their keep-minus-drop logits; the loss is
+    the cross-entropy between them, so the costliest dropped tokens rise in the ranking.
+    """
+    error = (reconstruction.detach() - images).square().mean(dim=1, keepdim=True)
+    error = F.avg_pool2d(error, patch).flatten(1)  # (B, N) per-token MSE
+    dropped = out.keep.detach() < 0.5
+    losses = []
+    for scores, candidates in out.stage_scores:
+        pool = dropped & (candidates.detach() > 0.5)
+        if not pool.any():
+            continue
+        target = torch.where(pool, error, torch.zeros_like(error))
+        target = target / target.sum(dim=1, keepdim=True).clamp_min(1e-12)
+        # A finite fill: a row with nothing dropped (δ ≈ 1) must not produce NaN gradients.
+        log_q = scores.masked_fill(~pool, -1e4).log_softmax(dim=1)
+        rows = pool.any(dim=1)
+        cross = -(target * log_q).sum(dim=1)
+        losses.append(cross[rows].mean())
+    return torch.stack(losses).mean() if losses else images.new_zeros(())
+
+
 class Trainer:
     def __init__(
         self, config: TrainConfig, run_dir: Path, teacher_checkpoint: Path | None = None
@@ -189,7 +236,14 @@ class Trainer:
         delta = c.delta_low + (1.0 - c.delta_low) * torch.rand(batch, generator=self.rng)
         snr, rayleigh, delta = (t.to(c.device) for t in (snr, rayleigh, delta))
         random_keep = MAE_KEEP if c.codec == "mae_sc" else None
-        out = self.encoder.forward_train(images, delta, random_keep=random_keep)
+        topk_progress = self.topk_progress()
+        out = self.encoder.forward_train(
+            images,
+            delta,
+            random_keep=random_keep,
+            exact_count=topk_progress is not None,
+            noise=1.0 - (topk_progress or 0.0),
+        )
         sent = normalise_and_quantise(out.symbols, out.keep, straight_through=True)
         received = simulate_channel(sent, out.keep, snr, rayleigh)
         reconstruction = self.decoder(received, out.keep)
@@ -216,6 +270,10 @@ class Trainer:
                 kept.sum() * out.tokens.shape[-1]
             ).clamp_min(1.0)
             total = total + c.lambda_kl * kl + c.lambda_delta * ratio + c.lambda_distill * distill
+            if topk_progress is not None and c.lambda_rank > 0:
+                rank = drop_cost_ranking(out, reconstruction, images, self.model_config.patch)
+                total = total + c.lambda_rank * rank
+                parts["rank"] = rank.item()
             parts.update(
                 kl=kl.item(),
                 ratio=ratio.item(),
@@ -230,7 +288,17 @@ class Trainer:
         parts["loss"] = total.item()
         return total, parts
 
+    def topk_progress(self) -> float | None:
+        """Share of the Gumbel-top-k phase done, None before it (and for other codecs)."""
+        c = self.config
+        if c.codec != "path_sc" or c.topk_steps <= 0 or self.step < c.steps:
+            return None
+        return (self.step - c.steps) / c.topk_steps
+
     def learning_rate(self) -> float:
+        topk_progress = self.topk_progress()
+        if topk_progress is not None:
+            return self.config.topk_lr * 0.5 * (1 + math.cos(math.pi * topk_progress))
         warmup = max(1, self.config.steps // 20)
         if self.step < warmup:
             return self.config.lr * (self.step + 1) / warmup
@@ -318,19 +386,19 @@ def run_training(
     start = time.perf_counter()
     spent_before = trainer.wall_s
     bar = tqdm(
-        total=config.steps,
+        total=config.total_steps,
         initial=trainer.step,
         desc=f"train {config.codec}",
         disable=not progress,
         dynamic_ncols=True,
     )
-    while trainer.step < config.steps:
+    while trainer.step < config.total_steps:
         parts = trainer.train_step(sampler.batch(config.batch).to(config.device))
         trainer.history.append({"step": trainer.step, **parts})
         bar.set_postfix({k: f"{v:.4f}" for k, v in parts.items() if k in ("loss", "mse", "keep")})
         bar.update(1)
         trainer.wall_s = spent_before + time.perf_counter() - start
-        if trainer.step % config.checkpoint_every == 0 or trainer.step == config.steps:
+        if trainer.step % config.checkpoint_every == 0 or trainer.step == config.total_steps:
             trainer.save_state()
     bar.close()
     wall = trainer.wall_s

@@ -91,6 +91,18 @@ def model_card(codecs: dict, synthetic: list, real: list) -> str:
         "yell-forest-road image and the 400 px crops.",
         "",
     ]
+    if train.get("topk_steps", 0) > 0:
+        lines += [
+            f"Path-SC: {train['steps']} steps with independent hard Gumbel-softmax decisions "
+            f"(the paper's recipe), then {train['topk_steps']} steps with Gumbel-top-k "
+            f"decisions (exactly the inference counts, noise annealed to 0, learning rate "
+            f"{train['topk_lr']:g} on a fresh cosine schedule) and the drop-cost ranking loss "
+            f"(λ = {train['lambda_rank']:g}), our addition for train-inference consistency; "
+            "see `pathsc/training.py`. Before that phase, Path-SC's top-k kept bright tokens "
+            "and dropped whole lakes: at δ = 0.5 it reached 18.2 dB and class agreement 0.982 "
+            "on the held-out maps, no better than MAE-SC.",
+            "",
+        ]
     for title, images in (
         ("Held-out synthetic maps", synthetic),
         ("Held-out real map (NEON yell-forest-road)", real),
@@ -108,17 +120,33 @@ def model_card(codecs: dict, synthetic: list, real: list) -> str:
             "| codec | channel | SNR (dB) | PSNR (dB) | class agreement | τ MAE | kb/map |",
             "|---|---|---|---|---|---|---|",
         ]
+        at_12_db = {}
         for name in ("deit_sc", "path_sc", "mae_sc"):
             for channel in CARD_CHANNELS:
                 for snr in CARD_SNRS:
                     q = measure(codecs[name], images, 0.5, channel, snr)
+                    if (channel, snr) == ("awgn", 12.0):
+                        at_12_db[name] = q.class_agreement
                     lines.append(
                         f"| {name} | {channel} | {snr:g} | {q.psnr_db:.2f} | "
                         f"{q.class_agreement:.4f} | {q.tau_mae:.4f} | "
                         f"{q.bits_per_map / 1e3:.1f} |"
                     )
-        lines.append("")
+        lines += ["", *quality_bars(at_12_db), ""]
     return "\n".join(lines)
+
+
+def quality_bars(agreement: dict[str, float]) -> list[str]:
+    """The codec issue's bars on class agreement at 12 dB AWGN, Path-SC at δ = 0.5."""
+    deit, path, mae = agreement["deit_sc"], agreement["path_sc"], agreement["mae_sc"]
+    bars = [
+        (f"DeiT-SC ≥ 0.90: {deit:.4f}", deit >= 0.90),
+        (f"Path-SC within 0.03 of DeiT-SC: {deit - path:+.4f}", deit - path <= 0.03),
+        (f"MAE-SC lower than Path-SC: {mae:.4f} vs {path:.4f}", mae < path),
+    ]
+    return ["Bars at 12 dB AWGN:", ""] + [
+        f"- {text} ({'met' if met else 'missed'})" for text, met in bars
+    ]
 
 
 def main() -> int:

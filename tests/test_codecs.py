@@ -153,6 +153,56 @@ def test_a_few_training_steps_lower_the_loss(tmp_path):
     assert trainer.loss(images)[1]["mse"] < 0.8 * before
 
 
+def test_gumbel_top_k_keeps_exact_counts_and_is_inference_top_k_without_noise():
+    from pathsc.codecs.vit import gumbel_top_k
+
+    torch.manual_seed(0)
+    logits = torch.randn(3, 225, 2, requires_grad=True)
+    policy = torch.ones(3, 225)
+    policy[1, :40] = 0.0  # dropped at an earlier stage: must stay dropped
+    counts = torch.tensor([112, 60, 1])
+    hard = gumbel_top_k(logits, policy, counts, noise=1.0)
+    assert hard.sum(dim=1).round().tolist() == [112.0, 60.0, 1.0]
+    assert torch.all(hard[1, :40] == 0)
+    exact = gumbel_top_k(logits, policy, counts, noise=0.0)
+    score = logits.log_softmax(-1)[..., 0].masked_fill(policy <= 0, float("-inf"))
+    for b, k in enumerate(counts.tolist()):
+        top = set(score[b].topk(k).indices.tolist())
+        assert set(torch.nonzero(exact[b] > 0.5).flatten().tolist()) == top
+    exact.sum().backward()  # straight-through: the soft keep probability carries a gradient
+    assert logits.grad is not None and logits.grad.abs().sum() > 0
+
+
+def test_drop_cost_ranking_raises_the_costliest_dropped_token():
+    from pathsc.codecs.vit import EncoderOutput
+    from pathsc.training import drop_cost_ranking
+
+    config = ModelConfig()
+    n, p = config.tokens, config.patch
+    images = torch.zeros(1, 3, config.tile, config.tile)
+    reconstruction = images.clone()
+    keep = torch.zeros(1, n)
+    keep[0, :100] = 1.0
+    costly = 150  # a dropped token that the decoder got badly wrong
+    row, col = divmod(costly, config.grid)
+    reconstruction[0, :, row * p : (row + 1) * p, col * p : (col + 1) * p] = 0.8
+    reconstruction[0, :, -p:, -p:] += 0.1  # token n-1: dropped, a little wrong
+    scores = torch.zeros(1, n, requires_grad=True)
+    out = EncoderOutput(
+        symbols=torch.zeros(1, n, config.symbol_dim),
+        keep=keep,
+        stage_keep=[keep],
+        tokens=torch.zeros(1, n, config.dim),
+        stage_scores=[(scores, torch.ones(1, n))],
+    )
+    loss = drop_cost_ranking(out, reconstruction, images, p)
+    loss.backward()
+    gradient = scores.grad[0]
+    assert gradient[costly] < gradient[n - 1] < 0  # both rise, the costliest most
+    assert torch.all(gradient[:100] == 0)  # kept tokens are not ranked
+    assert gradient[120] > 0  # a dropped token with no error sinks
+
+
 def test_checkpoint_loading_checks_architecture_and_existence(tmp_path):
     other = ModelConfig(dim=64, prune_after=())
     save_checkpoint(

@@ -7,8 +7,10 @@ Encoder (paper Section V-A): patch embedding and positional embedding, transform
 and after the blocks listed in ``prune_after`` a prediction module scores every token from its
 local feature and the global mean of the kept ones (DynamicViT's PredictorLG), also told δ so
 that one checkpoint serves every keep ratio. Training takes hard Gumbel-softmax decisions
-(straight-through) and masks attention so that dropped tokens influence no kept one; inference
-keeps the top-scoring tokens and really removes the others, so FLOPs fall with δ. The stages
+(straight-through) and masks attention so that dropped tokens influence no kept one; a last
+fine-tuning phase takes Gumbel-top-k decisions instead, so that training sees the masks that
+inference makes. Inference keeps the top-scoring tokens and really removes the others, so
+FLOPs fall with δ. The stages
 keep δ^(s/S) of the tokens (s = 1..S), ending at exactly round(δ·N). A linear channel head
 maps each kept token to C reals.
 
@@ -20,7 +22,7 @@ P x P x 3 pixels per token.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import torch
 import torch.nn.functional as F
@@ -148,6 +150,8 @@ class EncoderOutput:
     keep: torch.Tensor  # (B, N) final hard decisions (1 kept), straight-through
     stage_keep: list[torch.Tensor]  # per stage (B, N) decisions, for the keep-ratio loss
     tokens: torch.Tensor  # (B, N, D) last-layer tokens, for distillation
+    # per stage (B, N) keep-minus-drop logits and (B, N) the tokens that stage chose among
+    stage_scores: list[tuple[torch.Tensor, torch.Tensor]] = field(default_factory=list)
 
 
 class SemanticEncoder(nn.Module):
@@ -177,17 +181,21 @@ class SemanticEncoder(nn.Module):
         delta: torch.Tensor,
         random_keep: float | None = None,
         tau: float = 1.0,
+        exact_count: bool = False,
+        noise: float = 1.0,
     ) -> EncoderOutput:
         """All N positions kept in memory; decisions as masks (Gumbel with straight-through).
 
         ``random_keep`` replaces the prediction modules by a fixed random mask (MAE-SC).
+        ``exact_count`` keeps exactly the inference counts by Gumbel-top-k (see
+        :func:`gumbel_top_k`) instead of independent Gumbel-softmax decisions per token.
         """
         x = self.embed(images)
         batch, n, _ = x.shape
         policy = torch.ones(batch, n, device=x.device)
         if random_keep is not None:
             policy = _random_policy(batch, n, random_keep, x.device)
-        stage_keep = []
+        stage_keep, stage_scores = [], []
         stages = len(self.config.prune_after)
         for index, block in enumerate(self.blocks):
             x = block(x, None if random_keep is None and not stage_keep else policy)
@@ -196,11 +204,16 @@ class SemanticEncoder(nn.Module):
                 stage = len(stage_keep) + 1
                 target = delta ** (stage / stages)
                 logits = self.predictors[key](x, policy, target)
-                hard = F.gumbel_softmax(logits, tau=tau, hard=True)[..., 0]
+                stage_scores.append((logits[..., 0] - logits[..., 1], policy))
+                if exact_count:
+                    counts = [stage_counts(float(d), n, stages)[stage - 1] for d in delta]
+                    hard = gumbel_top_k(logits, policy, torch.tensor(counts), noise)
+                else:
+                    hard = F.gumbel_softmax(logits, tau=tau, hard=True)[..., 0]
                 policy = policy * hard
                 stage_keep.append(policy)
         symbols = self.channel_head(self.norm(x)) * policy[..., None]
-        return EncoderOutput(symbols, policy, stage_keep, x)
+        return EncoderOutput(symbols, policy, stage_keep, x, stage_scores)
 
     @torch.no_grad()
     def forward_infer(
@@ -238,6 +251,29 @@ class SemanticEncoder(nn.Module):
                 index = torch.gather(index, 1, top)
                 stage += 1
         return index, self.channel_head(self.norm(x))
+
+
+def gumbel_top_k(
+    logits: torch.Tensor, policy: torch.Tensor, counts: torch.Tensor, noise: float
+) -> torch.Tensor:
+    """Keep exactly ``counts[b]`` of the still-kept tokens of each sample, straight-through.
+
+    Training with independent Gumbel-softmax decisions shows the decoder scattered, random-like
+    masks, while inference keeps the top-k scores, which cluster: the decoder never learnt to
+    fill those holes, and top-k did worse than a random mask of the same size. Perturbing the
+    keep log-probabilities with Gumbel noise and taking the top k samples k tokens without
+    replacement (the Gumbel-top-k trick); with ``noise`` = 0 it is exactly inference's
+    top-k. The forward value is the hard mask, the gradient that of the soft keep probability.
+    logits (B, N, 2), policy (B, N) current mask, counts (B,) -> (B, N) hard decisions.
+    """
+    log_keep = logits.log_softmax(-1)[..., 0]  # (B, N)
+    uniform = torch.rand_like(log_keep).clamp(1e-9, 1.0 - 1e-9)
+    perturbed = log_keep.detach() - noise * torch.log(-torch.log(uniform))
+    perturbed = perturbed.masked_fill(policy <= 0, float("-inf"))  # dropped stay dropped
+    rank = perturbed.argsort(dim=1, descending=True).argsort(dim=1)  # (B, N) 0 = best
+    hard = (rank < counts.to(rank.device)[:, None]).to(logits.dtype)
+    soft = log_keep.exp()
+    return hard + soft - soft.detach()
 
 
 def _random_policy(batch: int, n: int, keep: float, device: torch.device) -> torch.Tensor:
