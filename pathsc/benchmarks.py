@@ -44,7 +44,7 @@ def _planning_at(image, cell: int, model: CostModel, repeats: int, seed: int) ->
     return {**timings, "total_ms": sum(timings.values()), "vertices": int(tau.size)}
 
 
-def allocation(map_size: int = 1500, repeats: int = 15, seed: int = 0) -> dict:
+def allocation(map_size: int = 1500, repeats: int = 31, seed: int = 0) -> dict:
     """MC-LBC cost: offline over the full map, online in the window W_t, 16 UAVs, r = 10."""
     import numpy as np
 
