@@ -233,10 +233,19 @@ class EpochWatcher:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from pathsc_ros.node_support import EXECUTOR_KINDS, make_executor
+
     parser = argparse.ArgumentParser(prog="scripts/run_system", description=__doc__.split("\n")[0])
     add_system_arguments(parser)
     parser.add_argument(
         "--single-process", action="store_true", help="all nodes on one executor in this process"
+    )
+    parser.add_argument(
+        "--executor",
+        choices=EXECUTOR_KINDS,
+        default="events",
+        help="executor of this process, which runs every node with --single-process "
+        "(events: rclpy.experimental.EventsExecutor); node processes use the classic one",
     )
     parser.add_argument("--restart", action="store_true", help="restart nodes that die")
     parser.add_argument("--epochs", type=int, default=0, help="stop after N planned epochs")
@@ -256,7 +265,6 @@ def main(argv: list[str] | None = None) -> int:
     shm_before = set(SHM.glob("*fastrtps*"))
 
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
     context = rclpy.Context()
     rclpy.init(
@@ -264,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
         domain_id=int(env["ROS_DOMAIN_ID"]),
         signal_handler_options=rclpy.SignalHandlerOptions.NO,
     )
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor(context, args.executor)
     watcher = EpochWatcher(context)
     executor.add_node(watcher.node)
     group = None

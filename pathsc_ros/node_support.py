@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable, Sequence
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from pathsc_ros.environment import apply_ros_environment
@@ -138,13 +138,36 @@ def one_of(choices: Iterable[str]) -> Callable[[object], str | None]:
     return lambda v: None if v in options else f"must be one of {options}"
 
 
-def run(
-    factories: Sequence[Callable[[], Node]], args: list[str] | None = None, threads: int = 1
-) -> int:
+EXECUTOR_KINDS = ("events", "single")
+
+
+def make_executor(context: rclpy.Context | None = None, kind: str = "events") -> Executor:
+    """The executor of a process that runs many nodes and spins it with ``spin_once``.
+
+    ``events`` is rclpy's EventsExecutor (``rclpy.experimental``, in Jazzy since 7.1.4): its
+    loop is C++ and reacts to each entity's event instead of rebuilding a wait set over
+    every subscription, timer and service of every node at each spin, which is what costs
+    the most when 19 nodes share one executor. ``single`` is the classic
+    SingleThreadedExecutor. Only ``spin_once`` loops use the events kind: its ``spin()``
+    (rclpy 7.1.x, measured here) keeps a core busy and does not return after shutdown, so
+    the one-node processes of :func:`run` stay on the classic executor.
+    """
+    if kind not in EXECUTOR_KINDS:
+        raise ValueError(f"executor must be one of {EXECUTOR_KINDS}, got {kind!r}")
+    if kind == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # an rclpy older than 7.1.4
+            return SingleThreadedExecutor(context=context)
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def run(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
     """Create the nodes on one executor and spin until Ctrl-C or an external shutdown."""
     apply_ros_environment()
     rclpy.init(args=args if args is not None else sys.argv)
-    executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
+    executor = SingleThreadedExecutor()
     nodes: list[Node] = []
     try:
         for factory in factories:

@@ -121,15 +121,18 @@ class InProcessSystem:
             system.spin_until(lambda: len(stats) >= 3, timeout_s=120)
     """
 
-    def __init__(self, params: SystemParams, observer_name: str = "observer") -> None:
+    def __init__(
+        self, params: SystemParams, observer_name: str = "observer", executor: str = "events"
+    ) -> None:
         import rclpy
         import torch
-        from rclpy.executors import SingleThreadedExecutor
+
+        from pathsc_ros.node_support import make_executor
 
         torch.set_num_threads(1)
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(self.context, executor)
         self.nodes: list[Node] = []
         self.observer = rclpy.create_node(observer_name, context=self.context)
         self.executor.add_node(self.observer)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -74,9 +75,21 @@ def test_packet_and_delta_command_round_trip_between_processes(ros_context):
 
         sent_packet = _sample_packet(np.random.default_rng(0))
         sent_delta = DeltaCommand(uav_id=7, epoch=41, delta=0.73, psi=12.5)
-        packet_in.publish(sent_packet)
-        delta_in.publish(sent_delta)
-        assert spin_until(executor, lambda: len(received) == 2, timeout_s=20)
+        # Both sides match their endpoints independently: a graph count above zero here does
+        # not mean the peer's writers have matched our readers yet, and volatile messages
+        # sent before that are lost. Resend until both echoes are back.
+        last_sent = [0.0]
+
+        def echoed() -> bool:
+            if len(received) == 2:
+                return True
+            if time.monotonic() - last_sent[0] > 0.5:
+                packet_in.publish(sent_packet)
+                delta_in.publish(sent_delta)
+                last_sent[0] = time.monotonic()
+            return False
+
+        assert spin_until(executor, echoed, timeout_s=20)
 
         got = received["packet"]
         for field in ("symbols", "kept_indices", "payload"):

@@ -298,12 +298,18 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     assert revived.epoch > planned_without  # it rejoined the running epoch count
 
 
-def test_run_system_multi_process_runs_and_cleans_up():
+@pytest.mark.parametrize(
+    ("mode", "banner"),
+    [([], "one process per node"), (["--single-process"], "single process")],
+    ids=["multi_process", "single_process_events_executor"],
+)
+def test_run_system_runs_and_cleans_up(mode, banner):
     before = {p.name for p in Path("/dev/shm").glob("*fastrtps*")}
     env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     result = subprocess.run(
         [
             str(ROOT / "scripts" / "run_system"),
+            *mode,
             "--codec",
             "jpeg",
             "--epochs",
@@ -317,7 +323,7 @@ def test_run_system_multi_process_runs_and_cleans_up():
         env=env,
     )
     assert result.returncode == 0, result.stderr[-3000:]
-    assert "epoch 1:" in result.stderr and "one process per node" in result.stderr
+    assert "epoch 1:" in result.stderr and banner in result.stderr
     assert "[uav_15]" in result.stderr or "exited" not in result.stderr
     leftovers = subprocess.run(
         ["pgrep", "-f", "uav_encoder_node --ros-args"], capture_output=True, text=True
