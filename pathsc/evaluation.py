@@ -18,6 +18,7 @@ UGV computation.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -105,8 +106,32 @@ class SweepConfig:
     workers: int = 2
 
     def task_key(self, spec: MapSpec) -> str:
-        payload = json.dumps({**asdict(self), "maps": [asdict(spec)], "workers": 0}, sort_keys=True)
+        """Names a map's cached runs: the sweep's settings and the models' files, so that a
+        retrained checkpoint or a new σ² table never reuses old results."""
+        payload = json.dumps(
+            {
+                **asdict(self),
+                "maps": [asdict(spec)],
+                "workers": 0,
+                "models": model_fingerprint(),
+            },
+            sort_keys=True,
+        )
         return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+@functools.cache
+def model_fingerprint() -> str:
+    """SHA-256 of the shipped checkpoints and σ² table, as the sweep loads them."""
+    from pathsc.allocation.perturbation import SHIPPED_TABLE
+    from pathsc.codecs.checkpoints import CHECKPOINT_DIR
+
+    digest = hashlib.sha256()
+    for path in [*sorted(CHECKPOINT_DIR.glob("*.pt")), SHIPPED_TABLE]:
+        if path.exists():
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def default_maps() -> tuple[MapSpec, ...]:
