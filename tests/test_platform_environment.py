@@ -23,6 +23,9 @@ def _metatraffic_multicast_port(domain_id: int) -> int:
 
 
 def _probe(env: dict[str, str]) -> dict:
+    # A domain of its own: in a shared one the probe would also map the segments of the
+    # participants it discovers (this worker's, with the 32 MB profile) and prove nothing.
+    env = {**env, "ROS_DOMAIN_ID": str(claim_domain_id())}
     result = subprocess.run(
         [sys.executable, str(PROBE)], env=env, capture_output=True, text=True, timeout=60
     )
