@@ -298,6 +298,8 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     assert revived.epoch > planned_without  # it rejoined the running epoch count
 
 
+# Both runs look for leftover node processes machine-wide: never run them side by side.
+@pytest.mark.xdist_group("run_system")
 @pytest.mark.parametrize(
     ("mode", "banner"),
     [([], "one process per node"), (["--single-process"], "single process")],
