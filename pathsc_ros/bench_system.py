@@ -26,6 +26,7 @@ from pathsc.timing import limit_to_one_core
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
 
 ROOT = Path(__file__).resolve().parents[1]
+SINGLE_PROCESS_EXECUTOR = "events"
 
 
 def _intervals_ms(stamps: list[float]) -> list[float]:
@@ -49,7 +50,9 @@ def single_process_and_direct(rounds: int, epochs: int, warmup: int) -> tuple[fl
     for _ in range(warmup):
         direct_epoch()
     ros, direct = [], []
-    with InProcessSystem(SystemParams(decoder_timeout_s=60.0), "bench_observer") as system:
+    with InProcessSystem(
+        SystemParams(decoder_timeout_s=60.0), "bench_observer", SINGLE_PROCESS_EXECUTOR
+    ) as system:
         stamps = system.collect(
             PlanStats, "/ugv/plan_stats", transform=lambda _: time.perf_counter()
         )
@@ -97,7 +100,7 @@ def system(rounds: int = 4, epochs: int = 4, warmup: int = 2) -> dict:
         "rounds": rounds,
         "epochs_per_round": epochs,
         "warmup": warmup,
-        "single_process_executor": "events",
+        "single_process_executor": SINGLE_PROCESS_EXECUTOR,
         "python": sys.version.split()[0],
     }
     ros_single, direct = single_process_and_direct(rounds, epochs, warmup)

@@ -146,10 +146,10 @@ def sample_paths(
     flat_neighbours = neighbours.ravel().astype(np.int64)
     count_nonzero = np.count_nonzero
     # Compact state of the walks still going: which walk, where it stands and its row of
-    # the visited table. Each step's moves are appended to
-    # ``moves`` and put in order once at the end: the loop body is the hot path, and a
-    # rejected draw costs it one ``where`` (the walk "moves" to where it stands; such
-    # repeats are removed at the end, as a self-avoiding walk never repeats a vertex).
+    # the visited table. Each step's moves are appended to ``moves`` and put in order once
+    # at the end: the loop body is the hot path, and a rejected draw costs it one ``where``
+    # (the walk "moves" to where it stands; such repeats are removed at the end, as a
+    # self-avoiding walk never repeats a vertex).
     active = np.arange(n_paths)
     here = np.full(n_paths, source, dtype=np.int64)
     base = active * n_local
