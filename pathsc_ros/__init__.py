@@ -1,4 +1,6 @@
-"""ROS 2 glue shared by the Path-SC nodes: process environment, message conversions, QoS.
+"""The nodes' own library: process environment, node support, QoS, message conversions,
+packets and bags.
 
-Algorithms live in :mod:`pathsc`; this package only adapts them to rclpy and pathsc_msgs.
+What a node imports. Algorithms live in :mod:`pathsc`; applications (launcher, demo, tools)
+in :mod:`pathsc_apps`, above the nodes: nothing here imports a node package.
 """

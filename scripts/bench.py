@@ -14,11 +14,11 @@ from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
-from pathsc import benchmarks
+from pathsc_apps.experiments import benchmarks
 
 
 def _system() -> dict:
-    from pathsc_ros.bench_system import system
+    from pathsc_apps.system.bench_system import system
 
     return system()
 

@@ -21,10 +21,10 @@ import torch
 from tqdm import tqdm
 
 from pathsc.allocation.perturbation import SHIPPED_TABLE
-from pathsc.calibration import calibrate, measure
 from pathsc.codecs import load_transceiver
 from pathsc.codecs.checkpoints import CHECKPOINT_DIR, read_checkpoint
 from pathsc.maps import generate_map
+from pathsc_apps.experiments.calibration import calibrate, measure
 
 ROOT = Path(__file__).resolve().parents[1]
 CARD_SNRS = (0.0, 6.0, 12.0, 18.0)
@@ -98,9 +98,9 @@ def model_card(codecs: dict, synthetic: list, real: list) -> str:
             f"decisions (exactly the inference counts, noise annealed to 0, learning rate "
             f"{train['topk_lr']:g} on a fresh cosine schedule) and the drop-cost ranking loss "
             f"(λ = {train['lambda_rank']:g}), our addition for train-inference consistency; "
-            "see `pathsc/training.py`. Before that phase, Path-SC's top-k kept bright tokens "
-            "and dropped whole lakes: at δ = 0.5 it reached 18.2 dB and class agreement 0.982 "
-            "on the held-out maps, no better than MAE-SC.",
+            "see `pathsc_apps/experiments/training.py`. Before that phase, Path-SC's top-k "
+            "kept bright tokens and dropped whole lakes: at δ = 0.5 it reached 18.2 dB and "
+            "class agreement 0.982 on the held-out maps, no better than MAE-SC.",
             "",
         ]
     for title, images in (

@@ -15,13 +15,13 @@ from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
-from pathsc.evaluation import (
+from pathsc_apps.experiments.evaluation import (
     SweepConfig,
     default_maps,
     quick_maps,
     run_sweep,
 )
-from pathsc.evaluation_report import check_goals, write_outputs
+from pathsc_apps.experiments.evaluation_report import check_goals, write_outputs
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -118,7 +118,7 @@ def main() -> int:
     summary = write_outputs(rows, args.out, "Path-SC evaluation")
     ros = None
     if args.ros:
-        from pathsc_ros.ros_check import compare
+        from pathsc_apps.system.ros_check import compare
 
         ros = compare()
         (args.out / "ros_check.json").write_text(json.dumps(ros, indent=1))

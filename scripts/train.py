@@ -20,7 +20,7 @@ import _bootstrap  # noqa: F401  (re-execs with the project venv)
 import torch
 
 from pathsc.codecs.checkpoints import CHECKPOINT_DIR
-from pathsc.training import TrainConfig, run_training
+from pathsc_apps.experiments.training import TrainConfig, run_training
 
 ORDER = ("deit_sc", "mae_sc", "path_sc")
 

@@ -133,7 +133,7 @@ def test_jpeg_round_trip_and_fuzzed_bytes_never_crash(tile):
 
 
 def test_a_few_training_steps_lower_the_loss(tmp_path):
-    from pathsc.training import TrainConfig, Trainer
+    from pathsc_apps.experiments.training import TrainConfig, Trainer
 
     config = TrainConfig(codec="deit_sc", steps=12, batch=2, lr=1e-3, maps=1, real_share=0.0)
     trainer = Trainer(config, tmp_path)
@@ -175,7 +175,7 @@ def test_gumbel_top_k_keeps_exact_counts_and_is_inference_top_k_without_noise():
 
 def test_drop_cost_ranking_raises_the_costliest_dropped_token():
     from pathsc.codecs.vit import EncoderOutput
-    from pathsc.training import drop_cost_ranking
+    from pathsc_apps.experiments.training import drop_cost_ranking
 
     config = ModelConfig()
     n, p = config.tokens, config.patch

@@ -91,7 +91,7 @@ def test_quick_sweep_invariants(quick):
 def test_an_ideal_channel_gives_near_zero_error_when_the_codec_keeps_the_image():
     # The machinery: a near-lossless JPEG over an ideal channel leaves τ, the path and so the
     # weight error (almost) untouched.
-    from pathsc.evaluation import MapSpec, SweepConfig, evaluate_map
+    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig, evaluate_map
 
     spec = MapSpec("rural", 101)
     lossless = SweepConfig(
@@ -111,7 +111,7 @@ def test_deit_sc_at_full_delta_does_best_over_an_ideal_channel():
     # Our from-scratch DeiT-SC reconstructs at ~24 dB PSNR, so its error is not near zero even
     # on an ideal channel (the paper's fine-tuned DeiT is far sharper); it must still be no
     # worse than over a 0 dB channel, and never cross an obstacle.
-    from pathsc.evaluation import MapSpec, SweepConfig, evaluate_map
+    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig, evaluate_map
 
     spec = MapSpec("rural", 101)
     rows = {}
@@ -132,13 +132,13 @@ def test_deit_sc_at_full_delta_does_best_over_an_ideal_channel():
 def test_one_run_recomputed_directly():
     from pathsc.channels import ChannelConfig, DigitalLink
     from pathsc.codecs import load_transceiver
-    from pathsc.evaluation import MapSpec, SweepConfig, evaluate_map
     from pathsc.link import Uplink
     from pathsc.metrics import compare_paths
     from pathsc.pipeline import send_map
     from pathsc.planning import CostModel, choose_endpoints, shortest_path
     from pathsc.tiling import TileGrid
     from pathsc.traversability import estimate_traversability
+    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig, evaluate_map
 
     spec = MapSpec("urban", 201)
     config = SweepConfig(

@@ -42,7 +42,7 @@ def _observer(ros_context, executor):
 
 
 def _start(executor, ros_context, params):
-    from pathsc_ros.system import node_factories
+    from pathsc_apps.system.composition import node_factories
 
     nodes = [factory() for factory in node_factories(params, ros_context)]
     for node in nodes:
@@ -62,9 +62,9 @@ def _collect(node, msg_type, topic, qos=None):
 def test_closed_loop_with_16_uavs_commands_apply_to_the_next_epoch(ros_context, executor):
     from pathsc_msgs.msg import PlanStats, SemanticPacket
 
+    from pathsc_apps.system.composition import SystemParams
     from pathsc_ros.conversions import from_msg_array
     from pathsc_ros.qos import LATEST
-    from pathsc_ros.system import SystemParams
 
     observer = _observer(ros_context, executor)
     stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
@@ -266,8 +266,8 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
 def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor):
     from pathsc_msgs.msg import PlanStats
 
+    from pathsc_apps.system.composition import SystemParams
     from pathsc_ros.qos import LATEST
-    from pathsc_ros.system import SystemParams
     from uav_encoder_node.node import UavEncoderNode
 
     observer = _observer(ros_context, executor)
@@ -332,7 +332,7 @@ def test_run_system_runs_and_cleans_up(mode, banner):
     )
     assert leftovers.stdout.strip() == ""
     # Files other tests' live participants hold are theirs; nothing of ours may be left over.
-    from pathsc_ros.launcher import shm_files_in_use
+    from pathsc_apps.system.launcher import shm_files_in_use
 
     in_use = shm_files_in_use()
     leftover = [
@@ -346,10 +346,10 @@ def test_run_system_runs_and_cleans_up(mode, banner):
 def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path):
     from pathsc_msgs.msg import PlanStats
 
-    from pathsc_ros.bag_tools import changing_epochs
+    from pathsc_apps.system.bag_tools import changing_epochs
+    from pathsc_apps.system.composition import SystemParams
     from pathsc_ros.bags import read_bag, write_tile_bag
     from pathsc_ros.qos import LATEST
-    from pathsc_ros.system import SystemParams
 
     base = generate_map(1500, seed=4).image
     bag = tmp_path / "tiles"

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from pathsc.maps import generate_map
 from pathsc.pipeline import DirectPipeline, SystemConfig
-from pathsc.timing import limit_to_one_core
+from pathsc_apps.experiments.timing import limit_to_one_core
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,7 +37,7 @@ def single_process_and_direct(rounds: int, epochs: int, warmup: int) -> tuple[fl
     """Median epoch (ms) of the one-executor ROS system and of the direct pipeline."""
     from pathsc_msgs.msg import PlanStats
 
-    from pathsc_ros.system import InProcessSystem, SystemParams
+    from pathsc_apps.system.composition import InProcessSystem, SystemParams
 
     image = generate_map(1500, seed=0).image
     pipeline = DirectPipeline(image.shape[:2], SystemConfig())

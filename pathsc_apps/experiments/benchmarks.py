@@ -6,8 +6,8 @@ import platform
 
 from pathsc.maps import generate_map
 from pathsc.planning import CostModel, choose_endpoints, grid_graph, shortest_path
-from pathsc.timing import limit_to_one_core, median_ms
 from pathsc.traversability import estimate_traversability
+from pathsc_apps.experiments.timing import limit_to_one_core, median_ms
 
 
 def planning(
@@ -120,11 +120,11 @@ def codec(repeats: int = 9, seed: int = 7) -> dict:
     import torch
     from torch.utils.flop_counter import FlopCounterMode
 
-    from pathsc.calibration import psnr
     from pathsc.channels import ChannelConfig
     from pathsc.codecs import load_transceiver
     from pathsc.link import Uplink
     from pathsc.tiling import TileGrid
+    from pathsc_apps.experiments.calibration import psnr
 
     limit_to_one_core()
     tile = TileGrid(1500, 1500).split(generate_map(1500, seed=seed).image)[5]

@@ -22,8 +22,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pathsc_apps.system.composition import SystemParams
 from pathsc_ros.environment import claim_domain_id, ros_environment
-from pathsc_ros.system import SystemParams
 
 SHM = Path("/dev/shm")
 
@@ -292,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.single_process:
             import torch
 
-            from pathsc_ros.system import node_factories
+            from pathsc_apps.system.composition import node_factories
 
             torch.set_num_threads(1)
             for factory in node_factories(params, context):

@@ -12,8 +12,8 @@ import numpy as np
 from pathsc.channels import ChannelConfig
 from pathsc.maps import generate_map
 from pathsc.pipeline import DirectPipeline, SystemConfig
+from pathsc_apps.system.composition import InProcessSystem, SystemParams
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
-from pathsc_ros.system import InProcessSystem, SystemParams
 
 
 def compare(

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc.evaluation import METRICS, mean_ci, summarise
+from pathsc_apps.experiments.evaluation import METRICS, mean_ci, summarise
 
 LABELS = {
     "path_sc": "Path-SC (MC-LBC)",

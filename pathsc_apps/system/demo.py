@@ -22,8 +22,8 @@ from pathsc.maps import generate_map
 from pathsc.metrics import compare_paths
 from pathsc.planning import CostModel, shortest_path
 from pathsc.traversability import estimate_traversability
+from pathsc_apps.system.launcher import add_system_arguments, system_params
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
-from pathsc_ros.launcher import add_system_arguments, system_params
 
 
 def deit_bits(grid_n: int) -> int:
@@ -119,9 +119,9 @@ def main(argv: list[str] | None = None) -> int:
     from pathsc_msgs.msg import PlanStats
     from sensor_msgs.msg import Image
 
+    from pathsc_apps.system.composition import InProcessSystem
     from pathsc_ros.bags import SYSTEM_TOPICS, Recorder
     from pathsc_ros.conversions import from_msg_array, image_from_msg
-    from pathsc_ros.system import InProcessSystem
 
     params = system_params(args)
     aerial = generate_map(params.map_size, seed=params.map_seed, preset=params.map_preset)

@@ -1,0 +1,1 @@
+"""Experiments: training, calibration, the evaluation sweep and its report, benchmarks."""
