@@ -7,63 +7,29 @@ each packet is seeded by (seed, epoch, uav_id) (see :mod:`pathsc.link`).
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping
+from typing import Any
 
 from pathsc_msgs.msg import SemanticPacket
 
-from pathsc.channels import MODELS, MODULATIONS, ChannelConfig, DigitalLink
 from pathsc.link import Uplink
-from pathsc_ros.node_support import PathScNode, in_range, one_of, run, uav_topic
+from pathsc_ros.node_support import PathScNode, run, uav_topic
 from pathsc_ros.packets import packet_from_msg, packet_to_msg
 from pathsc_ros.qos import STREAM
 
 
 class ChannelSimNode(PathScNode):
-    def __init__(self, overrides: dict | None = None, **kwargs: object) -> None:
+    def __init__(self, overrides: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
         super().__init__("channel_sim", **kwargs)
-        get = (overrides or {}).get
-        self.num_uavs = int(
-            self.declare("num_uavs", get("num_uavs", 16), "UAVs to listen to", in_range(1, 256))
+        self.config = self.declare_settings("channel", overrides)
+        self.on_change("snr_db", lambda value: self._change(snr_db=float(value)))
+        self.on_change(
+            "erasure_probability", lambda value: self._change(erasure_probability=float(value))
         )
-        self.model = self.declare(
-            "channel_model", get("channel_model", "awgn"), "channel model", one_of(MODELS)
-        )
-        self.snr_db = float(
-            self.declare(
-                "snr_db",
-                get("snr_db", 12.0),
-                "SNR per complex symbol, dB",
-                in_range(-30.0, 60.0),
-                read_only=False,
-                on_change=self._set_snr,
-            )
-        )
-        self.erasure = float(
-            self.declare(
-                "erasure_probability",
-                get("erasure_probability", 0.0),
-                "packet erasure probability",
-                in_range(0.0, 1.0),
-                read_only=False,
-                on_change=self._set_erasure,
-            )
-        )
-        self.bandwidth = float(
-            self.declare(
-                "bandwidth_hz", get("bandwidth_hz", 10e6), "uplink bandwidth", in_range(1e3, 1e10)
-            )
-        )
-        self.seed = int(self.declare("seed", get("seed", 0), "channel noise seed"))
-        scheme = self.declare(
-            "digital_scheme",
-            get("digital_scheme", "qpsk"),
-            "digital (JPEG) link",
-            one_of((*MODULATIONS, "ideal_code")),
-        )
-        self.digital = DigitalLink(scheme)
         self.uplink = self._uplink()
         self.forwarded = 0
         self.publisher = self.create_publisher(SemanticPacket, "/ugv/rx_packet", STREAM)
-        for uav_id in range(self.num_uavs):
+        for uav_id in range(self.config.uavs):
             self.create_subscription(
                 SemanticPacket,
                 uav_topic(uav_id, "packet"),
@@ -72,17 +38,16 @@ class ChannelSimNode(PathScNode):
             )
 
     def _uplink(self) -> Uplink:
-        config = ChannelConfig(self.model, self.snr_db, self.bandwidth, self.erasure)
-        return Uplink(config, self.digital, self.seed)
+        config = self.config
+        return Uplink(config.channel_config(), config.digital_link(), config.seed)
 
-    def _set_snr(self, value: object) -> None:
-        self.snr_db = float(value)
+    def _change(self, **values: float) -> None:
+        self.config = self.config.replace(**values)
         self.uplink = self._uplink()
-        self.get_logger().info(f"SNR set to {self.snr_db} dB")
-
-    def _set_erasure(self, value: object) -> None:
-        self.erasure = float(value)
-        self.uplink = self._uplink()
+        self.get_logger().info(
+            f"link now {self.config.channel_model} at {self.config.snr_db} dB, "
+            f"erasure probability {self.config.erasure_probability}"
+        )
 
     def on_packet(self, topic_uav: int, msg: SemanticPacket) -> None:
         if msg.uav_id != topic_uav:
@@ -101,7 +66,11 @@ class ChannelSimNode(PathScNode):
         self.forwarded += 1
 
     def diagnostics_values(self) -> dict[str, object]:
-        return {"forwarded": self.forwarded, "snr_db": self.snr_db, "model": self.model}
+        return {
+            "forwarded": self.forwarded,
+            "snr_db": self.config.snr_db,
+            "model": self.config.channel_model,
+        }
 
 
 def main(args: list[str] | None = None) -> int:

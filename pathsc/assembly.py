@@ -37,7 +37,7 @@ class _Pending:
 
 
 class EpochAssembler:
-    def __init__(self, grid: TileGrid, timeout_s: float = 2.0, max_open: int = 3) -> None:
+    def __init__(self, grid: TileGrid, timeout_s: float, max_open: int = 3) -> None:
         self.grid = grid
         self.timeout_s = timeout_s
         self.max_open = max_open

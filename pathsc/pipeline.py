@@ -7,28 +7,17 @@ reference they are checked against, the evaluation's engine and the benchmark's 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from pathsc.assembly import AssembledMap, EpochAssembler
-from pathsc.channels import ChannelConfig, DigitalLink
 from pathsc.codecs import Packet, Transceiver, load_transceiver
 from pathsc.codecs.base import DecodedTile
+from pathsc.config import SystemConfig
 from pathsc.link import Uplink
 from pathsc.tiling import TileGrid
-from pathsc.ugv import PlannerConfig, PlanResult, UgvPlanner
-
-
-@dataclass(frozen=True)
-class SystemConfig:
-    codec: str = "path_sc"
-    channel: ChannelConfig = field(default_factory=ChannelConfig)
-    digital: DigitalLink = field(default_factory=DigitalLink)
-    grid_n: int = 4
-    initial_delta: float = 0.5  # epoch 0 is sent at a uniform δ
-    seed: int = 0
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
+from pathsc.ugv import PlanResult, UgvPlanner
 
 
 @dataclass
@@ -50,15 +39,17 @@ class DirectPipeline:
         config: SystemConfig | None = None,
         transceiver: Transceiver | None = None,
     ) -> None:
-        self.config = config or SystemConfig()
-        self.grid = TileGrid(map_shape[0], map_shape[1], self.config.grid_n)
-        self.codec = transceiver or load_transceiver(self.config.codec, seed=self.config.seed)
-        self.uplink = Uplink(self.config.channel, self.config.digital, self.config.seed)
-        planner = self.config.planner
-        if planner.adaptive and self.config.codec != "path_sc":
-            planner = replace(planner, adaptive=False)
-        self.planner = UgvPlanner(self.grid, planner)
-        self.delta = np.full(self.grid.count, self.config.initial_delta)
+        self.config = config = config or SystemConfig()
+        self.grid = TileGrid(map_shape[0], map_shape[1], config.grid_n)
+        self.codec = transceiver or load_transceiver(
+            config.codec, jpeg_quality=config.jpeg_quality, seed=config.seed
+        )
+        self.channel = config.channel_config()
+        self.uplink = Uplink(self.channel, config.digital_link(), config.seed)
+        self.planner = UgvPlanner(
+            self.grid, config.planner_config(adaptive=config.codec == "path_sc")
+        )
+        self.delta = np.full(self.grid.count, config.delta)  # epoch 0: a uniform δ
         self.epoch = 0
 
     def run_epoch(self, image: np.ndarray) -> EpochResult:
@@ -73,8 +64,8 @@ class DirectPipeline:
             assembled.received,
             assembled.delta,
             self.config.codec,
-            self.config.channel.snr_db,
-            self.config.channel.model,
+            self.channel.snr_db,
+            self.channel.model,
         )
         if self.config.codec == "path_sc":
             self.delta = plan.delta_next
@@ -109,7 +100,7 @@ def send_map(
 ) -> SentMap:
     """Every UAV encodes its tile at its δ, the uplink carries it, the UGV decodes and
     stitches: one epoch of the transmission, timed per tile."""
-    assembler = EpochAssembler(grid, timeout_s=float("inf"))
+    assembler = EpochAssembler(grid, timeout_s=float("inf"))  # every tile arrives here
     packets, encode, decode, finished = [], [], [], []
     for uav_id, tile in enumerate(grid.split(image)):
         t0 = time.perf_counter()

@@ -1,5 +1,5 @@
-"""What every Path-SC node shares: parameters with descriptors and checks, counted drops with
-one log line per cause, a diagnostics publisher, topic names, epochs in frame ids, and
+"""What every Path-SC node shares: parameters declared from the system configuration, counted
+drops with one log line per cause, a diagnostics publisher, topic names, epochs in frame ids, and
 ``main`` that runs nodes on one executor and shuts down cleanly."""
 
 from __future__ import annotations
@@ -8,14 +8,22 @@ import os
 import re
 import sys
 from collections import Counter
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
+from pathsc.config import ConfigError, Setting, SystemConfig, settings
 from pathsc_ros.environment import apply_ros_environment
 
 _EPOCH_FRAME = re.compile(r"pathsc_epoch_(\d+)$")
@@ -56,54 +64,50 @@ class DropCounter:
 
 
 class PathScNode(Node):
-    """A Node with checked parameters, drop counters and a /diagnostics heartbeat."""
+    """A Node whose parameters come from :class:`pathsc.config.SystemConfig`, with drop
+    counters and a /diagnostics heartbeat."""
 
-    def __init__(self, name: str, **kwargs: object) -> None:
+    def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self.drops = DropCounter(self)
-        self._checks: dict[str, Callable[[object], str | None]] = {}
-        self._on_change: dict[str, Callable[[object], None]] = {}
+        self._settings: dict[str, Setting] = {}
+        self._on_change: dict[str, Callable[[Any], None]] = {}
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(1.0, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate)
 
-    def declare(
-        self,
-        name: str,
-        default: object,
-        description: str,
-        check: Callable[[object], str | None] | None = None,
-        read_only: bool = True,
-        on_change: Callable[[object], None] | None = None,
-    ) -> object:
-        """Declare a parameter; ``check`` returns an error text for a bad value."""
-        if check is not None:
-            self._checks[name] = check
-        value = self.declare_parameter(
-            name, default, ParameterDescriptor(description=description, read_only=read_only)
-        ).value
-        if check is not None and (error := check(value)) is not None:
-            raise ValueError(f"parameter {name}={value!r}: {error}")
-        if on_change is not None:  # only for later changes, not the declaration itself
-            self._on_change[name] = on_change
-        return value
+    def declare_settings(
+        self, kind: str, overrides: Mapping[str, Any] | None = None
+    ) -> SystemConfig:
+        """Declare every parameter of node ``kind`` from the system configuration.
 
-    def declare_map_geometry(self, get: Callable[[str, object], object]) -> tuple[int, int]:
-        """``grid_n`` (tiles per map side) and ``map_size`` (pixels), as every node needs."""
-        grid_n = int(
-            self.declare("grid_n", get("grid_n", 4), "tiles per map side", in_range(1, 16))
-        )
-        size = int(
-            self.declare(
-                "map_size", get("map_size", 1500), "map side in pixels", in_range(64, 10000)
-            )
-        )
-        return grid_n, size
+        ``overrides`` replace the configuration's defaults (the in-process composition passes
+        a node's values this way); ``-p`` arguments on the command line win over both. The
+        descriptors carry each setting's help, range and choices, so ROS tools can show them.
+        Raises :class:`ConfigError` for a value outside its range or choices.
+        """
+        defaults = SystemConfig()
+        values: dict[str, Any] = {}
+        for item in settings(kind):
+            value = (overrides or {}).get(item.name, getattr(defaults, item.name))
+            self._settings[item.name] = item
+            values[item.name] = self.declare_parameter(
+                item.name, _ros_value(item, value), _descriptor(item)
+            ).value
+            if (error := item.check(values[item.name])) is not None:
+                raise ConfigError(f"parameter {item.name}={values[item.name]!r}: {error}")
+        return defaults.replace(**values)
 
-    def _validate(self, parameters: Sequence[rclpy.parameter.Parameter]) -> SetParametersResult:
+    def on_change(self, name: str, callback: Callable[[Any], None]) -> None:
+        """Call ``callback(value)`` after a run-time change of setting ``name``."""
+        if not self._settings[name].runtime:
+            raise ConfigError(f"parameter {name} is read-only")
+        self._on_change[name] = callback
+
+    def _validate(self, parameters: Sequence[Parameter]) -> SetParametersResult:
         for parameter in parameters:
-            check = self._checks.get(parameter.name)
-            error = check(parameter.value) if check else None
+            item = self._settings.get(parameter.name)
+            error = item.check(parameter.value) if item else None
             if error is not None:
                 return SetParametersResult(successful=False, reason=f"{parameter.name}: {error}")
         for parameter in parameters:
@@ -129,38 +133,25 @@ class PathScNode(Node):
         self._diagnostics.publish(array)
 
 
-def in_range(low: float, high: float) -> Callable[[object], str | None]:
-    return lambda v: None if low <= v <= high else f"must be in [{low}, {high}]"
+def _ros_value(item: Setting, value: Any) -> Any:
+    """The value in the parameter type ROS infers for the setting (12 -> 12.0 for a float)."""
+    return list(item.type(value)) if isinstance(item.default, tuple) else item.type(value)
 
 
-def one_of(choices: Iterable[str]) -> Callable[[object], str | None]:
-    options = tuple(choices)
-    return lambda v: None if v in options else f"must be one of {options}"
-
-
-EXECUTOR_KINDS = ("events", "single")
-
-
-def make_executor(context: rclpy.Context | None = None, kind: str = "events") -> Executor:
-    """The executor of a process that runs many nodes and spins it with ``spin_once``.
-
-    ``events`` is rclpy's EventsExecutor (``rclpy.experimental``, in Jazzy since 7.1.4): its
-    loop is C++ and reacts to each entity's event instead of rebuilding a wait set over
-    every subscription, timer and service of every node at each spin, which is what costs
-    the most when 19 nodes share one executor. ``single`` is the classic
-    SingleThreadedExecutor. Only ``spin_once`` loops use the events kind: its ``spin()``
-    (rclpy 7.1.x, measured here) keeps a core busy and does not return after shutdown, so
-    the one-node processes of :func:`run` stay on the classic executor.
-    """
-    if kind not in EXECUTOR_KINDS:
-        raise ValueError(f"executor must be one of {EXECUTOR_KINDS}, got {kind!r}")
-    if kind == "events":
-        try:
-            from rclpy.experimental import EventsExecutor
-        except ImportError:  # an rclpy older than 7.1.4
-            return SingleThreadedExecutor(context=context)
-        return EventsExecutor(context=context)
-    return SingleThreadedExecutor(context=context)
+def _descriptor(item: Setting) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(description=item.help, read_only=not item.runtime)
+    if item.choices is not None:
+        descriptor.additional_constraints = f"one of: {', '.join(item.choices)}"
+    if item.low is not None and item.high is not None:
+        if item.type is float:
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(item.low), to_value=float(item.high))
+            ]
+        elif item.type is int:
+            descriptor.integer_range = [
+                IntegerRange(from_value=int(item.low), to_value=int(item.high), step=1)
+            ]
+    return descriptor
 
 
 def run(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:

@@ -62,14 +62,14 @@ def _collect(node, msg_type, topic, qos=None):
 def test_closed_loop_with_16_uavs_commands_apply_to_the_next_epoch(ros_context, executor):
     from pathsc_msgs.msg import PlanStats, SemanticPacket
 
-    from pathsc_apps.system.composition import SystemParams
+    from pathsc.config import SystemConfig
     from pathsc_ros.conversions import from_msg_array
     from pathsc_ros.qos import LATEST
 
     observer = _observer(ros_context, executor)
     stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
     packets = _collect(observer, SemanticPacket, "/ugv/rx_packet")
-    nodes = _start(executor, ros_context, SystemParams(codec="path_sc", decoder_timeout_s=20.0))
+    nodes = _start(executor, ros_context, SystemConfig(codec="path_sc", timeout_s=20.0))
     assert len(nodes) == 19
     assert spin_until(executor, lambda: len(stats) >= 2, timeout_s=120)
     first = stats[0]
@@ -158,7 +158,7 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
 
     observer = _observer(ros_context, executor)
     maps = _collect(observer, ReceivedMap, "/ugv/received_map", LATEST)
-    channel = ChannelSimNode(overrides={"num_uavs": 4}, context=ros_context)
+    channel = ChannelSimNode(overrides={"grid_n": 2}, context=ros_context)
     decoder = UgvDecoderNode(
         overrides={"grid_n": 2, "map_size": 750, "timeout_s": 60.0}, context=ros_context
     )
@@ -266,16 +266,14 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
 def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor):
     from pathsc_msgs.msg import PlanStats
 
-    from pathsc_apps.system.composition import SystemParams
+    from pathsc.config import SystemConfig
     from pathsc_ros.qos import LATEST
     from uav_encoder_node.node import UavEncoderNode
 
     observer = _observer(ros_context, executor)
     stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
-    params = SystemParams(
-        codec="jpeg",
-        decoder_timeout_s=1.0,
-        extra={"channel": {"digital_scheme": "ideal_code"}, "uav": {"epoch_timeout_s": 3.0}},
+    params = SystemConfig(
+        codec="jpeg", timeout_s=1.0, digital_scheme="ideal_code", epoch_timeout_s=3.0
     )
     nodes = _start(executor, ros_context, params)
     assert spin_until(executor, lambda: len(stats) >= 1, timeout_s=60)
@@ -287,7 +285,7 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     planned_without = stats[-1].epoch
     assert stats[-1].tiles_received == 15 and stats[-1].path_length > 0
     revived = UavEncoderNode(
-        overrides=params.uav_parameters(5), namespace="/uav_5", context=ros_context
+        overrides=params.node_parameters("uav", uav_id=5), namespace="/uav_5", context=ros_context
     )
     executor.add_node(revived)
     assert spin_until(
@@ -346,8 +344,8 @@ def test_run_system_runs_and_cleans_up(mode, banner):
 def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path):
     from pathsc_msgs.msg import PlanStats
 
+    from pathsc.config import SystemConfig
     from pathsc_apps.system.bag_tools import changing_epochs
-    from pathsc_apps.system.composition import SystemParams
     from pathsc_ros.bags import read_bag, write_tile_bag
     from pathsc_ros.qos import LATEST
 
@@ -359,12 +357,7 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
     _start(
         executor,
         ros_context,
-        SystemParams(
-            codec="jpeg",
-            map_source="topic",
-            decoder_timeout_s=30.0,
-            extra={"channel": {"digital_scheme": "ideal_code"}},
-        ),
+        SystemConfig(codec="jpeg", map_source="topic", timeout_s=30.0, digital_scheme="ideal_code"),
     )
     replay = subprocess.Popen(
         [str(ROOT / "scripts" / "replay_bag"), str(bag), "--as-fast-as-consumed"],

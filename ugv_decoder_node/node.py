@@ -9,37 +9,30 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from pathsc_msgs.msg import ReceivedMap, SemanticPacket
 from sensor_msgs.msg import Image
 
 from pathsc.assembly import AssembledMap, EpochAssembler
-from pathsc.codecs import load_transceiver
+from pathsc.codecs import Transceiver, load_transceiver
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_to_msg, to_msg_array
-from pathsc_ros.node_support import PathScNode, epoch_frame_id, in_range, run
+from pathsc_ros.node_support import PathScNode, epoch_frame_id, run
 from pathsc_ros.packets import packet_from_msg
 from pathsc_ros.qos import LATEST, STREAM
 
 
 class UgvDecoderNode(PathScNode):
-    def __init__(self, overrides: dict | None = None, **kwargs: object) -> None:
+    def __init__(self, overrides: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
         super().__init__("ugv_decoder", **kwargs)
-        get = (overrides or {}).get
-        grid_n, size = self.declare_map_geometry(get)
-        timeout = float(
-            self.declare(
-                "timeout_s",
-                get("timeout_s", 2.0),
-                "publish an incomplete map this long after its first tile",
-                in_range(0.01, 600.0),
-            )
-        )
-        self.seed = int(self.declare("seed", get("seed", 0), "codec seed"))
-        self.grid = TileGrid(size, size, grid_n)
-        self.assembler = EpochAssembler(self.grid, timeout_s=timeout)
-        self.codecs: dict[str, object] = {}
+        self.config = self.declare_settings("decoder", overrides)
+        size = self.config.map_size
+        self.grid = TileGrid(size, size, self.config.grid_n)
+        self.assembler = EpochAssembler(self.grid, timeout_s=self.config.timeout_s)
+        self.codecs: dict[str, Transceiver] = {}
         self.channel = ("", 0.0)
         self.codec_name = ""
         self.maps_published = 0
@@ -48,9 +41,9 @@ class UgvDecoderNode(PathScNode):
         self.create_subscription(SemanticPacket, "/ugv/rx_packet", self.on_packet, STREAM)
         self.create_timer(0.05, lambda: self.publish(self.assembler.poll(time.monotonic())))
 
-    def _codec(self, name: str):
+    def _codec(self, name: str) -> Transceiver:
         if name not in self.codecs:
-            self.codecs[name] = load_transceiver(name, seed=self.seed)
+            self.codecs[name] = load_transceiver(name, seed=self.config.seed)
         return self.codecs[name]
 
     def on_packet(self, msg: SemanticPacket) -> None:

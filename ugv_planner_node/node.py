@@ -8,98 +8,29 @@ Publishes ``/ugv/traversability`` (nav_msgs/OccupancyGrid: 100·(1 − τ), −1
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from pathsc_msgs.msg import DeltaCommand, PlanStats, ReceivedMap
 
-from pathsc.allocation import AllocationParams
-from pathsc.planning import CostModel
 from pathsc.tiling import TileGrid
-from pathsc.ugv import PlannerConfig, PlanResult, UgvPlanner
+from pathsc.ugv import PlanResult, UgvPlanner
 from pathsc_ros.conversions import from_msg_array, image_from_msg, to_msg_array
-from pathsc_ros.node_support import PathScNode, in_range, run, uav_topic
+from pathsc_ros.node_support import PathScNode, run, uav_topic
 from pathsc_ros.qos import LATCHED, LATEST
 
 
-def _cell(value: object) -> tuple[int, int] | None:
-    cell = [int(v) for v in value]
-    return None if cell[0] < 0 else (cell[0], cell[1])
-
-
 class UgvPlannerNode(PathScNode):
-    def __init__(self, overrides: dict | None = None, **kwargs: object) -> None:
+    def __init__(self, overrides: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
         super().__init__("ugv_planner", **kwargs)
-        get = (overrides or {}).get
-        grid_n, size = self.declare_map_geometry(get)
-        cell_px = int(
-            self.declare("cell_px", get("cell_px", 10), "grid cell r in pixels", in_range(1, 100))
-        )
-        kappa = float(self.declare("kappa", get("kappa", 1.0), "κ of eq. 1", in_range(1e-6, 1e6)))
-        tau_min = float(
-            self.declare(
-                "tau_min",
-                get("tau_min", 0.1),
-                "τ below this is non-traversable",
-                in_range(1e-6, 1.0),
-            )
-        )
-        unknown_tau = float(
-            self.declare(
-                "unknown_tau",
-                get("unknown_tau", 0.5),
-                "τ assumed on tiles that did not arrive",
-                in_range(1e-3, 1.0),
-            )
-        )
-        start = self.declare("start", get("start", [-1, -1]), "start cell [row, col]; -1: auto")
-        goal = self.declare("goal", get("goal", [-1, -1]), "goal cell [row, col]; -1: auto")
-        seed = int(self.declare("seed", get("seed", 0), "sampler and endpoint seed"))
-        n_paths = int(
-            self.declare("n_paths", get("n_paths", 256), "Monte Carlo paths", in_range(1, 100000))
-        )
-        delta_min = float(
-            self.declare("delta_min", get("delta_min", 0.1), "lowest δ", in_range(0.0, 1.0))
-        )
-        delta_max = float(
-            self.declare("delta_max", get("delta_max", 1.0), "highest δ", in_range(0.0, 1.0))
-        )
-        budget = float(
-            self.declare(
-                "budget",
-                get("budget", -1.0),
-                "target mean δ; negative: no budget",
-                in_range(-1.0, 1.0),
-            )
-        )
-        self.metres_per_pixel = float(
-            self.declare(
-                "metres_per_pixel",
-                get("metres_per_pixel", 0.25),
-                "ground resolution",
-                in_range(1e-4, 100.0),
-            )
-        )
-        self.grid = TileGrid(size, size, grid_n)
-        config = PlannerConfig(
-            cell_px=cell_px,
-            cost=CostModel(kappa=kappa, tau_min=tau_min),
-            unknown_tau=unknown_tau,
-            allocation=AllocationParams(
-                n_paths=n_paths,
-                delta_min=delta_min,
-                delta_max=delta_max,
-                budget=None if budget < 0 else budget,
-            ),
-            start=_cell(start),
-            goal=_cell(goal),
-            endpoint_seed=seed,
-            seed=seed,
-        )
-        self.planner = UgvPlanner(self.grid, config)
-        self.cell_px = cell_px
+        self.config = self.declare_settings("planner", overrides)
+        size = self.config.map_size
+        self.grid = TileGrid(size, size, self.config.grid_n)
+        self.planner = UgvPlanner(self.grid, self.config.planner_config())
         self.last_epoch = -1
         self.traversability = self.create_publisher(OccupancyGrid, "/ugv/traversability", LATEST)
         self.path = self.create_publisher(Path, "/ugv/path", LATEST)
@@ -155,7 +86,7 @@ class UgvPlannerNode(PathScNode):
                     psi=float(result.tile_importance[uav_id]),
                 )
             )
-        resolution = self.cell_px * self.metres_per_pixel
+        resolution = self.config.cell_px * self.config.metres_per_pixel
         grid = OccupancyGrid()
         grid.header.stamp, grid.header.frame_id = stamp, "map"
         grid.info.resolution = resolution

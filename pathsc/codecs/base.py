@@ -8,6 +8,7 @@ from typing import Protocol
 import numpy as np
 
 CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg")
+JPEG_QUALITY = 30  # ≈ 1.2 Mbit per map, the paper's JPEG data volume
 
 
 @dataclass(frozen=True)

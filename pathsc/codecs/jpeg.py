@@ -9,13 +9,13 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from pathsc.codecs.base import DecodedTile, Packet, grey_tile
+from pathsc.codecs.base import JPEG_QUALITY, DecodedTile, Packet, grey_tile
 
 
 class JpegTransceiver:
     name = "jpeg"
 
-    def __init__(self, quality: int = 30) -> None:
+    def __init__(self, quality: int = JPEG_QUALITY) -> None:
         if not 1 <= quality <= 100:
             raise ValueError(f"JPEG quality must be in [1, 100], got {quality}")
         self.quality = quality

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pathsc.codecs.base import CODECS, Transceiver
+from pathsc.codecs.base import CODECS, JPEG_QUALITY, Transceiver
 
 
 def load_transceiver(
-    name: str, checkpoint: str | Path | None = None, jpeg_quality: int = 30, seed: int = 0
+    name: str, checkpoint: str | Path | None = None, jpeg_quality: int = JPEG_QUALITY, seed: int = 0
 ) -> Transceiver:
     """``path_sc``, ``deit_sc`` and ``mae_sc`` load their shipped checkpoint by default."""
     if name == "jpeg":

@@ -32,6 +32,7 @@ import numpy as np
 
 from pathsc.allocation import oracle_delta, path_only_delta, uniform_delta
 from pathsc.channels import ChannelConfig, DigitalLink
+from pathsc.codecs.base import JPEG_QUALITY
 from pathsc.link import Uplink
 from pathsc.metrics import compare_paths
 from pathsc.pipeline import send_map
@@ -101,7 +102,7 @@ class SweepConfig:
     ablations: bool = True
     pairs: int = 2
     epochs: int = 3
-    jpeg_quality: int = 30  # ≈ 1.2 Mbit per map, the paper's JPEG data volume
+    jpeg_quality: int = JPEG_QUALITY
     seed: int = 0
     workers: int = 2
 

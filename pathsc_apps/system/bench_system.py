@@ -20,8 +20,9 @@ import time
 from itertools import pairwise
 from pathlib import Path
 
+from pathsc.config import SystemConfig
 from pathsc.maps import generate_map
-from pathsc.pipeline import DirectPipeline, SystemConfig
+from pathsc.pipeline import DirectPipeline
 from pathsc_apps.experiments.timing import limit_to_one_core
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
 
@@ -37,7 +38,7 @@ def single_process_and_direct(rounds: int, epochs: int, warmup: int) -> tuple[fl
     """Median epoch (ms) of the one-executor ROS system and of the direct pipeline."""
     from pathsc_msgs.msg import PlanStats
 
-    from pathsc_apps.system.composition import InProcessSystem, SystemParams
+    from pathsc_apps.system.composition import InProcessSystem
 
     image = generate_map(1500, seed=0).image
     pipeline = DirectPipeline(image.shape[:2], SystemConfig())
@@ -51,7 +52,7 @@ def single_process_and_direct(rounds: int, epochs: int, warmup: int) -> tuple[fl
         direct_epoch()
     ros, direct = [], []
     with InProcessSystem(
-        SystemParams(decoder_timeout_s=60.0), "bench_observer", SINGLE_PROCESS_EXECUTOR
+        SystemConfig(timeout_s=60.0), "bench_observer", SINGLE_PROCESS_EXECUTOR
     ) as system:
         stamps = system.collect(
             PlanStats, "/ugv/plan_stats", transform=lambda _: time.perf_counter()

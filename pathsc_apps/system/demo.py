@@ -9,7 +9,6 @@ map, and the UGV's timings; it records an MCAP bag and draws a picture.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -20,9 +19,9 @@ from tqdm import tqdm
 from pathsc.codecs.semantic import architecture
 from pathsc.maps import generate_map
 from pathsc.metrics import compare_paths
-from pathsc.planning import CostModel, shortest_path
+from pathsc.planning import shortest_path
 from pathsc.traversability import estimate_traversability
-from pathsc_apps.system.launcher import add_system_arguments, system_params
+from pathsc_apps.cli import add_system_arguments, make_parser, system_config
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
 
 
@@ -107,11 +106,21 @@ def draw(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="scripts/demo", description=__doc__.splitlines()[0])
+    parser = make_parser("scripts/demo", __doc__, summary_only=True)
     add_system_arguments(parser)
-    parser.add_argument("--epochs", type=int, default=4)
-    parser.add_argument("--out", type=Path, default=Path("out/demo"))
+    parser.add_argument(
+        "--epochs",
+        type=int,
+        choices=range(1, 1001),
+        metavar="N",
+        default=4,
+        help="closed-loop epochs to run (1-1000)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/demo"), help="folder for the picture and the bag"
+    )
     args = parser.parse_args(argv)
+    config = system_config(parser, args)
     args.out.mkdir(parents=True, exist_ok=True)
     apply_ros_environment(domain_id=claim_domain_id(first=60, last=99))
 
@@ -123,13 +132,12 @@ def main(argv: list[str] | None = None) -> int:
     from pathsc_ros.bags import SYSTEM_TOPICS, Recorder
     from pathsc_ros.conversions import from_msg_array, image_from_msg
 
-    params = system_params(args)
-    aerial = generate_map(params.map_size, seed=params.map_seed, preset=params.map_preset)
-    model, cell = CostModel(), 10
+    aerial = generate_map(config.map_size, seed=config.map_seed, preset=config.map_preset)
+    model, cell = config.planner_config().cost, config.cell_px
     tau_original = estimate_traversability(aerial.image, cell)
     costs_original = model.vertex_costs(tau_original)
     blocked = ~model.traversable(tau_original)
-    resolution = cell * 0.25  # the planner's default metres per cell
+    resolution = cell * config.metres_per_pixel  # metres per planner cell
 
     def cells(msg: PathMsg) -> np.ndarray:
         return np.array(
@@ -141,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
 
     started = time.monotonic()
     print("starting 19 nodes ...", flush=True)
-    system = InProcessSystem(params, "demo_observer")
+    system = InProcessSystem(config, "demo_observer")
     stats = system.collect(PlanStats, "/ugv/plan_stats")
     paths = system.collect(PathMsg, "/ugv/path", transform=cells)
     maps = system.collect(Image, "/ugv/map", transform=image_from_msg)
@@ -160,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"{len(system.nodes)} nodes up in {time.monotonic() - started:.1f} s; codec "
-        f"{params.codec}, {params.channel_model} {params.snr_db} dB",
+        f"{config.codec}, {config.channel_model} {config.snr_db} dB",
         flush=True,
     )
     print(
@@ -185,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
             bar.clear()
             print(
                 f"{s.epoch:>5} {s.data_volume_bits / 1e3:>8.1f} "
-                f"{s.data_volume_bits / deit_bits(params.grid_n):>6.2f} "
+                f"{s.data_volume_bits / deit_bits(config.grid_n):>6.2f} "
                 f"{comparison.weight_error:>9.1f} {comparison.relative_weight_error:>6.3f} "
                 f"{comparison.non_traversable_traversals:>3} {s.ugv_ms:>7.1f}  "
                 + " ".join(f"{d:.2f}" for d in delta),
@@ -215,9 +223,9 @@ def main(argv: list[str] | None = None) -> int:
         paths[len(rows) - 1],
         delta,
         cell,
-        f"Path-SC ROS demo: epoch {last.epoch}, {params.codec}, {params.channel_model} "
-        f"{params.snr_db} dB, {last.data_volume_bits / 1e3:.0f} kb "
-        f"({last.data_volume_bits / deit_bits(params.grid_n):.2f} of DeiT-SC), "
+        f"Path-SC ROS demo: epoch {last.epoch}, {config.codec}, {config.channel_model} "
+        f"{config.snr_db} dB, {last.data_volume_bits / 1e3:.0f} kb "
+        f"({last.data_volume_bits / deit_bits(config.grid_n):.2f} of DeiT-SC), "
         f"weight error {comparison.weight_error:.1f}",
     )
     print(

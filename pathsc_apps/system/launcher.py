@@ -21,59 +21,47 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from pathsc_apps.system.composition import SystemParams
+from pathsc.config import SystemConfig, describe, setting
+from pathsc_apps.cli import add_settings, add_system_arguments, make_parser, system_config
 from pathsc_ros.environment import claim_domain_id, ros_environment
+from pathsc_ros.executors import EXECUTOR_KINDS, make_executor
+
+if TYPE_CHECKING:
+    from rclpy.context import Context
+
 
 SHM = Path("/dev/shm")
 
 
-def add_system_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--codec", default="path_sc", choices=("path_sc", "deit_sc", "mae_sc", "jpeg")
+@dataclass(frozen=True)
+class LaunchOptions:
+    """The launcher's own flags (the system's come from :class:`pathsc.config.SystemConfig`)."""
+
+    single_process: bool = setting(False, "all nodes on one executor in this process")
+    executor: str = setting(
+        "events",
+        "executor of this process, which runs every node with --single-process "
+        "(events: rclpy's EventsExecutor); node processes use the classic one",
+        choices=EXECUTOR_KINDS,
     )
-    parser.add_argument("--snr-db", type=float, default=12.0)
-    parser.add_argument(
-        "--channel", default="awgn", choices=("ideal", "awgn", "rayleigh_block", "rayleigh_fast")
-    )
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--map-source",
-        default="synthetic",
-        help="'synthetic', 'topic' (tiles from /uav_<k>/image) or an image path",
-    )
-    parser.add_argument("--map-seed", type=int, default=0)
-    parser.add_argument("--map-preset", default="rural", choices=("rural", "urban"))
-    parser.add_argument("--grid-n", type=int, default=4)
-    parser.add_argument("--delta", type=float, default=0.5, help="δ of epoch 0")
-    parser.add_argument("--pacing", default="event", choices=("event", "rate"))
-    parser.add_argument("--rate-hz", type=float, default=1.0)
-    parser.add_argument(
-        "--timeout-s",
-        type=float,
-        default=2.0,
-        help="decoder: publish an incomplete map this long after its first tile",
+    restart: bool = setting(False, "restart nodes that die")
+    epochs: int = setting(0, "stop after N planned epochs (0: run until Ctrl-C)", low=0, high=2**31)
+    max_seconds: float = setting(0.0, "stop after this long (0: no limit)", low=0.0, high=1e9)
+    domain_id: int | None = setting(
+        None, "ROS domain (default: ROS_DOMAIN_ID, else a free one is claimed)", low=0, high=232
     )
 
 
-def system_params(args: argparse.Namespace) -> SystemParams:
-    return SystemParams(
-        grid_n=args.grid_n,
-        codec=args.codec,
-        delta=args.delta,
-        map_source=args.map_source,
-        map_seed=args.map_seed,
-        map_preset=args.map_preset,
-        channel_model=args.channel,
-        snr_db=args.snr_db,
-        seed=args.seed,
-        decoder_timeout_s=args.timeout_s,
-        pacing=args.pacing,
-        rate_hz=args.rate_hz,
-    )
+def build_parser() -> argparse.ArgumentParser:
+    parser = make_parser("scripts/run_system", __doc__, summary_only=True)
+    add_system_arguments(parser)
+    add_settings(parser.add_argument_group("launcher"), describe(LaunchOptions))
+    return parser
 
 
-def _ros_args(namespace: str, parameters: dict) -> list[str]:
+def _ros_args(namespace: str, parameters: dict[str, Any]) -> list[str]:
     args = ["--ros-args", "-r", f"__ns:={namespace}"]
     for name, value in parameters.items():
         if isinstance(value, bool):
@@ -91,7 +79,7 @@ class ManagedProcess:
     label: str
     command: list[str]
     env: dict[str, str]
-    process: subprocess.Popen | None = None
+    process: subprocess.Popen[str] | None = None
     restarts: int = 0
     reader: threading.Thread | None = field(default=None, repr=False)
 
@@ -122,12 +110,18 @@ class ManagedProcess:
 class ProcessGroup:
     """The node processes of one system: start, watch, restart, stop."""
 
-    def __init__(self, params: SystemParams, env: dict[str, str], restart: bool) -> None:
+    def __init__(self, config: SystemConfig, env: dict[str, str], restart: bool) -> None:
+        from pathsc_apps.system.composition import system_nodes
+
         self.restart = restart
         self.lock = threading.Lock()
         self.members = [
-            ManagedProcess(label, [sys.executable, "-m", module, *_ros_args(ns, parameters)], env)
-            for label, module, ns, parameters in params.processes()
+            ManagedProcess(
+                spec.label,
+                [sys.executable, "-m", spec.module, *_ros_args(spec.namespace, spec.parameters)],
+                env,
+            )
+            for spec in system_nodes(config)
         ]
         self.failures: list[str] = []
 
@@ -221,7 +215,7 @@ def child_environment(domain_id: int | None) -> dict[str, str]:
 class EpochWatcher:
     """A small node in the launcher that follows /ugv/plan_stats (progress and --epochs)."""
 
-    def __init__(self, context: object) -> None:
+    def __init__(self, context: Context) -> None:
         import rclpy
         from pathsc_msgs.msg import PlanStats
 
@@ -233,33 +227,11 @@ class EpochWatcher:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from pathsc_ros.node_support import EXECUTOR_KINDS, make_executor
-
-    parser = argparse.ArgumentParser(prog="scripts/run_system", description=__doc__.split("\n")[0])
-    add_system_arguments(parser)
-    parser.add_argument(
-        "--single-process", action="store_true", help="all nodes on one executor in this process"
-    )
-    parser.add_argument(
-        "--executor",
-        choices=EXECUTOR_KINDS,
-        default="events",
-        help="executor of this process, which runs every node with --single-process "
-        "(events: rclpy.experimental.EventsExecutor); node processes use the classic one",
-    )
-    parser.add_argument("--restart", action="store_true", help="restart nodes that die")
-    parser.add_argument("--epochs", type=int, default=0, help="stop after N planned epochs")
-    parser.add_argument("--max-seconds", type=float, default=0.0, help="stop after this long")
-    parser.add_argument(
-        "--domain-id",
-        type=int,
-        default=None,
-        help="ROS domain (default: ROS_DOMAIN_ID, else a free one is claimed)",
-    )
+    parser = build_parser()
     args = parser.parse_args(argv)
+    config = system_config(parser, args)
     if args.domain_id is None and "ROS_DOMAIN_ID" not in os.environ:
         args.domain_id = claim_domain_id(first=60, last=99)
-    params = system_params(args)
     env = child_environment(args.domain_id)
     os.environ.update(env)
     shm_before = set(SHM.glob("*fastrtps*"))
@@ -282,8 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     started = time.monotonic()
     print(
-        f"[run_system] {params.uavs} UAVs, codec {params.codec}, {params.channel_model} "
-        f"{params.snr_db} dB, domain {env['ROS_DOMAIN_ID']}, "
+        f"[run_system] {config.uavs} UAVs, codec {config.codec}, {config.channel_model} "
+        f"{config.snr_db} dB, domain {env['ROS_DOMAIN_ID']}, "
         f"{'single process' if args.single_process else 'one process per node'}",
         file=sys.stderr,
         flush=True,
@@ -295,11 +267,11 @@ def main(argv: list[str] | None = None) -> int:
             from pathsc_apps.system.composition import node_factories
 
             torch.set_num_threads(1)
-            for factory in node_factories(params, context):
+            for factory in node_factories(config, context):
                 nodes.append(factory())
                 executor.add_node(nodes[-1])
         else:
-            group = ProcessGroup(params, env, args.restart)
+            group = ProcessGroup(config, env, args.restart)
             group.start()
         reported = 0
         last_watch = 0.0

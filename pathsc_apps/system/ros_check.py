@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pathsc.channels import ChannelConfig
+from pathsc.config import SystemConfig
 from pathsc.maps import generate_map
-from pathsc.pipeline import DirectPipeline, SystemConfig
-from pathsc_apps.system.composition import InProcessSystem, SystemParams
+from pathsc.pipeline import DirectPipeline
+from pathsc_apps.system.composition import InProcessSystem
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
 
 
@@ -30,28 +30,20 @@ def compare(
 
     from pathsc_ros.conversions import from_msg_array
 
-    params = SystemParams(
+    config = SystemConfig(
         codec=codec,
         snr_db=snr_db,
         channel_model=channel,
         map_seed=map_seed,
         seed=seed,
-        decoder_timeout_s=60.0,
+        timeout_s=60.0,
     )
-    with InProcessSystem(params, "ros_check") as system:
+    with InProcessSystem(config, "ros_check") as system:
         stats = system.collect(PlanStats, "/ugv/plan_stats")
         system.spin_until(lambda: len(stats) >= epochs, timeout_s=timeout_s)
 
-    image = generate_map(params.map_size, seed=map_seed, preset=params.map_preset).image
-    direct = DirectPipeline(
-        image.shape[:2],
-        SystemConfig(
-            codec=codec,
-            channel=ChannelConfig(channel, snr_db),
-            initial_delta=params.delta,
-            seed=seed,
-        ),
-    )
+    image = generate_map(config.map_size, seed=map_seed, preset=config.map_preset).image
+    direct = DirectPipeline(image.shape[:2], config)
     report = {"codec": codec, "snr_db": snr_db, "channel": channel, "epochs": []}
     for ros in stats[:epochs]:
         result = direct.run_epoch(image)

@@ -1,0 +1,326 @@
+"""The system's configuration: every parameter of a Path-SC system, defined once.
+
+:class:`SystemConfig` holds each parameter with its default, range or choices, help text, the
+nodes that declare it and whether it may change at run time. Everything else is generated from
+it: the ROS nodes declare their parameters from it (with ranges in the descriptors), the
+launcher and the demo build their flags from it, the composition passes it to every node, and
+the direct pipeline (:mod:`pathsc.pipeline`) reads the same object. Where an algorithm's own
+dataclass already holds a default (``CostModel.kappa``, ``ChannelConfig.snr_db``, ...), the
+setting refers to it instead of repeating the number.
+
+ROS-free (only data and checks), so the algorithms and the applications share it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+from pathsc.allocation.mclbc import AllocationParams
+from pathsc.channels import MODELS, MODULATIONS, ChannelConfig, DigitalLink
+from pathsc.codecs.base import CODECS, JPEG_QUALITY
+from pathsc.maps.synthetic import PRESETS
+from pathsc.planning import CostModel
+from pathsc.ugv import PlannerConfig
+
+NODE_KINDS = ("uav", "channel", "decoder", "planner")
+ALL_NODES = NODE_KINDS
+DIGITAL_SCHEMES = (*MODULATIONS, "ideal_code")
+PACINGS = ("event", "rate")
+
+
+class ConfigError(ValueError):
+    """A parameter value outside its range or choices."""
+
+
+@dataclass(frozen=True)
+class Setting:
+    """What the configuration knows of one parameter, besides its default."""
+
+    name: str
+    default: Any
+    type: Callable[[Any], Any]
+    help: str
+    nodes: tuple[str, ...]
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] | None = None
+    runtime: bool = False  # may change while the node runs (a ROS parameter set)
+    flag: str | None = None  # the command-line flag; None: not a flag
+
+    def check(self, value: Any) -> str | None:
+        """The error text for a bad value, or None."""
+        values = value if isinstance(value, (list, tuple)) else [value]
+        if self.choices is not None and value not in self.choices:
+            return f"must be one of {', '.join(self.choices)}"
+        low, high = self.low, self.high
+        if low is not None and high is not None and any(not low <= v <= high for v in values):
+            return f"must be in [{low:g}, {high:g}]"
+        return None
+
+
+def setting(
+    default: Any,
+    help: str,
+    *,
+    nodes: tuple[str, ...] = (),
+    low: float | None = None,
+    high: float | None = None,
+    choices: tuple[str, ...] | None = None,
+    runtime: bool = False,
+    flag: str | bool = True,
+) -> Any:
+    """A field of :class:`SystemConfig` (or of an application's options) with what the
+    configuration knows of it; ``flag=True`` derives ``--name-with-dashes``, ``False`` makes
+    no flag, a string names the flag."""
+    metadata = dict(
+        help=help, nodes=nodes, low=low, high=high, choices=choices, runtime=runtime, flag=flag
+    )
+    return field(default=default, metadata=metadata)
+
+
+@dataclass(frozen=True)
+class SystemConfig:
+    # -- shared ------------------------------------------------------------------------
+    grid_n: int = setting(4, "tiles per map side (n² UAVs)", nodes=ALL_NODES, low=1, high=16)
+    map_size: int = setting(
+        1500, "map side in pixels", nodes=("uav", "decoder", "planner"), low=64, high=10000
+    )
+    seed: int = setting(
+        0,
+        "seed of the run: channel noise, MAE-SC masks, sampler and start/goal",
+        nodes=ALL_NODES,
+        low=0,
+        high=2**31 - 1,
+    )
+    # -- UAV ---------------------------------------------------------------------------
+    uav_id: int = setting(0, "this UAV's index k", nodes=("uav",), low=0, high=255, flag=False)
+    codec: str = setting("path_sc", "transceiver of every UAV", nodes=("uav",), choices=CODECS)
+    delta: float = setting(0.5, "δ_k of epoch 0 (a uniform start)", nodes=("uav",), low=0, high=1)
+    map_source: str = setting(
+        "synthetic",
+        "'synthetic', 'topic' (tiles from /uav_<k>/image) or an image file path",
+        nodes=("uav",),
+    )
+    map_seed: int = setting(0, "seed of the synthetic map", nodes=("uav",), low=0, high=2**31 - 1)
+    map_preset: str = setting(
+        "rural", "synthetic map preset", nodes=("uav",), choices=tuple(PRESETS)
+    )
+    pacing: str = setting(
+        "event",
+        "epoch pacing: 'event' (next epoch when the δ command arrives) or 'rate'",
+        nodes=("uav",),
+        choices=PACINGS,
+    )
+    rate_hz: float = setting(
+        1.0, "epochs per second with --pacing rate", nodes=("uav",), low=0.01, high=100.0
+    )
+    epoch_timeout_s: float = setting(
+        5.0,
+        "event pacing: next epoch after this long without a command",
+        nodes=("uav",),
+        low=0.1,
+        high=600.0,
+    )
+    join_timeout_s: float = setting(
+        1.0,
+        "event pacing: wait this long for a latched command before starting at epoch 0",
+        nodes=("uav",),
+        low=0.0,
+        high=600.0,
+    )
+    jpeg_quality: int = setting(
+        JPEG_QUALITY, "JPEG quality of the digital baseline", nodes=("uav",), low=1, high=100
+    )
+    # -- channel -----------------------------------------------------------------------
+    channel_model: str = setting(
+        ChannelConfig.model, "channel model", nodes=("channel",), choices=MODELS, flag="--channel"
+    )
+    snr_db: float = setting(
+        ChannelConfig.snr_db,
+        "SNR per complex symbol, dB",
+        nodes=("channel",),
+        low=-30.0,
+        high=60.0,
+        runtime=True,
+    )
+    erasure_probability: float = setting(
+        ChannelConfig.erasure_probability,
+        "probability that a packet is erased",
+        nodes=("channel",),
+        low=0.0,
+        high=1.0,
+        runtime=True,
+    )
+    bandwidth_hz: float = setting(
+        ChannelConfig.bandwidth_hz, "uplink bandwidth, Hz", nodes=("channel",), low=1e3, high=1e10
+    )
+    digital_scheme: str = setting(
+        DigitalLink.scheme,
+        "how JPEG bytes cross the link: uncoded modulation or an ideal code",
+        nodes=("channel",),
+        choices=DIGITAL_SCHEMES,
+    )
+    # -- UGV decoder -------------------------------------------------------------------
+    timeout_s: float = setting(
+        2.0,
+        "decoder: publish an incomplete map this long after its first tile",
+        nodes=("decoder",),
+        low=0.01,
+        high=600.0,
+    )
+    # -- UGV planner -------------------------------------------------------------------
+    cell_px: int = setting(
+        PlannerConfig.cell_px, "grid cell r in pixels", nodes=("planner",), low=1, high=100
+    )
+    kappa: float = setting(CostModel.kappa, "κ of eq. 1", nodes=("planner",), low=1e-6, high=1e6)
+    tau_min: float = setting(
+        CostModel.tau_min, "τ below this is non-traversable", nodes=("planner",), low=1e-6, high=1
+    )
+    unknown_tau: float = setting(
+        PlannerConfig.unknown_tau,
+        "τ assumed on tiles that did not arrive",
+        nodes=("planner",),
+        low=1e-3,
+        high=1.0,
+    )
+    start: tuple[int, int] = setting(
+        (-1, -1), "start cell ROW,COL; -1,-1: a seeded choice", nodes=("planner",)
+    )
+    goal: tuple[int, int] = setting(
+        (-1, -1), "goal cell ROW,COL; -1,-1: a seeded choice", nodes=("planner",)
+    )
+    n_paths: int = setting(
+        AllocationParams.n_paths, "Monte Carlo paths", nodes=("planner",), low=1, high=100000
+    )
+    delta_min: float = setting(
+        AllocationParams.delta_min, "lowest δ_k", nodes=("planner",), low=0.0, high=1.0
+    )
+    delta_max: float = setting(
+        AllocationParams.delta_max, "highest δ_k", nodes=("planner",), low=0.0, high=1.0
+    )
+    budget: float = setting(
+        -1.0, "target mean δ_k; negative: no budget", nodes=("planner",), low=-1.0, high=1.0
+    )
+    metres_per_pixel: float = setting(
+        0.25, "ground resolution, m/px", nodes=("planner",), low=1e-4, high=100.0
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("start", "goal"):
+            try:
+                object.__setattr__(self, name, _pair(getattr(self, name)))
+            except (TypeError, ValueError) as error:
+                raise ConfigError(f"{name}: {error}") from error
+        for item in settings():
+            value = getattr(self, item.name)
+            if (error := item.check(value)) is not None:
+                raise ConfigError(f"{item.name}={value!r}: {error}")
+        if self.uav_id >= self.grid_n**2:
+            raise ConfigError(f"uav_id {self.uav_id} outside a {self.grid_n}x{self.grid_n} grid")
+        if self.delta_min > self.delta_max:
+            raise ConfigError(f"delta_min {self.delta_min} above delta_max {self.delta_max}")
+
+    @property
+    def uavs(self) -> int:
+        return self.grid_n**2
+
+    def replace(self, **changes: Any) -> SystemConfig:
+        return dataclasses.replace(self, **changes)
+
+    # -- what each part of the system reads --------------------------------------------
+
+    def node_parameters(self, kind: str, **identity: Any) -> dict[str, Any]:
+        """The parameter values of one node kind (``uav_id=k`` for a UAV)."""
+        config = self.replace(**identity) if identity else self
+        return {s.name: getattr(config, s.name) for s in settings(kind)}
+
+    def channel_config(self) -> ChannelConfig:
+        return ChannelConfig(
+            self.channel_model, self.snr_db, self.bandwidth_hz, self.erasure_probability
+        )
+
+    def digital_link(self) -> DigitalLink:
+        return DigitalLink(self.digital_scheme)
+
+    def planner_config(self, adaptive: bool = True) -> PlannerConfig:
+        return PlannerConfig(
+            cell_px=self.cell_px,
+            cost=CostModel(kappa=self.kappa, tau_min=self.tau_min),
+            unknown_tau=self.unknown_tau,
+            allocation=AllocationParams(
+                n_paths=self.n_paths,
+                delta_min=self.delta_min,
+                delta_max=self.delta_max,
+                budget=None if self.budget < 0 else self.budget,
+            ),
+            adaptive=adaptive,
+            start=_cell(self.start),
+            goal=_cell(self.goal),
+            endpoint_seed=self.seed,
+            seed=self.seed,
+        )
+
+
+def _cell(value: tuple[int, int]) -> tuple[int, int] | None:
+    return None if value[0] < 0 else (int(value[0]), int(value[1]))
+
+
+def _pair(value: Any) -> tuple[int, int]:
+    """``ROW,COL`` text or a sequence of two integers."""
+    parts = value.split(",") if isinstance(value, str) else list(value)
+    if len(parts) != 2:
+        raise ValueError(f"expected ROW,COL, got {value!r}")
+    return int(parts[0]), int(parts[1])
+
+
+_TYPES: dict[str, Callable[[Any], Any]] = {
+    "int": int,
+    "int | None": int,
+    "float": float,
+    "str": str,
+    "bool": bool,
+    "tuple[int, int]": _pair,
+}
+
+
+def describe(options: type) -> tuple[Setting, ...]:
+    """The settings of a dataclass whose fields are made with :func:`setting`.
+
+    :class:`SystemConfig` is the one for the system; applications describe their own options
+    (the launcher's, for instance) the same way, so their flags are generated alike.
+    """
+    return tuple(_describe(f) for f in dataclasses.fields(options))
+
+
+def _describe(item: dataclasses.Field[Any]) -> Setting:
+    meta = item.metadata
+    default = item.default
+    flag = meta["flag"]
+    if flag is True:
+        flag = "--" + item.name.replace("_", "-")
+    kind = _TYPES[str(item.type)]
+    return Setting(
+        name=item.name,
+        default=default,
+        type=kind,
+        help=meta["help"],
+        nodes=meta["nodes"],
+        low=meta["low"],
+        high=meta["high"],
+        choices=meta["choices"],
+        runtime=meta["runtime"],
+        flag=flag or None,
+    )
+
+
+_SETTINGS = describe(SystemConfig)
+
+
+def settings(node: str | None = None) -> Iterator[Setting]:
+    """Every setting, or those one node kind declares, in declaration order."""
+    if node is not None and node not in NODE_KINDS:
+        raise ConfigError(f"unknown node kind {node!r}; choose from {NODE_KINDS}")
+    return (s for s in _SETTINGS if node is None or node in s.nodes)

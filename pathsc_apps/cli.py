@@ -1,0 +1,94 @@
+"""What every command line shares: help that shows each default, and flags generated from the
+settings of :mod:`pathsc.config`.
+
+Light on purpose (no torch, no rclpy): ``scripts/<tool> --help`` imports only this and the
+configuration, and starts in well under 2 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+from collections.abc import Iterable
+from typing import Any
+
+from pathsc.config import ConfigError, Setting, SystemConfig, settings
+
+_ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults after every help text (as demo_nodes_py does); the description as written."""
+
+
+def plain(text: str | None) -> str:
+    """A docstring as a terminal shows it: no reST roles or double backticks."""
+    return _ROLE.sub(r"\1", text or "").replace("``", "").strip()
+
+
+def make_parser(
+    prog: str, doc: str | None, *, summary_only: bool = False
+) -> argparse.ArgumentParser:
+    """A parser whose description is ``doc`` (its first paragraph with ``summary_only``)."""
+    description = plain(doc)
+    if summary_only:
+        description = description.split("\n\n")[0]
+    return argparse.ArgumentParser(
+        prog=prog, description=description, formatter_class=HelpFormatter
+    )
+
+
+def _value_type(item: Setting) -> Any:
+    """argparse ``type``: converts and checks the range, one line on a bad value."""
+
+    def convert(text: str) -> Any:
+        try:
+            value = item.type(text)
+        except (TypeError, ValueError) as error:
+            raise argparse.ArgumentTypeError(f"{text!r}: {error}") from error
+        if item.choices is None and (error_text := item.check(value)) is not None:
+            raise argparse.ArgumentTypeError(f"{text!r} {error_text}")
+        return value
+
+    convert.__name__ = getattr(item.type, "__name__", "value")
+    return convert
+
+
+def add_settings(
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup, items: Iterable[Setting]
+) -> None:
+    """One flag per setting that has one, with its help, default, range and choices."""
+    for item in items:
+        if item.flag is None:
+            continue
+        if item.type is bool:
+            parser.add_argument(item.flag, dest=item.name, action="store_true", help=item.help)
+            continue
+        default = (
+            ",".join(map(str, item.default)) if isinstance(item.default, tuple) else item.default
+        )
+        parser.add_argument(
+            item.flag,
+            dest=item.name,
+            type=_value_type(item),
+            default=default,
+            choices=item.choices,
+            metavar="ROW,COL" if isinstance(item.default, tuple) else None,
+            help=item.help,
+        )
+
+
+def add_system_arguments(parser: argparse.ArgumentParser) -> None:
+    """The system's parameters (:class:`pathsc.config.SystemConfig`) as flags."""
+    add_settings(
+        parser.add_argument_group("system parameters (pathsc.config.SystemConfig)"), settings()
+    )
+
+
+def system_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> SystemConfig:
+    """The configuration the flags describe; values that clash end in ``parser.error`` (rc 2)."""
+    values = {s.name: getattr(args, s.name) for s in settings() if s.flag is not None}
+    try:
+        return SystemConfig(**values)
+    except ConfigError as error:
+        parser.error(str(error))
