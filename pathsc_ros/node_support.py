@@ -90,11 +90,13 @@ class PathScNode(Node):
         values: dict[str, Any] = {}
         for item in settings(kind):
             value = (overrides or {}).get(item.name, getattr(defaults, item.name))
+            if (error := item.check(value)) is not None:  # before rclpy's own range check
+                raise ConfigError(f"parameter {item.name}={value!r}: {error}")
             self._settings[item.name] = item
             values[item.name] = self.declare_parameter(
                 item.name, _ros_value(item, value), _descriptor(item)
             ).value
-            if (error := item.check(values[item.name])) is not None:
+            if (error := item.check(values[item.name])) is not None:  # choices from -p
                 raise ConfigError(f"parameter {item.name}={values[item.name]!r}: {error}")
         return defaults.replace(**values)
 
