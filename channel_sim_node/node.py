@@ -6,6 +6,7 @@ each packet is seeded by (seed, epoch, uav_id) (see :mod:`pathsc.link`).
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Mapping
 from typing import Any
@@ -22,10 +23,8 @@ class ChannelSimNode(PathScNode):
     def __init__(self, overrides: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
         super().__init__("channel_sim", **kwargs)
         self.config = self.declare_settings("channel", overrides)
-        self.on_change("snr_db", lambda value: self._change(snr_db=float(value)))
-        self.on_change(
-            "erasure_probability", lambda value: self._change(erasure_probability=float(value))
-        )
+        self.on_change("snr_db", self._set_snr)
+        self.on_change("erasure_probability", self._set_erasure)
         self.uplink = self._uplink()
         self.forwarded = 0
         self.publisher = self.create_publisher(SemanticPacket, "/ugv/rx_packet", STREAM)
@@ -33,13 +32,19 @@ class ChannelSimNode(PathScNode):
             self.create_subscription(
                 SemanticPacket,
                 uav_topic(uav_id, "packet"),
-                lambda msg, k=uav_id: self.on_packet(k, msg),
+                functools.partial(self.on_packet, uav_id),
                 STREAM,
             )
 
     def _uplink(self) -> Uplink:
         config = self.config
         return Uplink(config.channel_config(), config.digital_link(), config.seed)
+
+    def _set_snr(self, value: float) -> None:
+        self._change(snr_db=float(value))
+
+    def _set_erasure(self, value: float) -> None:
+        self._change(erasure_probability=float(value))
 
     def _change(self, **values: float) -> None:
         self.config = self.config.replace(**values)

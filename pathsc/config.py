@@ -216,8 +216,8 @@ class SystemConfig:
                 raise ConfigError(f"{name}: {error}") from error
         for item in settings():
             value = getattr(self, item.name)
-            if (error := item.check(value)) is not None:
-                raise ConfigError(f"{item.name}={value!r}: {error}")
+            if (problem := item.check(value)) is not None:
+                raise ConfigError(f"{item.name}={value!r}: {problem}")
         if self.uav_id >= self.grid_n**2:
             raise ConfigError(f"uav_id {self.uav_id} outside a {self.grid_n}x{self.grid_n} grid")
         if self.delta_min > self.delta_max:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pathsc.allocation import LinkState
 from pathsc.assembly import AssembledMap, EpochAssembler
 from pathsc.codecs import Packet, Transceiver, load_transceiver
 from pathsc.codecs.base import DecodedTile
@@ -63,9 +64,7 @@ class DirectPipeline:
             assembled.image,
             assembled.received,
             assembled.delta,
-            self.config.codec,
-            self.channel.snr_db,
-            self.channel.model,
+            LinkState(self.config.codec, self.channel.snr_db, self.channel.model),
         )
         if self.config.codec == "path_sc":
             self.delta = plan.delta_next

@@ -22,10 +22,6 @@ class TileGrid:
         if self.n < 1 or self.height < self.n or self.width < self.n:
             raise ValueError(f"cannot cut a {self.height}x{self.width} map into {self.n}x{self.n}")
 
-    @classmethod
-    def for_image(cls, image: np.ndarray, n: int = 4) -> TileGrid:
-        return cls(int(image.shape[0]), int(image.shape[1]), n)
-
     @property
     def count(self) -> int:
         return self.n * self.n

@@ -151,15 +151,15 @@ def label_traversability(
     vehicle cannot drive through a cell a quarter filled by a house.
     """
     lookup = np.zeros(256, dtype=np.float32)
-    for cls, tau in CLASS_TRAVERSABILITY.items():
-        lookup[int(cls)] = tau
+    for cls, class_tau in CLASS_TRAVERSABILITY.items():
+        lookup[int(cls)] = class_tau
     per_pixel = _pad_to_cells(lookup[labels], cell_px)
     blocked = _pad_to_cells(
         np.isin(labels, (LandCover.BUILDING, LandCover.WATER)).astype(np.float32), cell_px
     )
     tau = _cell_means(per_pixel, cell_px)
     blocked_fraction = _cell_means(blocked, cell_px)
-    blocked_tau = min(
+    blocked_tau: float = min(
         CLASS_TRAVERSABILITY[LandCover.BUILDING], CLASS_TRAVERSABILITY[LandCover.WATER]
     )
-    return np.where(blocked_fraction > blocked_share, blocked_tau, tau).astype(np.float32)
+    return np.asarray(np.where(blocked_fraction > blocked_share, blocked_tau, tau), np.float32)

@@ -11,7 +11,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pathsc.allocation import AllocationParams, AllocationResult, MCLBCAllocator
+from pathsc.allocation import (
+    AllocationParams,
+    AllocationResult,
+    EpochInputs,
+    LinkState,
+    MCLBCAllocator,
+)
 from pathsc.allocation.perturbation import PerturbationModel, default_perturbation
 from pathsc.planning import CostModel, PlannedPath, choose_endpoints, grid_graph, shortest_path
 from pathsc.tiling import TileGrid
@@ -76,10 +82,9 @@ class UgvPlanner:
         image: np.ndarray,
         received: np.ndarray,
         delta_sent: np.ndarray,
-        codec: str,
-        snr_db: float,
-        channel: str,
+        link: LinkState,
     ) -> PlanResult:
+        """Plan on one received map; ``delta_sent`` is NaN on tiles that did not arrive."""
         c = self.config
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
@@ -109,7 +114,7 @@ class UgvPlanner:
             )
             self.allocator.reseed([c.seed, epoch])
             allocation = self.allocator.online(
-                tau, self.start, self.goal, sent, codec, snr_db, channel, optimal=path
+                EpochInputs(tau, self.start, self.goal, sent, link, optimal=path)
             )
             delta_next, importance = allocation.delta, allocation.tile_importance
             timings["allocation"] = (time.perf_counter() - t3) * 1e3

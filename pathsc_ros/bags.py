@@ -7,6 +7,8 @@ layout) and replay byte for byte.
 
 from __future__ import annotations
 
+import functools
+import struct
 import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -14,7 +16,8 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rclpy.node import Node
+from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from pathsc.tiling import TileGrid
@@ -122,7 +125,7 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> Iterator[BagMes
                 yield BagMessage(connection.topic, connection.msgtype, timestamp, bytes(data))
     except BagError:
         raise
-    except Exception as error:
+    except (ReaderError, OSError, EOFError, ValueError, KeyError, struct.error) as error:
         raise BagError(f"bag {path} is unreadable or truncated: {error}") from error
 
 
@@ -130,7 +133,7 @@ class Recorder:
     """Subscribe to topics as raw CDR and write them, definitions embedded, to a bag."""
 
     def __init__(
-        self, node: object, path: Path, topics: dict[str, str], storage: str = "mcap"
+        self, node: Node, path: Path, topics: dict[str, str], storage: str = "mcap"
     ) -> None:
         from pathsc_ros.qos import STREAM
 
@@ -144,7 +147,7 @@ class Recorder:
             node.create_subscription(
                 message_class(msgtype),
                 topic,
-                lambda data, t=topic: self._write(t, data),
+                functools.partial(self._write, topic),
                 STREAM,
                 raw=True,
             )

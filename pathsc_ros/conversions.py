@@ -8,8 +8,12 @@ the buffer protocol, so ``np.frombuffer`` reads them without a copy.
 from __future__ import annotations
 
 import array
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from sensor_msgs.msg import Image
 
 _TYPECODES = {
     np.dtype(np.float32): "f",
@@ -62,7 +66,7 @@ def image_to_msg(image: np.ndarray, frame_id: str = "", stamp: object | None = N
     return msg
 
 
-def image_from_msg(msg: object) -> np.ndarray:
+def image_from_msg(msg: Image) -> np.ndarray:
     """The pixels of an ``rgb8``/``bgr8``/``mono8`` sensor_msgs/Image as an RGB or grey array.
 
     Raises ``ValueError`` on another encoding or a data size that does not match the header.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from pathsc_msgs.msg import SemanticPacket
 
 from pathsc.codecs.base import Packet
 from pathsc_ros.conversions import from_msg_array, to_msg_array
@@ -46,7 +47,7 @@ def packet_to_msg(packet: Packet, stamp: object | None = None):
     return msg
 
 
-def packet_from_msg(msg: object) -> Packet:
+def packet_from_msg(msg: SemanticPacket) -> Packet:
     """A Packet from a message; ``Packet.validate`` is the caller's check of its contents."""
     values = {name: getattr(msg, name) for name in _SCALARS}
     return Packet(

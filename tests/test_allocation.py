@@ -9,6 +9,8 @@ from pathsc.allocation import (
     AllocationParams,
     AnalyticPerturbation,
     CalibrationTable,
+    EpochInputs,
+    LinkState,
     MCLBCAllocator,
     oracle_delta,
     path_accuracy,
@@ -25,6 +27,7 @@ from pathsc.traversability import estimate_traversability
 
 MODEL = CostModel()
 TILES = TileGrid(1500, 1500)
+LINK = LinkState("path_sc", 12.0, "awgn")
 
 
 @pytest.fixture(scope="module")
@@ -39,9 +42,7 @@ def _allocate(tau, start, goal, params=None, seed=0, kappa=1.0, delta=0.5):
     allocator = MCLBCAllocator(
         TILES, CostModel(kappa=kappa), params=params or AllocationParams(), seed=seed
     )
-    return allocator, allocator.offline(
-        tau, start, goal, np.full(16, delta), "path_sc", 12.0, "awgn"
-    )
+    return allocator, allocator.offline(EpochInputs(tau, start, goal, np.full(16, delta), LINK))
 
 
 def test_priority_peaks_at_unit_z():
@@ -201,7 +202,7 @@ def test_a_change_in_one_tile_enters_the_window_and_online_approaches_offline(sc
     window = allocator.window(changed, first.shortest_path.vertices)
     assert frontier[cell_rows, cell_cols].all() and frontier.sum() == 15 * 15
     assert window[cell_rows, cell_cols].all()
-    online = allocator.online(changed, start, goal, np.full(16, 0.5), "path_sc", 12.0, "awgn")
+    online = allocator.online(EpochInputs(changed, start, goal, np.full(16, 0.5), LINK))
     assert online.mode == "online" and online.window_vertices < 0.5 * online.total_vertices
     _, full = _allocate(changed, start, goal, seed=5)
     assert np.abs(online.delta - full.delta).max() < 0.15

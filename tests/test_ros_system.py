@@ -346,7 +346,7 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
 
     from pathsc.config import SystemConfig
     from pathsc_apps.system.bag_tools import changing_epochs
-    from pathsc_ros.bags import read_bag, write_tile_bag
+    from pathsc_ros.bags import BagError, read_bag, write_tile_bag
     from pathsc_ros.qos import LATEST
 
     base = generate_map(1500, seed=4).image
@@ -388,8 +388,10 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
         env=dict(os.environ),
     )
     assert bad.returncode == 2 and "unreadable or truncated" in bad.stderr
-    with pytest.raises(Exception, match=r"unreadable|truncated"):
+    with pytest.raises(BagError, match=rf"bag {broken} is unreadable or truncated: "):
         list(read_bag(broken))
+    with pytest.raises(BagError, match=rf"bag {tmp_path / 'absent'} not found"):
+        list(read_bag(tmp_path / "absent"))
 
 
 def test_tile_bags_in_both_storages_and_recorded_custom_messages(ros_context, executor, tmp_path):

@@ -137,6 +137,8 @@ class UavEncoderNode(PathScNode):
 
     def capture(self, epoch: int, tile: np.ndarray | None = None) -> None:
         tile = self.tile if tile is None else tile
+        if tile is None:  # a topic-fed UAV captures only when a tile arrives
+            raise RuntimeError("capture() without a tile on a topic-fed UAV")
         if self.pending_delta is not None:
             self.delta, self.pending_delta = self.pending_delta, None
         packet = self.codec.encode(tile, self.delta)

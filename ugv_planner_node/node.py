@@ -17,6 +17,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from pathsc_msgs.msg import DeltaCommand, PlanStats, ReceivedMap
 
+from pathsc.allocation import LinkState
 from pathsc.tiling import TileGrid
 from pathsc.ugv import PlanResult, UgvPlanner
 from pathsc_ros.conversions import from_msg_array, image_from_msg, to_msg_array
@@ -67,9 +68,7 @@ class UgvPlannerNode(PathScNode):
             image,
             received,
             delta,
-            msg.codec,
-            float(msg.snr_db),
-            msg.channel_model or "awgn",
+            LinkState(msg.codec, float(msg.snr_db), msg.channel_model or "awgn"),
         )
         self.last_epoch = int(msg.epoch)
         self.publish(msg, result, received)

@@ -1,7 +1,13 @@
 """Adaptive δ_k allocation (paper Section IV, Algorithm 1): MC-LBC and comparison allocators."""
 
 from pathsc.allocation.baselines import oracle_delta, path_only_delta, uniform_delta
-from pathsc.allocation.mclbc import AllocationParams, AllocationResult, MCLBCAllocator
+from pathsc.allocation.mclbc import (
+    AllocationParams,
+    AllocationResult,
+    EpochInputs,
+    LinkState,
+    MCLBCAllocator,
+)
 from pathsc.allocation.perturbation import (
     AnalyticPerturbation,
     CalibrationTable,
@@ -14,6 +20,8 @@ __all__ = [
     "AllocationResult",
     "AnalyticPerturbation",
     "CalibrationTable",
+    "EpochInputs",
+    "LinkState",
     "MCLBCAllocator",
     "PerturbationModel",
     "oracle_delta",

@@ -74,6 +74,27 @@ class AllocationParams:
 
 
 @dataclass(frozen=True)
+class LinkState:
+    """How an epoch's tiles crossed the uplink: what the perturbation model reads."""
+
+    codec: str
+    snr_db: float
+    channel: str
+
+
+@dataclass(frozen=True)
+class EpochInputs:
+    """What the UGV knows at one epoch, as the allocator reads it."""
+
+    tau: np.ndarray  # τ̂_t on the received map (grid shape)
+    start: Cell
+    goal: Cell
+    delta: np.ndarray  # (n²,) the δ_k each tile was sent at
+    link: LinkState
+    optimal: PlannedPath | None = None  # p̂*_t when the caller has it already
+
+
+@dataclass(frozen=True)
 class AllocationResult:
     delta: np.ndarray  # (n²,) per UAV
     tile_importance: np.ndarray  # Ψ_k (n²,)
@@ -110,49 +131,31 @@ class MCLBCAllocator:
     def has_offline(self) -> bool:
         return self._psi_offline is not None
 
-    def offline(
-        self,
-        tau: np.ndarray,
-        start: Cell,
-        goal: Cell,
-        delta: np.ndarray,
-        codec: str,
-        snr_db: float,
-        channel: str,
-        optimal: PlannedPath | None = None,
-    ) -> AllocationResult:
-        """Sample over the whole map of a prior snapshot; store ψ^off and the snapshot.
-
-        ``optimal`` is p̂* on ``tau`` when the caller (the planner) has it already.
-        """
-        context = self._epoch(tau, start, goal, delta, codec, snr_db, channel, optimal)
-        paths = self._sample(context, Region.of(tau.shape))
+    def offline(self, inputs: EpochInputs) -> AllocationResult:
+        """Sample over the whole map of a prior snapshot; store ψ^off and the snapshot."""
+        context = self._epoch(inputs)
+        paths = self._sample(context, Region.of(inputs.tau.shape))
         psi = self._lbc(context, paths)
         self._psi_offline = psi
-        self._previous_tau = np.array(tau, dtype=np.float32)
-        return self._result(context, psi, paths, tau.size, "offline")
+        self.remember(inputs.tau)
+        return self._result(context, psi, paths, inputs.tau.size, "offline")
 
-    def online(
-        self,
-        tau: np.ndarray,
-        start: Cell,
-        goal: Cell,
-        delta: np.ndarray,
-        codec: str,
-        snr_db: float,
-        channel: str,
-        optimal: PlannedPath | None = None,
-    ) -> AllocationResult:
+    def online(self, inputs: EpochInputs) -> AllocationResult:
         """One epoch of Algorithm 1; runs ``offline`` first when there is no ψ^off yet."""
-        if self._psi_offline is None or self._previous_tau.shape != tau.shape:
-            return self.offline(tau, start, goal, delta, codec, snr_db, channel, optimal)
-        context = self._epoch(tau, start, goal, delta, codec, snr_db, channel, optimal)
+        tau = inputs.tau
+        if self._psi_offline is None or self._psi_offline.shape != tau.shape:
+            return self.offline(inputs)
+        context = self._epoch(inputs)
         window = self.window(tau, context.optimal.vertices)
         paths = self._sample(context, Region.of(tau.shape, window))
         psi = self._psi_offline.copy()
         psi[window] = self._lbc(context, paths)[window]
-        self._previous_tau = np.array(tau, dtype=np.float32)
+        self.remember(tau)
         return self._result(context, psi, paths, int(window.sum()), "online")
+
+    def remember(self, tau: np.ndarray) -> None:
+        """Make ``tau`` the snapshot τ̂_{t−1} that the next frontier F_t is measured against."""
+        self._previous_tau = np.array(tau, dtype=np.float32)
 
     def window(self, tau: np.ndarray, path: np.ndarray) -> np.ndarray:
         """W_t = N_r(C_t ∪ F_t) as a boolean grid (Chebyshev distances, i.e. grid cells)."""
@@ -171,18 +174,22 @@ class MCLBCAllocator:
 
     # -- one epoch ---------------------------------------------------------------------
 
-    def _epoch(self, tau, start, goal, delta, codec, snr_db, channel, optimal) -> _Epoch:
-        delta = np.asarray(delta, float)
+    def _epoch(self, inputs: EpochInputs) -> _Epoch:
+        tau, start, goal, link = inputs.tau, inputs.start, inputs.goal, inputs.link
+        delta = np.asarray(inputs.delta, float)
         if delta.shape != (self.tiles.count,):
             raise ValueError(
                 f"delta must have one value per UAV ({self.tiles.count}), got shape {delta.shape}"
             )
         costs = self.cost_model.vertex_costs(tau)
         owners = self.tiles.cell_owners(*tau.shape)
-        tau_variance = self.perturbation.tau_variance(codec, delta, snr_db, channel)[owners]
+        tau_variance = self.perturbation.tau_variance(link.codec, delta, link.snr_db, link.channel)[
+            owners
+        ]
         variance = vertex_cost_variance(
             tau, tau_variance, self.cost_model.kappa, self.cost_model.tau_min
         )
+        optimal = inputs.optimal
         if optimal is None:
             optimal = shortest_path(costs, start, goal)
         elif tuple(optimal.vertices[0]) != tuple(start) or tuple(optimal.vertices[-1]) != tuple(

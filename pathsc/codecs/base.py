@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
-CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg")
+SEMANTIC_CODECS = ("path_sc", "deit_sc", "mae_sc")
+CODECS = (*SEMANTIC_CODECS, "jpeg")
 JPEG_QUALITY = 30  # ≈ 1.2 Mbit per map, the paper's JPEG data volume
 
 
@@ -38,7 +39,7 @@ class Packet:
     airtime_s: float = 0.0
     erased: bool = False
 
-    def with_channel(self, **fields: object) -> Packet:
+    def with_channel(self, **fields: Any) -> Packet:
         return replace(self, **fields)
 
     def validate(self) -> None:

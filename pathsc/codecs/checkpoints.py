@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 
 import torch
@@ -37,7 +38,7 @@ def read_checkpoint(path: Path) -> dict:
         raise CheckpointError(f"checkpoint {path} not found; train it with scripts/train.py")
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:
+    except (RuntimeError, OSError, EOFError, ValueError, pickle.UnpicklingError) as error:
         raise CheckpointError(f"checkpoint {path} is unreadable: {error}") from error
     if not isinstance(data, dict) or data.get("format") != 1 or "config" not in data:
         raise CheckpointError(f"{path} is not a Path-SC checkpoint")

@@ -11,18 +11,24 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 import torch
 
-from pathsc.codecs.base import DecodedTile, Packet, grey_tile, index_side_bits
+from pathsc.codecs.base import (
+    SEMANTIC_CODECS,
+    DecodedTile,
+    Packet,
+    grey_tile,
+    index_side_bits,
+)
 from pathsc.codecs.checkpoints import CHECKPOINT_DIR, load_modules
 from pathsc.codecs.symbols import DEFAULT_BITS, normalise_and_quantise
 from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder, scatter_tokens
 
 MAE_KEEP = 0.3
-SEMANTIC_CODECS = ("path_sc", "deit_sc", "mae_sc")
 
 
 def architecture(name: str) -> ModelConfig:
@@ -53,7 +59,7 @@ class SemanticTransceiver:
 
     @classmethod
     def load(
-        cls, name: str, checkpoint: str | Path | None = None, **kwargs: object
+        cls, name: str, checkpoint: str | Path | None = None, **kwargs: Any
     ) -> SemanticTransceiver:
         path = Path(checkpoint) if checkpoint else CHECKPOINT_DIR / f"{name}.pt"
         encoder, decoder, metadata = _shared_modules(

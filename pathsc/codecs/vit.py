@@ -195,7 +195,8 @@ class SemanticEncoder(nn.Module):
         policy = torch.ones(batch, n, device=x.device)
         if random_keep is not None:
             policy = _random_policy(batch, n, random_keep, x.device)
-        stage_keep, stage_scores = [], []
+        stage_keep: list[torch.Tensor] = []
+        stage_scores: list[tuple[torch.Tensor, torch.Tensor]] = []
         stages = len(self.config.prune_after)
         for index, block in enumerate(self.blocks):
             x = block(x, None if random_keep is None and not stage_keep else policy)

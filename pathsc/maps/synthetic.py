@@ -195,7 +195,7 @@ class _Painter:
         self.image[:] = colour[parcel] + (stripes + shading + grain)[..., None]
 
         # Hedgerows: a dark, ragged line along parcel boundaries.
-        border = np.zeros((size, size), dtype=np.uint8)
+        border: np.ndarray = np.zeros((size, size), dtype=np.uint8)
         border[:-1, :] |= (parcel[:-1, :] != parcel[1:, :]).astype(np.uint8)
         border[:, :-1] |= (parcel[:, :-1] != parcel[:, 1:]).astype(np.uint8)
         border = cv2.dilate(border, np.ones((3, 3), np.uint8))
@@ -380,5 +380,5 @@ class _Painter:
 
     def finish(self) -> np.ndarray:
         image = cv2.GaussianBlur(self.image, (0, 0), sigmaX=0.7)
-        image += self.rng.normal(0.0, 2.5, image.shape).astype(np.float32)
+        image += self.rng.normal(0.0, 2.5, image.shape).astype(np.float32)  # type: ignore[attr-defined]
         return np.clip(image, 0, 255).astype(np.uint8)

@@ -48,7 +48,7 @@ def allocation(map_size: int = 1500, repeats: int = 31, seed: int = 0) -> dict:
     """MC-LBC cost: offline over the full map, online in the window W_t, 16 UAVs, r = 10."""
     import numpy as np
 
-    from pathsc.allocation import AllocationParams, MCLBCAllocator
+    from pathsc.allocation import AllocationParams, EpochInputs, LinkState, MCLBCAllocator
     from pathsc.tiling import TileGrid
 
     limit_to_one_core()
@@ -67,16 +67,14 @@ def allocation(map_size: int = 1500, repeats: int = 31, seed: int = 0) -> dict:
         prior = shortest_path(model.vertex_costs(tau), start, goal)
         current = shortest_path(model.vertex_costs(changed), start, goal)
 
+        link = LinkState("path_sc", 12.0, "awgn")
+
         def offline():
-            return allocator.offline(
-                tau, start, goal, delta, "path_sc", 12.0, "awgn", optimal=prior
-            )
+            return allocator.offline(EpochInputs(tau, start, goal, delta, link, optimal=prior))
 
         def online():
-            allocator._previous_tau = tau  # every repeat is the same epoch t-1 -> t
-            return allocator.online(
-                changed, start, goal, delta, "path_sc", 12.0, "awgn", optimal=current
-            )
+            allocator.remember(tau)  # every repeat is the same epoch t-1 -> t
+            return allocator.online(EpochInputs(changed, start, goal, delta, link, optimal=current))
 
         offline_ms = median_ms(offline, max(5, repeats // 3))
         offline_result = offline()

@@ -30,16 +30,16 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc.allocation import oracle_delta, path_only_delta, uniform_delta
+from pathsc.allocation import LinkState, oracle_delta, path_only_delta, uniform_delta
 from pathsc.channels import ChannelConfig, DigitalLink
 from pathsc.codecs.base import JPEG_QUALITY
 from pathsc.link import Uplink
 from pathsc.metrics import compare_paths
-from pathsc.pipeline import send_map
+from pathsc.pipeline import SentMap, send_map
 from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
-from pathsc.ugv import PlannerConfig, UgvPlanner
+from pathsc.ugv import PlannerConfig, PlanResult, UgvPlanner
 
 SNRS = (0, 3, 6, 9, 12, 15, 18)
 CHANNELS = ("awgn", "rayleigh_block")
@@ -167,119 +167,136 @@ class _Codecs:
         return self.cache[name]
 
 
-def evaluate_map(spec: MapSpec, config: SweepConfig) -> list[dict]:
-    """Every run of one map: all channels, SNRs, codecs, pairs and ablations."""
-    import torch
+class MapEvaluation:
+    """One map of the sweep: its original graph, start/goal pairs and reference paths p*,
+    and every run on it (see the module docstring)."""
 
-    torch.set_num_threads(1)
-    image = spec.load()
-    grid = TileGrid(image.shape[0], image.shape[1], 4)
-    model = CostModel()
-    tau = estimate_traversability(image, 10)
-    costs, blocked = model.vertex_costs(tau), ~model.traversable(tau)
-    pairs = [
-        choose_endpoints(model.traversable(tau), seed=config.seed + i) for i in range(config.pairs)
-    ]
-    references = [shortest_path(costs, s, g).vertices for s, g in pairs]
-    codecs = _Codecs(config.jpeg_quality, config.seed)
+    def __init__(self, spec: MapSpec, config: SweepConfig) -> None:
+        self.spec, self.config = spec, config
+        self.image = spec.load()
+        self.grid = TileGrid(self.image.shape[0], self.image.shape[1], 4)
+        model = CostModel()
+        self.tau = estimate_traversability(self.image, 10)
+        traversable = model.traversable(self.tau)
+        self.costs, self.blocked = model.vertex_costs(self.tau), ~traversable
+        self.pairs = [
+            choose_endpoints(traversable, seed=config.seed + i) for i in range(config.pairs)
+        ]
+        self.references = [shortest_path(self.costs, s, g).vertices for s, g in self.pairs]
+        self.codecs = _Codecs(config.jpeg_quality, config.seed)
 
-    def send_and_plan(variant, delta, epoch, pair_index, link, digital="qpsk", planner=None):
-        codec = codecs.get(variant)
-        sent = send_map(
-            codec, grid, image, delta, Uplink(link, DigitalLink(digital), config.seed), epoch
-        )
-        start, goal = pairs[pair_index]
-        planner = planner or UgvPlanner(
-            grid, PlannerConfig(start=start, goal=goal, adaptive=False, seed=config.seed)
-        )
+    def rows(self) -> list[dict]:
+        """Every run of the map: all channels, SNRs, codecs, pairs and ablations."""
+        rows: list[dict] = []
+        for channel in self.config.channels:
+            for snr in self.config.snrs:
+                link = ChannelConfig(channel, float(snr))
+                context = dict(
+                    map=self.spec.label, kind=self.spec.kind, channel=channel, snr_db=float(snr)
+                )
+                for variant in self.config.codecs:
+                    if variant != "path_sc":
+                        rows += self.fixed_ratio_rows(context, variant, link)
+                if "path_sc" in self.config.codecs:
+                    for pair in range(self.config.pairs):
+                        rows += self.path_sc_rows(context, pair, link)
+        return rows
+
+    def planner(self, pair: int, adaptive: bool) -> UgvPlanner:
+        start, goal = self.pairs[pair]
+        config = PlannerConfig(start=start, goal=goal, adaptive=adaptive, seed=self.config.seed)
+        return UgvPlanner(self.grid, config)
+
+    def send_and_plan(
+        self,
+        variant: str,
+        delta: np.ndarray,
+        epoch: int,
+        link: ChannelConfig,
+        planner: UgvPlanner,
+    ) -> tuple[SentMap, PlanResult]:
+        codec = self.codecs.get(variant)
+        digital = DigitalLink("ideal_code" if variant == "jpeg_ideal" else "qpsk")
+        uplink = Uplink(link, digital, self.config.seed)
+        sent = send_map(codec, self.grid, self.image, delta, uplink, epoch)
+        assembled = sent.assembled
         plan = planner.plan(
             epoch,
-            sent.assembled.image,
-            sent.assembled.received,
-            sent.assembled.delta,
-            codec.name,
-            link.snr_db,
-            link.model,
+            assembled.image,
+            assembled.received,
+            assembled.delta,
+            LinkState(codec.name, link.snr_db, link.model),
         )
         return sent, plan
 
-    rows = []
-    for channel in config.channels:
-        for snr in config.snrs:
-            link = ChannelConfig(channel, float(snr))
-            context = dict(map=spec.label, kind=spec.kind, channel=channel, snr_db=float(snr))
-            for variant in config.codecs:
-                if variant == "path_sc":
-                    continue
-                digital = "ideal_code" if variant == "jpeg_ideal" else "qpsk"
-                for pair_index in range(config.pairs):
-                    sent, plan = send_and_plan(variant, np.ones(16), 0, pair_index, link, digital)
-                    rows.append(
-                        _row(
-                            context,
-                            variant,
-                            pair_index,
-                            sent,
-                            plan,
-                            costs,
-                            blocked,
-                            references[pair_index],
-                        )
-                    )
-            if "path_sc" not in config.codecs:
-                continue
-            for pair_index, (start, goal) in enumerate(pairs):
-                planner = UgvPlanner(
-                    grid, PlannerConfig(start=start, goal=goal, adaptive=True, seed=config.seed)
-                )
-                delta = np.full(16, 0.5)
-                known = None  # p̂* the UGV had when it chose the δ of the last epoch
-                for epoch in range(config.epochs):
-                    if epoch == config.epochs - 1 and epoch > 0:
-                        known = plan.path.vertices
-                    sent, plan = send_and_plan(
-                        "path_sc", delta, epoch, pair_index, link, planner=planner
-                    )
-                    delta_used, delta = delta, plan.delta_next
-                rows.append(
-                    _row(
-                        context,
-                        "path_sc",
-                        pair_index,
-                        sent,
-                        plan,
-                        costs,
-                        blocked,
-                        references[pair_index],
-                        delta_used,
-                    )
-                )
-                if not config.ablations:
-                    continue
-                known = plan.path.vertices if known is None else known
-                ablation_deltas = {
-                    "path_sc_uniform": uniform_delta(16, float(np.mean(delta_used))),
-                    "path_sc_path_only": path_only_delta(grid, known, tau.shape),
-                    "path_sc_oracle": oracle_delta(grid, references[pair_index], tau.shape),
-                }
-                for variant, ablation in ablation_deltas.items():
-                    sent_a, plan_a = send_and_plan(
-                        variant, ablation, config.epochs - 1, pair_index, link
-                    )
-                    rows.append(
-                        _row(
-                            context,
-                            variant,
-                            pair_index,
-                            sent_a,
-                            plan_a,
-                            costs,
-                            blocked,
-                            references[pair_index],
-                            ablation,
-                        )
-                    )
-    return rows
+    def row(
+        self,
+        context: dict,
+        variant: str,
+        pair: int,
+        run: tuple[SentMap, PlanResult],
+        delta: np.ndarray | None = None,
+    ) -> dict:
+        sent, plan = run
+        return _row(
+            context,
+            variant,
+            pair,
+            sent,
+            plan,
+            self.costs,
+            self.blocked,
+            self.references[pair],
+            delta,
+        )
+
+    def fixed_ratio_rows(self, context: dict, variant: str, link: ChannelConfig) -> list[dict]:
+        """A codec sent once at δ = 1 (DeiT-SC, MAE-SC's own ratio, JPEG) for every pair."""
+        return [
+            self.row(
+                context,
+                variant,
+                pair,
+                self.send_and_plan(variant, np.ones(16), 0, link, self.planner(pair, False)),
+            )
+            for pair in range(self.config.pairs)
+        ]
+
+    def path_sc_rows(self, context: dict, pair: int, link: ChannelConfig) -> list[dict]:
+        """The closed MC-LBC loop over ``epochs`` epochs, its last epoch, and the ablations
+        re-sending that epoch's map at other δ of the same mean."""
+        epochs = self.config.epochs
+        planner = self.planner(pair, adaptive=True)
+        delta = np.full(16, 0.5)
+        known = None  # p̂* the UGV had when it chose the δ of the last epoch
+        for epoch in range(epochs):
+            run = self.send_and_plan("path_sc", delta, epoch, link, planner)
+            if epoch == epochs - 2:
+                known = run[1].path.vertices
+            delta_used, delta = delta, run[1].delta_next
+        rows = [self.row(context, "path_sc", pair, run, delta_used)]
+        if not self.config.ablations:
+            return rows
+        known = run[1].path.vertices if known is None else known
+        ablations = {
+            "path_sc_uniform": uniform_delta(16, float(np.mean(delta_used))),
+            "path_sc_path_only": path_only_delta(self.grid, known, self.tau.shape),
+            "path_sc_oracle": oracle_delta(self.grid, self.references[pair], self.tau.shape),
+        }
+        for variant, ablation in ablations.items():
+            replay = self.send_and_plan(
+                variant, ablation, epochs - 1, link, self.planner(pair, False)
+            )
+            rows.append(self.row(context, variant, pair, replay, ablation))
+        return rows
+
+
+def evaluate_map(spec: MapSpec, config: SweepConfig) -> list[dict]:
+    """Every run of one map (one process-pool task)."""
+    import torch
+
+    torch.set_num_threads(1)
+    return MapEvaluation(spec, config).rows()
 
 
 def _row(context, variant, pair_index, sent, plan, costs, blocked, reference, delta=None):

@@ -31,9 +31,10 @@ reconstruction and the original, the two things the traversability estimator loo
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -46,37 +47,12 @@ from pathsc.codecs.semantic import MAE_KEEP, architecture
 from pathsc.codecs.symbols import normalise_and_quantise
 from pathsc.codecs.vit import EncoderOutput, ModelConfig, SemanticDecoder, SemanticEncoder
 from pathsc.maps import generate_map
+from pathsc_apps.experiments.train_config import TrainConfig
+
+LOG = logging.getLogger(__name__)
 
 # Map seeds: training draws from here; evaluation and calibration use seeds below 10000.
 TRAIN_SEED_BASE = 10_000
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    codec: str
-    steps: int = 2000
-    batch: int = 8
-    lr: float = 5e-4
-    weight_decay: float = 0.02
-    snr_low: float = 0.0
-    snr_high: float = 20.0
-    delta_low: float = 0.1
-    lambda_kl: float = 0.5
-    lambda_delta: float = 2.0
-    lambda_distill: float = 0.5
-    task_weight: float = 0.0
-    maps: int = 24
-    real_share: float = 0.25
-    seed: int = 0
-    device: str = "cpu"
-    checkpoint_every: int = 250
-    topk_steps: int = 0  # Path-SC: Gumbel-top-k fine-tuning steps after ``steps``
-    topk_lr: float = 1.5e-4
-    lambda_rank: float = 0.05  # drop-cost ranking of the prediction modules, top-k phase only
-
-    @property
-    def total_steps(self) -> int:
-        return self.steps + self.topk_steps
 
 
 class TileSampler:
@@ -93,13 +69,13 @@ class TileSampler:
         self.real: list[np.ndarray] = []
         if real_share > 0:
             try:
-                from pathsc.maps.real import real_map
+                from pathsc.maps.real import RealMapUnavailableError, real_map
 
                 # Training split of the real imagery; yell-forest-road and the 400 px crops
                 # are held out.
                 self.real = [real_map("yell-grassland", size=None).image]
-            except Exception as error:
-                print(f"training without real tiles: {error}")
+            except RealMapUnavailableError as error:
+                LOG.warning("training without real tiles: %s", error)
         self.real_share = real_share if self.real else 0.0
 
     def batch(self, size: int) -> torch.Tensor:
@@ -157,6 +133,28 @@ def task_loss(reconstruction: torch.Tensor, original: torch.Tensor, cell: int = 
     spread_a, colour_a = cells(reconstruction)
     spread_b, colour_b = cells(original)
     return F.l1_loss(spread_a, spread_b) + F.l1_loss(colour_a, colour_b)
+
+
+def keep_ratio_loss(stage_keep: list[torch.Tensor], delta: torch.Tensor) -> torch.Tensor:
+    """DynamicViT's ratio loss: stage s of S keeps δ^(s/S) of the tokens, (B,) δ per image."""
+    stages = len(stage_keep)
+    return (
+        sum(
+            (((delta ** ((s + 1) / stages)) - keep.mean(dim=1)).square().mean())
+            for s, keep in enumerate(stage_keep)
+        )
+        / stages
+    )
+
+
+def distillation_loss(
+    tokens: torch.Tensor, teacher_tokens: torch.Tensor, keep: torch.Tensor
+) -> torch.Tensor:
+    """Mean squared token distance to the teacher over the kept (B, N) tokens only."""
+    kept = keep[..., None]
+    return ((tokens - teacher_tokens).square() * kept).sum() / (
+        kept.sum() * tokens.shape[-1]
+    ).clamp_min(1.0)
 
 
 def drop_cost_ranking(
@@ -229,64 +227,59 @@ class Trainer:
                 p.requires_grad_(False)
 
     def loss(self, images: torch.Tensor) -> tuple[torch.Tensor, dict]:
+        """Eq. (23)-(24): reconstruction, then (with a teacher) KL, keep ratio and
+        distillation, the drop-cost ranking in the top-k phase, and the optional task term."""
         c = self.config
-        batch = images.shape[0]
-        snr = c.snr_low + (c.snr_high - c.snr_low) * torch.rand(batch, generator=self.rng)
-        rayleigh = torch.rand(batch, generator=self.rng) < 0.5
-        delta = c.delta_low + (1.0 - c.delta_low) * torch.rand(batch, generator=self.rng)
-        snr, rayleigh, delta = (t.to(c.device) for t in (snr, rayleigh, delta))
-        random_keep = MAE_KEEP if c.codec == "mae_sc" else None
+        snr, rayleigh, delta = self._channel_conditions(images.shape[0])
         topk_progress = self.topk_progress()
         out = self.encoder.forward_train(
             images,
             delta,
-            random_keep=random_keep,
+            random_keep=MAE_KEEP if c.codec == "mae_sc" else None,
             exact_count=topk_progress is not None,
             noise=1.0 - (topk_progress or 0.0),
         )
         sent = normalise_and_quantise(out.symbols, out.keep, straight_through=True)
-        received = simulate_channel(sent, out.keep, snr, rayleigh)
-        reconstruction = self.decoder(received, out.keep)
-        mse = F.mse_loss(reconstruction, images)
-        total, parts = mse, {"mse": mse.item()}
+        reconstruction = self.decoder(simulate_channel(sent, out.keep, snr, rayleigh), out.keep)
+        terms = {"mse": (1.0, F.mse_loss(reconstruction, images))}
         if self.teacher is not None:
-            with torch.no_grad():
-                t_out = self.teacher[0].forward_train(images, delta)
-                t_sent = normalise_and_quantise(t_out.symbols, t_out.keep)
-                t_rec = self.teacher[1](
-                    simulate_channel(t_sent, t_out.keep, snr, rayleigh), t_out.keep
-                )
-            kl = F.mse_loss(reconstruction, t_rec)  # Gaussian KL with σ² = 1/2
-            stages = len(out.stage_keep)
-            ratio = (
-                sum(
-                    ((delta ** ((s + 1) / stages)) - keep.mean(dim=1)).square().mean()
-                    for s, keep in enumerate(out.stage_keep)
-                )
-                / stages
+            teacher_out, teacher_reconstruction = self._teacher(images, delta, snr, rayleigh)
+            terms["kl"] = (c.lambda_kl, F.mse_loss(reconstruction, teacher_reconstruction))
+            terms["ratio"] = (c.lambda_delta, keep_ratio_loss(out.stage_keep, delta))
+            terms["distill"] = (
+                c.lambda_distill,
+                distillation_loss(out.tokens, teacher_out.tokens, out.keep),
             )
-            kept = out.keep[..., None]
-            distill = ((out.tokens - t_out.tokens).square() * kept).sum() / (
-                kept.sum() * out.tokens.shape[-1]
-            ).clamp_min(1.0)
-            total = total + c.lambda_kl * kl + c.lambda_delta * ratio + c.lambda_distill * distill
             if topk_progress is not None and c.lambda_rank > 0:
                 rank = drop_cost_ranking(out, reconstruction, images, self.model_config.patch)
-                total = total + c.lambda_rank * rank
-                parts["rank"] = rank.item()
-            parts.update(
-                kl=kl.item(),
-                ratio=ratio.item(),
-                distill=distill.item(),
-                keep=out.keep.mean().item(),
-                delta=delta.mean().item(),
-            )
+                terms["rank"] = (c.lambda_rank, rank)
         if c.task_weight > 0:
-            task = task_loss(reconstruction, images)
-            total = total + c.task_weight * task
-            parts["task"] = task.item()
+            terms["task"] = (c.task_weight, task_loss(reconstruction, images))
+        total = sum((weight * value for weight, value in terms.values()), torch.zeros(()))
+        parts = {name: value.item() for name, (_, value) in terms.items()}
+        if self.teacher is not None:
+            parts.update(keep=out.keep.mean().item(), delta=delta.mean().item())
         parts["loss"] = total.item()
         return total, parts
+
+    def _channel_conditions(self, batch: int) -> tuple[torch.Tensor, ...]:
+        """Per image: an SNR, AWGN or Rayleigh, and a target keep ratio δ."""
+        c = self.config
+        snr = c.snr_low + (c.snr_high - c.snr_low) * torch.rand(batch, generator=self.rng)
+        rayleigh = torch.rand(batch, generator=self.rng) < 0.5
+        delta = c.delta_low + (1.0 - c.delta_low) * torch.rand(batch, generator=self.rng)
+        return tuple(t.to(c.device) for t in (snr, rayleigh, delta))
+
+    @torch.no_grad()
+    def _teacher(
+        self, images: torch.Tensor, delta: torch.Tensor, snr: torch.Tensor, rayleigh: torch.Tensor
+    ) -> tuple[EncoderOutput, torch.Tensor]:
+        """The teacher's encoder output and reconstruction over the same channel."""
+        assert self.teacher is not None
+        encoder, decoder = self.teacher
+        out = encoder.forward_train(images, delta)
+        sent = normalise_and_quantise(out.symbols, out.keep)
+        return out, decoder(simulate_channel(sent, out.keep, snr, rayleigh), out.keep)
 
     def topk_progress(self) -> float | None:
         """Share of the Gumbel-top-k phase done, None before it (and for other codecs)."""
