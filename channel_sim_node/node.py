@@ -14,7 +14,8 @@ from typing import Any
 from pathsc_msgs.msg import SemanticPacket
 
 from pathsc.link import Uplink
-from pathsc_ros.node_support import PathScNode, run, uav_topic
+from pathsc_ros.names import uav_topic
+from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_from_msg, packet_to_msg
 from pathsc_ros.qos import STREAM
 

@@ -211,7 +211,7 @@ class SystemConfig:
     def __post_init__(self) -> None:
         for name in ("start", "goal"):
             try:
-                object.__setattr__(self, name, _pair(getattr(self, name)))
+                object.__setattr__(self, name, parse_cell(getattr(self, name)))
             except (TypeError, ValueError) as error:
                 raise ConfigError(f"{name}: {error}") from error
         for item in settings():
@@ -268,7 +268,7 @@ def _cell(value: tuple[int, int]) -> tuple[int, int] | None:
     return None if value[0] < 0 else (int(value[0]), int(value[1]))
 
 
-def _pair(value: Any) -> tuple[int, int]:
+def parse_cell(value: Any) -> tuple[int, int]:
     """``ROW,COL`` text or a sequence of two integers."""
     parts = value.split(",") if isinstance(value, str) else list(value)
     if len(parts) != 2:
@@ -282,7 +282,7 @@ _TYPES: dict[str, Callable[[Any], Any]] = {
     "float": float,
     "str": str,
     "bool": bool,
-    "tuple[int, int]": _pair,
+    "tuple[int, int]": parse_cell,
 }
 
 

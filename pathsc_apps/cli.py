@@ -12,13 +12,22 @@ import re
 from collections.abc import Iterable
 from typing import Any
 
-from pathsc.config import ConfigError, Setting, SystemConfig, settings
+from pathsc.config import ConfigError, Setting, SystemConfig, parse_cell, settings
 
 _ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Defaults after every help text (as demo_nodes_py does); the description as written."""
+    """Defaults after every help text (as demo_nodes_py does); the description as written.
+
+    Positional and required arguments and plain switches have no default worth showing.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        trivial = action.default is None or isinstance(action.default, bool)
+        if action.required or not action.option_strings or trivial:
+            return action.help
+        return super()._get_help_string(action)
 
 
 def plain(text: str | None) -> str:
@@ -36,6 +45,16 @@ def make_parser(
     return argparse.ArgumentParser(
         prog=prog, description=description, formatter_class=HelpFormatter
     )
+
+
+def cell(text: str) -> tuple[int, int]:
+    """argparse ``type`` of a grid cell ``ROW,COL``."""
+    try:
+        return parse_cell(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(
+            f"expected ROW,COL with two integers, got {text!r}"
+        ) from error
 
 
 def _value_type(item: Setting) -> Any:

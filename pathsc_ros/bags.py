@@ -14,15 +14,18 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from rclpy.node import Node
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from pathsc.tiling import TileGrid
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 from pathsc_ros.conversions import image_to_msg
-from pathsc_ros.node_support import epoch_frame_id, uav_topic
+from pathsc_ros.names import epoch_frame_id, uav_topic
 
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 # Types of the topics a Path-SC system publishes, for recording.

@@ -1,11 +1,10 @@
 """What every Path-SC node shares: parameters declared from the system configuration, counted
-drops with one log line per cause, a diagnostics publisher, topic names, epochs in frame ids, and
-``main`` that runs nodes on one executor and shuts down cleanly."""
+drops with one log line per cause, a diagnostics publisher, and ``run`` that spins nodes on
+one executor and shuts down cleanly (topic names and frame ids: :mod:`pathsc_ros.names`)."""
 
 from __future__ import annotations
 
 import os
-import re
 import sys
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
@@ -25,22 +24,6 @@ from rclpy.parameter import Parameter
 
 from pathsc.config import ConfigError, Setting, SystemConfig, settings
 from pathsc_ros.environment import apply_ros_environment
-
-_EPOCH_FRAME = re.compile(r"pathsc_epoch_(\d+)$")
-
-
-def epoch_frame_id(epoch: int) -> str:
-    """Tiles carry their epoch in ``header.frame_id`` so that every UAV agrees on it."""
-    return f"pathsc_epoch_{epoch}"
-
-
-def parse_epoch(frame_id: str) -> int | None:
-    match = _EPOCH_FRAME.search(frame_id)
-    return int(match.group(1)) if match else None
-
-
-def uav_topic(uav_id: int, name: str) -> str:
-    return f"/uav_{uav_id}/{name}"
 
 
 class DropCounter:

@@ -7,36 +7,31 @@ one core; these machines are shared and noisy, so compare ratios measured in one
 
 from __future__ import annotations
 
-import argparse
+import importlib
 import json
 import sys
 from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
-from pathsc_apps.experiments import benchmarks
+from pathsc_apps.cli import make_parser
 
-
-def _system() -> dict:
-    from pathsc_apps.system.bench_system import system
-
-    return system()
-
-
+# suite -> (module, function); imported only when run, so that --help stays fast.
 SUITES = {
-    "planning": benchmarks.planning,
-    "allocation": benchmarks.allocation,
-    "codec": benchmarks.codec,
-    "system": _system,
+    "planning": ("pathsc_apps.experiments.benchmarks", "planning"),
+    "allocation": ("pathsc_apps.experiments.benchmarks", "allocation"),
+    "codec": ("pathsc_apps.experiments.benchmarks", "codec"),
+    "system": ("pathsc_apps.system.bench_system", "system"),
 }
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("suite", choices=sorted(SUITES))
+    parser = make_parser("scripts/bench.py", __doc__)
+    parser.add_argument("suite", choices=sorted(SUITES), help="which benchmark")
     parser.add_argument("--json", type=Path, help="write the result here (default: stdout)")
     args = parser.parse_args()
-    result = {"suite": args.suite, **SUITES[args.suite]()}
+    module, function = SUITES[args.suite]
+    result = {"suite": args.suite, **getattr(importlib.import_module(module), function)()}
     text = json.dumps(result, indent=2)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

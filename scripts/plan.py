@@ -9,7 +9,6 @@ included; W is the path weight of eq. 1). Exit status 2 on bad input, with the r
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -17,24 +16,17 @@ from pathlib import Path
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 import numpy as np
 
+from pathsc.config import settings
 from pathsc.planning import CostModel, shortest_path
-
-
-def _cell(text: str) -> tuple[int, int]:
-    try:
-        row, col = (int(v) for v in text.split(","))
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"expected R,C with two integers, got {text!r}") from error
-    return row, col
+from pathsc_apps.cli import add_settings, cell, make_parser
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = make_parser("scripts/plan.py", __doc__)
     parser.add_argument("--tau", type=Path, required=True, help="2-D .npy of τ in (0, 1]")
-    parser.add_argument("--start", type=_cell, required=True)
-    parser.add_argument("--goal", type=_cell, required=True)
-    parser.add_argument("--kappa", type=float, default=1.0)
-    parser.add_argument("--tau-min", type=float, default=0.1)
+    parser.add_argument("--start", type=cell, required=True, help="start vertex ROW,COL")
+    parser.add_argument("--goal", type=cell, required=True, help="goal vertex ROW,COL")
+    add_settings(parser, (s for s in settings("planner") if s.name in ("kappa", "tau_min")))
     parser.add_argument("--json", action="store_true", help="print JSON (the only output form)")
     args = parser.parse_args()
     try:

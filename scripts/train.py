@@ -10,47 +10,46 @@ rerun continues from it. Seeded. Progress bar on stderr.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
-from dataclasses import fields
+from dataclasses import replace
 from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
-import torch
 
-from pathsc.codecs.checkpoints import CHECKPOINT_DIR
-from pathsc_apps.experiments.training import TrainConfig, run_training
+from pathsc.codecs.base import CHECKPOINT_DIR
+from pathsc.config import describe
+from pathsc_apps.cli import add_settings, make_parser
+from pathsc_apps.experiments.train_config import TrainConfig
 
 ORDER = ("deit_sc", "mae_sc", "path_sc")
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("codec", choices=(*ORDER, "all"))
-    defaults = TrainConfig(codec="deit_sc")
-    for field in fields(TrainConfig):
-        if field.name in ("codec",):
-            continue
-        parser.add_argument(
-            f"--{field.name.replace('_', '-')}",
-            type=type(getattr(defaults, field.name)),
-            default=None,
-        )
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--run-dir", type=Path, default=Path("runs"))
-    parser.add_argument("--output-dir", type=Path, default=CHECKPOINT_DIR)
+    parser = make_parser("scripts/train.py", __doc__)
+    parser.add_argument(
+        "codec", choices=(*ORDER, "all"), help="what to train; all: the three in order"
+    )
+    add_settings(parser.add_argument_group("training (TrainConfig)"), describe(TrainConfig))
+    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    parser.add_argument(
+        "--run-dir", type=Path, default=Path("runs"), help="resumable training states"
+    )
+    parser.add_argument(
+        "--output-dir", type=Path, default=CHECKPOINT_DIR, help="where checkpoints are exported"
+    )
     args = parser.parse_args()
-    if args.device and args.device.startswith("cuda") and not torch.cuda.is_available():
+
+    import torch
+
+    from pathsc_apps.experiments.training import run_training
+
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
         parser.error("--device cuda asked for, but no GPU is available")
     torch.set_num_threads(args.threads)
-    overrides = {
-        f.name: getattr(args, f.name)
-        for f in fields(TrainConfig)
-        if f.name != "codec" and getattr(args, f.name) is not None
-    }
+    options = {s.name: getattr(args, s.name) for s in describe(TrainConfig) if s.flag}
     for codec in ORDER if args.codec == "all" else (args.codec,):
-        config = TrainConfig(codec=codec, **overrides)
+        config = replace(TrainConfig(**options), codec=codec)
         summary = run_training(
             config,
             args.run_dir,

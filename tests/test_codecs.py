@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from pathsc.codecs import Packet, load_transceiver
-from pathsc.codecs.base import index_side_bits
-from pathsc.codecs.checkpoints import CHECKPOINT_DIR, CheckpointError, save_checkpoint
+from pathsc.codecs.base import CHECKPOINT_DIR, index_side_bits
+from pathsc.codecs.checkpoints import CheckpointError, save_checkpoint
 from pathsc.codecs.jpeg import JpegTransceiver
 from pathsc.codecs.semantic import SemanticTransceiver, architecture
 from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder, stage_counts

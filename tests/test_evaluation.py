@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pathsc.codecs.checkpoints import CHECKPOINT_DIR
+from pathsc.codecs.base import CHECKPOINT_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(

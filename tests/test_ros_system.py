@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from ros_util import spin_until
 
-from pathsc.codecs.checkpoints import CHECKPOINT_DIR
+from pathsc.codecs.base import CHECKPOINT_DIR
 from pathsc.maps import generate_map
 from pathsc.tiling import TileGrid
 
@@ -150,7 +150,7 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     from channel_sim_node.node import ChannelSimNode
     from pathsc.codecs.jpeg import JpegTransceiver
     from pathsc_ros.conversions import image_to_msg
-    from pathsc_ros.node_support import epoch_frame_id
+    from pathsc_ros.names import epoch_frame_id
     from pathsc_ros.packets import packet_to_msg
     from pathsc_ros.qos import LATEST, STREAM
     from uav_encoder_node.node import UavEncoderNode

@@ -29,7 +29,8 @@ from pathsc.codecs import load_transceiver
 from pathsc.maps import generate_map, load_image_map
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_from_msg
-from pathsc_ros.node_support import PathScNode, parse_epoch, run, uav_topic
+from pathsc_ros.names import parse_epoch, uav_topic
+from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_to_msg
 from pathsc_ros.qos import LATCHED, STREAM
 

@@ -20,7 +20,8 @@ from pathsc.assembly import AssembledMap, EpochAssembler
 from pathsc.codecs import Transceiver, load_transceiver
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_to_msg, to_msg_array
-from pathsc_ros.node_support import PathScNode, epoch_frame_id, run
+from pathsc_ros.names import epoch_frame_id
+from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_from_msg
 from pathsc_ros.qos import LATEST, STREAM
 

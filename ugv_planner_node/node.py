@@ -21,7 +21,8 @@ from pathsc.allocation import LinkState
 from pathsc.tiling import TileGrid
 from pathsc.ugv import PlanResult, UgvPlanner
 from pathsc_ros.conversions import from_msg_array, image_from_msg, to_msg_array
-from pathsc_ros.node_support import PathScNode, run, uav_topic
+from pathsc_ros.names import uav_topic
+from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.qos import LATCHED, LATEST
 
 

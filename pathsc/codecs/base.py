@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
 SEMANTIC_CODECS = ("path_sc", "deit_sc", "mae_sc")
 CODECS = (*SEMANTIC_CODECS, "jpeg")
+CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")  # the shipped checkpoints
 JPEG_QUALITY = 30  # ≈ 1.2 Mbit per map, the paper's JPEG data volume
 
 

@@ -10,8 +10,6 @@ from torch import nn
 
 from pathsc.codecs.vit import ModelConfig
 
-CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
-
 
 class CheckpointError(RuntimeError):
     """A checkpoint is missing, unreadable, or does not match the architecture asked for."""

@@ -18,13 +18,14 @@ import numpy as np
 import torch
 
 from pathsc.codecs.base import (
+    CHECKPOINT_DIR,
     SEMANTIC_CODECS,
     DecodedTile,
     Packet,
     grey_tile,
     index_side_bits,
 )
-from pathsc.codecs.checkpoints import CHECKPOINT_DIR, load_modules
+from pathsc.codecs.checkpoints import load_modules
 from pathsc.codecs.symbols import DEFAULT_BITS, normalise_and_quantise
 from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder, scatter_tokens
 

@@ -125,7 +125,7 @@ class SweepConfig:
 def model_fingerprint() -> str:
     """SHA-256 of the shipped checkpoints and σ² table, as the sweep loads them."""
     from pathsc.allocation.perturbation import SHIPPED_TABLE
-    from pathsc.codecs.checkpoints import CHECKPOINT_DIR
+    from pathsc.codecs.base import CHECKPOINT_DIR
 
     digest = hashlib.sha256()
     for path in [*sorted(CHECKPOINT_DIR.glob("*.pt")), SHIPPED_TABLE]:

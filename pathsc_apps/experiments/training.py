@@ -42,7 +42,8 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from pathsc.codecs.checkpoints import CHECKPOINT_DIR, load_modules, save_checkpoint
+from pathsc.codecs.base import CHECKPOINT_DIR
+from pathsc.codecs.checkpoints import load_modules, save_checkpoint
 from pathsc.codecs.semantic import MAE_KEEP, architecture
 from pathsc.codecs.symbols import normalise_and_quantise
 from pathsc.codecs.vit import EncoderOutput, ModelConfig, SemanticDecoder, SemanticEncoder

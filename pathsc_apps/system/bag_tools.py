@@ -10,12 +10,15 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from pathsc.config import settings
 from pathsc.maps import generate_map, load_image_map
+from pathsc_apps.cli import add_settings, make_parser
 from pathsc_ros.bags import (
     STORAGES,
     SYSTEM_TOPICS,
@@ -168,38 +171,75 @@ def record(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    commands = parser.add_subparsers(dest="command", required=True)
-    m = commands.add_parser("make", help="a map (or a changing map) into a bag of tiles")
-    m.add_argument("out", type=Path)
-    m.add_argument("--map-seed", type=int, default=0)
-    m.add_argument("--map-preset", default="rural", choices=("rural", "urban"))
-    m.add_argument("--map-file", type=Path, help="use this image instead of a synthetic map")
-    m.add_argument("--map-size", type=int, default=1500)
-    m.add_argument("--grid-n", type=int, default=4)
-    m.add_argument("--epochs", type=int, default=3)
-    m.add_argument("--changing", action="store_true", help="the map changes every epoch")
-    m.add_argument("--period-s", type=float, default=1.0)
-    m.add_argument("--storage", default="mcap", choices=sorted(STORAGES))
-    r = commands.add_parser("replay", help="publish a bag's topics")
-    r.add_argument("bag", type=Path)
-    r.add_argument("--rate", type=float, default=1.0, help="x recorded timing")
-    r.add_argument(
+def _make_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("out", type=Path, help="bag folder to create")
+    add_settings(parser, (s for s in settings("uav") if s.name in MAP_SETTINGS))
+    parser.add_argument("--map-file", type=Path, help="use this image instead of a synthetic map")
+    parser.add_argument(
+        "--epochs", type=int, choices=range(1, 100001), metavar="N", default=3, help="epochs"
+    )
+    parser.add_argument("--changing", action="store_true", help="the map changes every epoch")
+    parser.add_argument("--period-s", type=float, default=1.0, help="seconds between epochs")
+    parser.add_argument("--storage", default="mcap", choices=sorted(STORAGES), help="format")
+
+
+def _replay_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag", type=Path, help="bag folder to publish")
+    parser.add_argument("--rate", type=float, default=1.0, help="x recorded timing")
+    parser.add_argument(
         "--as-fast-as-consumed",
         action="store_true",
         help="next epoch's messages once the planner reported the previous one",
     )
-    r.add_argument("--loop", action="store_true")
-    r.add_argument("--consume-timeout-s", type=float, default=30.0)
-    r.add_argument("--discovery-timeout-s", type=float, default=10.0)
-    c = commands.add_parser("record", help="record system topics")
-    c.add_argument("out", type=Path)
-    c.add_argument("--topics", nargs="+", default=["/ugv/plan_stats", "/ugv/path"])
-    c.add_argument("--seconds", type=float, default=0.0)
-    c.add_argument("--storage", default="mcap", choices=sorted(STORAGES))
-    args = parser.parse_args(argv)
-    return {"make": make, "replay": replay, "record": record}[args.command](args)
+    parser.add_argument("--loop", action="store_true", help="replay again from the start")
+    parser.add_argument(
+        "--consume-timeout-s",
+        type=float,
+        default=30.0,
+        help="--as-fast-as-consumed: give up on an epoch after this long",
+    )
+    parser.add_argument(
+        "--discovery-timeout-s",
+        type=float,
+        default=10.0,
+        help="wait this long for the system's subscribers before publishing",
+    )
+
+
+def _record_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("out", type=Path, help="bag folder to create")
+    parser.add_argument(
+        "--topics", nargs="+", default=["/ugv/plan_stats", "/ugv/path"], help="topics to record"
+    )
+    parser.add_argument(
+        "--seconds", type=float, default=0.0, help="stop after this long (0: Ctrl-C)"
+    )
+    parser.add_argument("--storage", default="mcap", choices=sorted(STORAGES), help="format")
+
+
+# The system settings a tile bag's map is made from (pathsc.config.SystemConfig).
+MAP_SETTINGS = ("map_seed", "map_preset", "map_size", "grid_n")
+TOOLS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[..., int]]] = {
+    "make_tile_bag": ("a map (or a changing map) as a bag of per-UAV tiles", _make_parser, make),
+    "replay_bag": ("publish a bag's topics into a running system", _replay_parser, replay),
+    "record_bag": (
+        "record system topics, pathsc_msgs definitions embedded",
+        _record_parser,
+        record,
+    ),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m pathsc_apps.system.bag_tools TOOL [ARGS]``, TOOL one of :data:`TOOLS`."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] not in TOOLS:
+        print(f"usage: bag_tools {{{','.join(TOOLS)}}} ...", file=sys.stderr)
+        return 2
+    summary, build, run = TOOLS[argv[0]]
+    parser = make_parser(f"scripts/{argv[0]}", summary)
+    build(parser)
+    return run(parser.parse_args(argv[1:]))
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from pathsc.codecs.semantic import architecture
 from pathsc.maps import generate_map
 from pathsc.metrics import compare_paths
 from pathsc.planning import shortest_path
@@ -27,6 +26,8 @@ from pathsc_ros.environment import apply_ros_environment, claim_domain_id
 
 def deit_bits(grid_n: int) -> int:
     """What DeiT-SC sends for a map: every token of every tile at 8 bits per real."""
+    from pathsc.codecs.semantic import architecture  # torch: not needed for --help
+
     config = architecture("deit_sc")
     return grid_n * grid_n * config.tokens * config.symbol_dim * 8
 

@@ -1,0 +1,128 @@
+"""Help a person can use: every flag of every tool has help and shows its default, and
+``--help`` loads neither torch nor rclpy (so it needs no ROS set-up and starts fast)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# What each command line runs: a script file, or a module (the bash entry points exec these).
+TOOLS = {
+    "scripts/bench.py": ("path", "scripts/bench.py", []),
+    "scripts/calibrate.py": ("path", "scripts/calibrate.py", []),
+    "scripts/evaluate.py": ("path", "scripts/evaluate.py", []),
+    "scripts/plan.py": ("path", "scripts/plan.py", []),
+    "scripts/train.py": ("path", "scripts/train.py", []),
+    "scripts/run_system": ("module", "pathsc_apps.system.launcher", []),
+    "scripts/demo": ("module", "pathsc_apps.system.demo", []),
+    "scripts/make_tile_bag": ("module", "pathsc_apps.system.bag_tools", ["make_tile_bag"]),
+    "scripts/replay_bag": ("module", "pathsc_apps.system.bag_tools", ["replay_bag"]),
+    "scripts/record_bag": ("module", "pathsc_apps.system.bag_tools", ["record_bag"]),
+}
+
+# Runs a tool up to its parse_args and reports its parser instead of parsing.
+PROBE = """
+import argparse, json, runpy, sys
+kind, target, prefix = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+report = {}
+def probe(self, args=None, namespace=None):
+    report["prog"] = self.prog
+    report["description"] = self.description or ""
+    report["actions"] = [
+        {"flags": a.option_strings, "dest": a.dest, "help": a.help, "required": a.required,
+         "default": repr(a.default), "text": self.formatter_class("x")._get_help_string(a)}
+        for a in self._actions if not isinstance(a, argparse._HelpAction)
+    ]
+    raise SystemExit(0)
+argparse.ArgumentParser.parse_args = probe
+sys.argv = [target, *prefix]
+try:
+    if kind == "path":
+        sys.path.insert(0, "scripts")
+        runpy.run_path(target, run_name="__main__")
+    else:
+        runpy.run_module(target, run_name="__main__")
+except SystemExit:
+    pass
+report["heavy"] = sorted(m for m in ("torch", "rclpy") if m in sys.modules)
+print(json.dumps(report))
+"""
+
+
+def _probe(tool: str) -> dict:
+    kind, target, prefix = TOOLS[tool]
+    result = subprocess.run(
+        [sys.executable, "-c", PROBE, kind, target, json.dumps(prefix)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("tool", sorted(TOOLS))
+def test_every_flag_has_help_and_shows_its_default(tool):
+    report = _probe(tool)
+    assert report["prog"] == tool
+    assert report["actions"], "the probe saw no parser"
+    for action in report["actions"]:
+        assert action["help"], f"{tool} {action['flags'] or action['dest']} has no help"
+        shows_default = "(default: %(default)s)" in action["text"]
+        trivial = (
+            action["required"]
+            or not action["flags"]
+            or action["default"]
+            in (
+                "None",
+                "False",
+            )
+        )
+        assert shows_default != trivial, f"{tool} {action['flags']}: default shown {shows_default}"
+    assert "``" not in report["description"] and ":mod:" not in report["description"]
+
+
+@pytest.mark.parametrize("tool", sorted(TOOLS))
+def test_help_loads_neither_torch_nor_rclpy(tool):
+    assert _probe(tool)["heavy"] == []
+
+
+def test_the_probe_sees_a_missing_help_text(tmp_path):
+    """Control case: a parser with an undocumented flag is caught."""
+    script = tmp_path / "tool.py"
+    script.write_text(
+        "import argparse\n"
+        "p = argparse.ArgumentParser(prog='tool')\n"
+        "p.add_argument('--bare', type=int, default=3)\n"
+        "p.parse_args()\n"
+    )
+    TOOLS_WITH_CONTROL = {**TOOLS, "tool": ("path", str(script), [])}
+    kind, target, prefix = TOOLS_WITH_CONTROL["tool"]
+    result = subprocess.run(
+        [sys.executable, "-c", PROBE, kind, target, json.dumps(prefix)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    (action,) = json.loads(result.stdout.strip().splitlines()[-1])["actions"]
+    assert action["flags"] == ["--bare"] and action["help"] is None
+
+
+def test_help_prints_defaults_and_exits_zero():
+    result = subprocess.run(
+        [str(ROOT / "scripts" / "run_system"), "--help"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 0
+    assert "--snr-db SNR_DB" in result.stdout and "(default: 12.0)" in result.stdout
+    assert "``" not in result.stdout
