@@ -107,7 +107,7 @@ def test_an_ideal_channel_gives_near_zero_error_when_the_codec_keeps_the_image()
     assert row["relative_weight_error"] < 0.01 and row["non_traversable_traversals"] == 0
 
 
-def test_deit_sc_at_full_delta_does_best_over_an_ideal_channel():
+def test_deit_sc_over_an_ideal_channel_is_no_worse_than_over_0_db():
     # Our from-scratch DeiT-SC reconstructs at ~24 dB PSNR, so its error is not near zero even
     # on an ideal channel (the paper's fine-tuned DeiT is far sharper); it must still be no
     # worse than over a 0 dB channel, and never cross an obstacle.

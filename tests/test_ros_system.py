@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import os
+import re
+import signal
 import subprocess
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -312,6 +316,8 @@ def test_run_system_runs_and_cleans_up(mode, banner):
             *mode,
             "--codec",
             "jpeg",
+            "--digital-scheme",
+            "ideal_code",  # never fails on AWGN: every tile must arrive
             "--epochs",
             "2",
             "--max-seconds",
@@ -323,8 +329,10 @@ def test_run_system_runs_and_cleans_up(mode, banner):
         env=env,
     )
     assert result.returncode == 0, result.stderr[-3000:]
-    assert "epoch 1:" in result.stderr and banner in result.stderr
-    assert "[uav_15]" in result.stderr or "exited" not in result.stderr
+    assert banner in result.stderr
+    # Every UAV's tile reached the planner in both epochs, and no node exited on the way.
+    assert "epoch 0: 16 tiles" in result.stderr and "epoch 1: 16 tiles" in result.stderr
+    assert "exited with code" not in result.stderr
     leftovers = subprocess.run(
         ["pgrep", "-f", "uav_encoder_node --ros-args"], capture_output=True, text=True
     )
@@ -339,6 +347,77 @@ def test_run_system_runs_and_cleans_up(mode, banner):
         if p.name not in before and str(p) not in in_use and "port" not in p.name
     ]
     assert leftover == []
+
+
+def _epochs(lines: list[str]) -> dict[int, int]:
+    """{epoch: tiles received} from run_system's progress lines."""
+    found = (re.search(r"\] epoch (\d+): (\d+) tiles", line) for line in lines)
+    return {int(m.group(1)): int(m.group(2)) for m in found if m}
+
+
+@pytest.mark.xdist_group("run_system")
+def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop():
+    """kill -9 of one UAV process under --restart: the launcher says so, starts it again, and
+    a later epoch has all 16 tiles again (the new process rejoined the running epochs)."""
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    launcher = subprocess.Popen(
+        [
+            str(ROOT / "scripts" / "run_system"),
+            "--restart",
+            "--codec",
+            "jpeg",
+            "--digital-scheme",
+            "ideal_code",
+            "--timeout-s",
+            "1.0",
+            "--max-seconds",
+            "150",
+        ],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(launcher.stderr), daemon=True)
+    reader.start()
+
+    def wait_for(predicate, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and launcher.poll() is None:
+            if predicate():
+                return True
+            time.sleep(0.1)
+        return predicate()
+
+    try:
+        assert wait_for(lambda: any("epoch 0: 16 tiles" in line for line in lines), 120)
+        victim = subprocess.run(
+            ["pgrep", "-f", "uav_encoder_node --ros-args -r __ns:=/uav_5 "],
+            capture_output=True,
+            text=True,
+        ).stdout.split()
+        assert len(victim) == 1, victim
+        os.kill(int(victim[0]), signal.SIGKILL)
+        assert wait_for(lambda: any("restarting uav_5 (restart 1)" in ln for ln in lines), 30)
+        restarted_at = next(i for i, ln in enumerate(lines) if "restarting uav_5" in ln)
+        planned_before = max(_epochs(lines[:restarted_at]))
+        # An epoch two past the last one reported before the restart cannot have been sent
+        # by the killed process: all 16 tiles in it mean the new uav_5 rejoined.
+        assert wait_for(
+            lambda: any(
+                epoch >= planned_before + 2 and tiles == 16
+                for epoch, tiles in _epochs(lines[restarted_at + 1 :]).items()
+            ),
+            60,
+        ), "".join(lines[-20:])
+        assert 15 in _epochs(lines).values()  # the kill did cost its tile for a while
+        assert any("node uav_5 exited with code -9" in line for line in lines)
+    finally:
+        launcher.send_signal(signal.SIGINT)
+        launcher.wait(timeout=60)
+        reader.join(timeout=5)
+    assert launcher.returncode == 0, "".join(lines[-30:])
 
 
 def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path):
