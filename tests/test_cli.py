@@ -56,7 +56,10 @@ print(json.dumps(report))
 
 
 def _probe(tool: str) -> dict:
-    kind, target, prefix = TOOLS[tool]
+    return _probe_target(*TOOLS[tool])
+
+
+def _probe_target(kind: str, target: str, prefix: list[str]) -> dict:
     result = subprocess.run(
         [sys.executable, "-c", PROBE, kind, target, json.dumps(prefix)],
         cwd=ROOT,
@@ -103,16 +106,7 @@ def test_the_probe_sees_a_missing_help_text(tmp_path):
         "p.add_argument('--bare', type=int, default=3)\n"
         "p.parse_args()\n"
     )
-    TOOLS_WITH_CONTROL = {**TOOLS, "tool": ("path", str(script), [])}
-    kind, target, prefix = TOOLS_WITH_CONTROL["tool"]
-    result = subprocess.run(
-        [sys.executable, "-c", PROBE, kind, target, json.dumps(prefix)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    (action,) = json.loads(result.stdout.strip().splitlines()[-1])["actions"]
+    (action,) = _probe_target("path", str(script), [])["actions"]
     assert action["flags"] == ["--bare"] and action["help"] is None
 
 

@@ -300,7 +300,19 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     assert revived.epoch > planned_without  # it rejoined the running epoch count
 
 
-# Both runs look for leftover node processes machine-wide: never run them side by side.
+def _run_system(*flags: str) -> list[str]:
+    """run_system with JPEG over an ideal code, which never fails on AWGN: every tile of
+    every epoch must arrive unless a node is missing."""
+    common = ["--codec", "jpeg", "--digital-scheme", "ideal_code", "--max-seconds", "150"]
+    return [str(ROOT / "scripts" / "run_system"), *common, *flags]
+
+
+def _launcher_env() -> dict[str, str]:
+    """The launcher claims a free domain of its own."""
+    return {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+
+
+# These runs look for leftover node processes machine-wide: never run them side by side.
 @pytest.mark.xdist_group("run_system")
 @pytest.mark.parametrize(
     ("mode", "banner"),
@@ -309,24 +321,12 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
 )
 def test_run_system_runs_and_cleans_up(mode, banner):
     before = {p.name for p in Path("/dev/shm").glob("*fastrtps*")}
-    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     result = subprocess.run(
-        [
-            str(ROOT / "scripts" / "run_system"),
-            *mode,
-            "--codec",
-            "jpeg",
-            "--digital-scheme",
-            "ideal_code",  # never fails on AWGN: every tile must arrive
-            "--epochs",
-            "2",
-            "--max-seconds",
-            "150",
-        ],
+        _run_system(*mode, "--epochs", "2"),
         capture_output=True,
         text=True,
         timeout=200,
-        env=env,
+        env=_launcher_env(),
     )
     assert result.returncode == 0, result.stderr[-3000:]
     assert banner in result.stderr
@@ -359,24 +359,12 @@ def _epochs(lines: list[str]) -> dict[int, int]:
 def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop():
     """kill -9 of one UAV process under --restart: the launcher says so, starts it again, and
     a later epoch has all 16 tiles again (the new process rejoined the running epochs)."""
-    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     launcher = subprocess.Popen(
-        [
-            str(ROOT / "scripts" / "run_system"),
-            "--restart",
-            "--codec",
-            "jpeg",
-            "--digital-scheme",
-            "ideal_code",
-            "--timeout-s",
-            "1.0",
-            "--max-seconds",
-            "150",
-        ],
+        _run_system("--restart", "--timeout-s", "1.0"),
         stderr=subprocess.PIPE,
         stdout=subprocess.DEVNULL,
         text=True,
-        env=env,
+        env=_launcher_env(),
     )
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(launcher.stderr), daemon=True)

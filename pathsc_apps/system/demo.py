@@ -67,20 +67,12 @@ def draw(
         if background is None:
             continue
         axis.imshow(background)
-        axis.plot(
-            (reference[:, 1] + 0.5) * cell,
-            (reference[:, 0] + 0.5) * cell,
-            "w-",
-            lw=2.5,
-            label="reference p* (original map)",
-        )
-        axis.plot(
-            (planned[:, 1] + 0.5) * cell,
-            (planned[:, 0] + 0.5) * cell,
-            "r--",
-            lw=2,
-            label="planned p̂* (received map)",
-        )
+        for vertices, style, width, label in (
+            (reference, "w-", 2.5, "reference p* (original map)"),
+            (planned, "r--", 2.0, "planned p̂* (received map)"),
+        ):
+            centres = (vertices + 0.5) * cell  # cell centres in pixels
+            axis.plot(centres[:, 1], centres[:, 0], style, lw=width, label=label)
         axis.legend(loc="lower left", fontsize=8)
         axis.axis("off")
     axes[1][0].set_title("paths on the original map")
