@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -26,3 +28,19 @@ def ros_context() -> Iterator[object]:
         yield context
     finally:
         context.try_shutdown()
+
+
+@pytest.fixture
+def exclusive_launcher() -> Iterator[None]:
+    """Tests that start ``scripts/run_system`` look for leftover node processes machine-wide,
+    so they run one at a time across pytest workers: a lock file, held for the test.
+
+    (pytest-xdist 3.8's ``xdist_group`` cannot do this under pytest 9.2: it renames the test
+    through an attribute pytest no longer reads, so grouped tests still spread over workers.)
+    """
+    with open(Path("/tmp") / "pathsc-run-system.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)

@@ -300,11 +300,17 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     assert revived.epoch > planned_without  # it rejoined the running epoch count
 
 
-def _run_system(*flags: str) -> list[str]:
+def _run_system(*flags: str, max_seconds: float = 150) -> list[str]:
     """run_system with JPEG over an ideal code, which never fails on AWGN: every tile of
     every epoch must arrive unless a node is missing."""
-    common = ["--codec", "jpeg", "--digital-scheme", "ideal_code", "--max-seconds", "150"]
-    return [str(ROOT / "scripts" / "run_system"), *common, *flags]
+    common = ["--codec", "jpeg", "--digital-scheme", "ideal_code"]
+    return [
+        str(ROOT / "scripts" / "run_system"),
+        *common,
+        "--max-seconds",
+        str(max_seconds),
+        *flags,
+    ]
 
 
 def _launcher_env() -> dict[str, str]:
@@ -312,14 +318,12 @@ def _launcher_env() -> dict[str, str]:
     return {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
 
 
-# These runs look for leftover node processes machine-wide: never run them side by side.
-@pytest.mark.xdist_group("run_system")
 @pytest.mark.parametrize(
     ("mode", "banner"),
     [([], "one process per node"), (["--single-process"], "single process")],
     ids=["multi_process", "single_process_events_executor"],
 )
-def test_run_system_runs_and_cleans_up(mode, banner):
+def test_run_system_runs_and_cleans_up(exclusive_launcher, mode, banner):
     before = {p.name for p in Path("/dev/shm").glob("*fastrtps*")}
     result = subprocess.run(
         _run_system(*mode, "--epochs", "2"),
@@ -355,12 +359,11 @@ def _epochs(lines: list[str]) -> dict[int, int]:
     return {int(m.group(1)): int(m.group(2)) for m in found if m}
 
 
-@pytest.mark.xdist_group("run_system")
-def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop():
+def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop(exclusive_launcher):
     """kill -9 of one UAV process under --restart: the launcher says so, starts it again, and
     a later epoch has all 16 tiles again (the new process rejoined the running epochs)."""
     launcher = subprocess.Popen(
-        _run_system("--restart", "--timeout-s", "1.0"),
+        _run_system("--restart", "--timeout-s", "1.0", max_seconds=240),
         stderr=subprocess.PIPE,
         stdout=subprocess.DEVNULL,
         text=True,
@@ -379,7 +382,8 @@ def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop():
         return predicate()
 
     try:
-        assert wait_for(lambda: any("epoch 0: 16 tiles" in line for line in lines), 120)
+        # Epoch 0 may miss a UAV still loading torch: wait for the first complete map.
+        assert wait_for(lambda: 16 in _epochs(lines).values(), 150), "".join(lines[-20:])
         victim = subprocess.run(
             ["pgrep", "-f", "uav_encoder_node --ros-args -r __ns:=/uav_5 "],
             capture_output=True,
