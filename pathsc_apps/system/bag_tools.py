@@ -13,11 +13,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from pathsc.config import settings
 from pathsc.maps import generate_map, load_image_map
+from pathsc.maps.changes import CHANGE_KINDS, SceneChanges
 from pathsc_apps.cli import add_settings, make_parser
 from pathsc_ros.bags import (
     STORAGES,
@@ -31,29 +31,13 @@ from pathsc_ros.bags import (
 from pathsc_ros.environment import apply_ros_environment
 
 
-def changing_epochs(base: np.ndarray, epochs: int, seed: int) -> list[np.ndarray]:
-    """A map that changes between epochs: each epoch after the first gains a dark obstacle
-    (a pond) somewhere new, so the frontier F_t of Algorithm 1 is never empty."""
-    rng = np.random.default_rng(seed)
-    maps = [base]
-    for _ in range(1, epochs):
-        image = maps[-1].copy()
-        row, col = rng.integers(100, base.shape[0] - 100, 2)
-        radius = int(rng.integers(25, 60))
-        yy, xx = np.ogrid[: base.shape[0], : base.shape[1]]
-        image[(yy - row) ** 2 + (xx - col) ** 2 < radius**2] = (28, 52, 72)
-        maps.append(image)
-    return maps
-
-
 def make(args: argparse.Namespace) -> int:
     if args.map_file:
         base = load_image_map(args.map_file, size=args.map_size).image
     else:
         base = generate_map(args.map_size, seed=args.map_seed, preset=args.map_preset).image
-    maps = (
-        changing_epochs(base, args.epochs, args.map_seed) if args.changing else [base] * args.epochs
-    )
+    changes = SceneChanges(tuple(args.change_kinds), args.changes_per_epoch, args.change_seed)
+    maps = changes.scenes(base, args.epochs) if args.changing else [base] * args.epochs
     bar = tqdm(total=len(maps), desc="tile bag", unit="epoch")
     count = write_tile_bag(
         args.out, maps, args.grid_n, args.storage, args.period_s, progress=lambda _: bar.update(1)
@@ -179,6 +163,19 @@ def _make_parser(parser: argparse.ArgumentParser) -> None:
         "--epochs", type=int, choices=range(1, 100001), metavar="N", default=3, help="epochs"
     )
     parser.add_argument("--changing", action="store_true", help="the map changes every epoch")
+    parser.add_argument(
+        "--change-kinds",
+        nargs="+",
+        choices=CHANGE_KINDS,
+        default=list(CHANGE_KINDS),
+        help="--changing: what may happen (pathsc.maps.changes)",
+    )
+    parser.add_argument(
+        "--changes-per-epoch", type=int, default=1, help="--changing: changes added per epoch"
+    )
+    parser.add_argument(
+        "--change-seed", type=int, default=0, help="--changing: seed of the changes' draws"
+    )
     parser.add_argument("--period-s", type=float, default=1.0, help="seconds between epochs")
     parser.add_argument("--storage", default="mcap", choices=sorted(STORAGES), help="format")
 
