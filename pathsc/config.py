@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+from pathsc.allocation.frontier import FRONTIER_RULES
 from pathsc.allocation.mclbc import AllocationParams
 from pathsc.channels import MODELS, MODULATIONS, ChannelConfig, DigitalLink
 from pathsc.codecs.base import CODECS, JPEG_QUALITY
@@ -201,6 +202,12 @@ class SystemConfig:
     delta_max: float = setting(
         AllocationParams.delta_max, "highest δ_k", nodes=("planner",), low=0.0, high=1.0
     )
+    frontier_rule: str = setting(
+        AllocationParams.frontier_rule,
+        "MC-LBC frontier F_t: 'noise' (changes the link does not explain) or 'paper'",
+        nodes=("planner",),
+        choices=FRONTIER_RULES,
+    )
     budget: float = setting(
         -1.0, "target mean δ_k; negative: no budget", nodes=("planner",), low=-1.0, high=1.0
     )
@@ -255,6 +262,7 @@ class SystemConfig:
                 delta_min=self.delta_min,
                 delta_max=self.delta_max,
                 budget=None if self.budget < 0 else self.budget,
+                frontier_rule=self.frontier_rule,
             ),
             adaptive=adaptive,
             start=_cell(self.start),

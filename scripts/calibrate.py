@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
-"""Measure the σ² table and the model card's held-out figures of the shipped codecs.
+"""Measure the σ² table, the frontier's noise levels and the model card's held-out figures.
 
 σ²(codec, δ, SNR, channel) = Var(τ̂ − τ) on held-out synthetic maps (seeds 300+, never
-trained on); the model card adds PSNR, traversability class agreement and τ MAE at SNR
-0/6/12/18 dB, AWGN and Rayleigh, on those maps and on the held-out real map.
+trained on); the frontier's noise level is the 99.9th percentile of |τ̂_a − τ̂_b| for a map
+sent twice at the same δ through independent channel draws; the model card adds PSNR,
+traversability class agreement and τ MAE at SNR 0/6/12/18 dB, AWGN and Rayleigh, on those
+maps and on the held-out real map.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
+from pathsc.allocation.frontier import SHIPPED_NOISE_TABLE
 from pathsc.allocation.perturbation import SHIPPED_TABLE
 from pathsc_apps.cli import make_parser
 
@@ -33,7 +36,13 @@ def main() -> int:
     parser.add_argument(
         "--card", type=Path, default=ROOT / "docs" / "model_card.md", help="model card to write"
     )
-    parser.add_argument("--skip-card", action="store_true", help="write only the σ² table")
+    parser.add_argument(
+        "--noise-table", type=Path, default=SHIPPED_NOISE_TABLE, help="noise levels to write"
+    )
+    parser.add_argument("--skip-card", action="store_true", help="do not write the model card")
+    parser.add_argument(
+        "--frontier-only", action="store_true", help="measure only the frontier's noise levels"
+    )
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
 
@@ -41,12 +50,19 @@ def main() -> int:
     from tqdm import tqdm
 
     from pathsc.codecs import load_transceiver
-    from pathsc_apps.experiments.calibration import calibrate
+    from pathsc_apps.experiments.calibration import calibrate, frontier_noise
     from pathsc_apps.experiments.model_card import held_out_maps, model_card, real_held_out
 
     torch.set_num_threads(2)
     codecs = {name: load_transceiver(name) for name in ("path_sc", "deit_sc", "mae_sc")}
     images = held_out_maps(args.maps)
+    bar = tqdm(total=len(SNRS) * len(CHANNELS) * (len(DELTAS) + 2), desc="frontier noise")
+    noise = frontier_noise(codecs, images, DELTAS, SNRS, CHANNELS, progress=bar.update)
+    bar.close()
+    noise.save(args.noise_table)
+    print(f"frontier noise levels: {args.noise_table}")
+    if args.frontier_only:
+        return 0
     bar = tqdm(total=len(SNRS) * len(CHANNELS) * (len(DELTAS) + 2), desc="calibration")
     table, measured = calibrate(codecs, images, DELTAS, SNRS, CHANNELS, progress=bar.update)
     bar.close()

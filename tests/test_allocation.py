@@ -198,11 +198,17 @@ def test_a_change_in_one_tile_enters_the_window_and_online_approaches_offline(sc
     cell_rows = slice(rows.start // 10 + 5, rows.start // 10 + 20)
     cell_cols = slice(cols.start // 10 + 5, cols.start // 10 + 20)
     changed[cell_rows, cell_cols] = 0.05  # a new obstacle
-    frontier = allocator.frontier(changed)
-    window = allocator.window(changed, first.shortest_path.vertices)
-    assert frontier[cell_rows, cell_cols].all() and frontier.sum() == 15 * 15
-    assert window[cell_rows, cell_cols].all()
-    online = allocator.online(EpochInputs(changed, start, goal, np.full(16, 0.5), LINK))
+    inputs = EpochInputs(changed, start, goal, np.full(16, 0.5), LINK)
+    frontier = allocator.frontier(inputs)
+    window = allocator.window(inputs, first.shortest_path.vertices)
+    # beyond what channel noise alone reaches at δ 0.5, 12 dB (0.36, frontier_noise.json)
+    big = np.abs(changed - tau) > 0.5
+    assert big.sum() > 100 and frontier[big].all()
+    outside = np.ones(tau.shape, bool)
+    outside[cell_rows, cell_cols] = False
+    assert not frontier[outside].any()  # nothing else changed: no cell, no tile
+    assert window[big].all()
+    online = allocator.online(inputs)
     assert online.mode == "online" and online.window_vertices < 0.5 * online.total_vertices
     _, full = _allocate(changed, start, goal, seed=5)
     assert np.abs(online.delta - full.delta).max() < 0.15

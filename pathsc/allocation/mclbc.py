@@ -20,7 +20,9 @@ Per epoch, on the received traversability τ̂_t:
 
 Offline/online (Algorithm 1): ``offline`` samples over the whole map of a prior snapshot and
 stores ψ^off. ``online`` at epoch t builds the corridor C_t (vertices within r_c of p̂*_t),
-the frontier F_t = {u : |τ̂_t(u) − τ̂_{t−1}(u)| > tol}, the window W_t = N_r(C_t ∪ F_t), and
+the frontier F_t (the paper's {u : |τ̂_t(u) − τ̂_{t−1}(u)| > tol}, or by default the changes
+that channel noise and δ changes do not explain: ``pathsc.allocation.frontier``), the window
+W_t = N_r(C_t ∪ F_t), and
 samples only inside W_t. Our reading of eq. (22), ψ̃ = ψ^off + Δψ^on: the increment is what
 the fresh window estimate changes, Δψ^on = ψ^on − ψ^off on W_t and 0 elsewhere, so ψ̃ is the
 fresh estimate inside the window and the offline one outside it. The online work (window
@@ -29,11 +31,12 @@ graph, reverse Dijkstra, walks) is proportional to |W_t|, not |V|.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
 
+from pathsc.allocation.frontier import FRONTIER_RULES, EpochLink, NoiseLevels, noise_frontier
 from pathsc.allocation.perturbation import (
     AnalyticPerturbation,
     PerturbationModel,
@@ -55,7 +58,9 @@ class AllocationParams:
     xi_threshold: float = 0.05  # h; ξ ≤ 1/sqrt(2πe) ≈ 0.242
     corridor_radius: int = 4  # r_c, cells
     window_radius: int = 3  # r, cells
-    frontier_tolerance: float = 1e-3  # |Δτ| that makes a vertex part of F_t
+    frontier_rule: str = "noise"  # F_t: "noise" (changes the link does not explain), "paper"
+    frontier_tolerance: float = 1e-3  # "paper": |Δτ| that makes a vertex part of F_t
+    frontier_sigma_change: float = 0.2  # "noise": relative σ_τ² change that marks a tile
     delta_min: float = 0.1
     delta_max: float = 1.0
     steepness: float = 2.0  # ϱ · std(s)
@@ -71,6 +76,8 @@ class AllocationParams:
             raise ValueError(f"budget {self.budget} outside [δ_min, δ_max]")
         if self.n_paths < 1:
             raise ValueError("n_paths must be positive")
+        if self.frontier_rule not in FRONTIER_RULES:
+            raise ValueError(f"frontier_rule must be one of {FRONTIER_RULES}")
 
 
 @dataclass(frozen=True)
@@ -93,6 +100,11 @@ class EpochInputs:
     link: LinkState
     optimal: PlannedPath | None = None  # p̂*_t when the caller has it already
 
+    def frontier_view(self) -> EpochLink:
+        link = self.link
+        delta = np.asarray(self.delta, float)
+        return EpochLink(np.asarray(self.tau), delta, link.codec, link.snr_db, link.channel)
+
 
 @dataclass(frozen=True)
 class AllocationResult:
@@ -106,6 +118,7 @@ class AllocationResult:
     window_vertices: int
     total_vertices: int
     mode: str  # "offline" or "online"
+    window: np.ndarray | None = None  # W_t (grid shape, bool) of an online epoch
 
 
 @dataclass
@@ -118,10 +131,12 @@ class MCLBCAllocator:
     params: AllocationParams = field(default_factory=AllocationParams)
     seed: int = 0
 
+    noise_levels: NoiseLevels = field(default_factory=NoiseLevels.shipped)
+
     def __post_init__(self) -> None:
         self._rng = np.random.default_rng(self.seed)
         self._psi_offline: np.ndarray | None = None
-        self._previous_tau: np.ndarray | None = None
+        self._previous: EpochLink | None = None
 
     def reseed(self, seed: int | list[int]) -> None:
         """Restart the sampler's random stream, e.g. per epoch, for order-free reproducibility."""
@@ -137,7 +152,7 @@ class MCLBCAllocator:
         paths = self._sample(context, Region.of(inputs.tau.shape))
         psi = self._lbc(context, paths)
         self._psi_offline = psi
-        self.remember(inputs.tau)
+        self.remember(inputs)
         return self._result(context, psi, paths, inputs.tau.size, "offline")
 
     def online(self, inputs: EpochInputs) -> AllocationResult:
@@ -146,31 +161,43 @@ class MCLBCAllocator:
         if self._psi_offline is None or self._psi_offline.shape != tau.shape:
             return self.offline(inputs)
         context = self._epoch(inputs)
-        window = self.window(tau, context.optimal.vertices)
+        window = self.window(inputs, context.optimal.vertices)
         paths = self._sample(context, Region.of(tau.shape, window))
         psi = self._psi_offline.copy()
         psi[window] = self._lbc(context, paths)[window]
-        self.remember(tau)
-        return self._result(context, psi, paths, int(window.sum()), "online")
+        self.remember(inputs)
+        result = self._result(context, psi, paths, int(window.sum()), "online")
+        return replace(result, window=window)
 
-    def remember(self, tau: np.ndarray) -> None:
-        """Make ``tau`` the snapshot τ̂_{t−1} that the next frontier F_t is measured against."""
-        self._previous_tau = np.array(tau, dtype=np.float32)
+    def remember(self, inputs: EpochInputs) -> None:
+        """Make this epoch the snapshot t − 1 that the next frontier F_t is measured against."""
+        view = inputs.frontier_view()
+        self._previous = replace(view, tau=np.array(view.tau, dtype=np.float32))
 
-    def window(self, tau: np.ndarray, path: np.ndarray) -> np.ndarray:
+    def window(self, inputs: EpochInputs, path: np.ndarray) -> np.ndarray:
         """W_t = N_r(C_t ∪ F_t) as a boolean grid (Chebyshev distances, i.e. grid cells)."""
         p = self.params
-        corridor = np.zeros(tau.shape, dtype=np.uint8)
+        corridor = np.zeros(inputs.tau.shape, dtype=np.uint8)
         corridor[path[:, 0], path[:, 1]] = 1
         corridor = _dilate(corridor, p.corridor_radius)
-        frontier = self.frontier(tau).astype(np.uint8)
+        frontier = self.frontier(inputs).astype(np.uint8)
         return _dilate(corridor | frontier, p.window_radius).astype(bool)
 
-    def frontier(self, tau: np.ndarray) -> np.ndarray:
-        """F_t against the last map this allocator saw."""
-        if self._previous_tau is None:
+    def frontier(self, inputs: EpochInputs) -> np.ndarray:
+        """F_t against the last epoch this allocator saw (:mod:`pathsc.allocation.frontier`)."""
+        tau, previous = np.asarray(inputs.tau), self._previous
+        if previous is None or previous.tau.shape != tau.shape:
             return np.ones(tau.shape, dtype=bool)
-        return np.abs(tau - self._previous_tau) > self.params.frontier_tolerance
+        if self.params.frontier_rule == "paper":
+            return np.abs(tau - previous.tau) > self.params.frontier_tolerance
+        return noise_frontier(
+            inputs.frontier_view(),
+            previous,
+            self.tiles.cell_owners(*tau.shape),
+            self.noise_levels,
+            self.perturbation,
+            self.params.frontier_sigma_change,
+        )
 
     # -- one epoch ---------------------------------------------------------------------
 

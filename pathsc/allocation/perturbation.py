@@ -54,7 +54,8 @@ class AnalyticPerturbation:
 
 @dataclass(frozen=True)
 class CalibrationTable:
-    """Measured σ_τ² on a (δ, SNR) grid per (codec, channel), interpolated bilinearly.
+    """Measured σ_τ² on a (δ, SNR) grid per (codec, channel), interpolated bilinearly (the
+    frontier's noise levels use the same layout, :mod:`pathsc.allocation.frontier`).
 
     JSON layout: ``{"deltas": [...], "snr_db": [...], "tables": {"codec/channel":
     [[σ² per SNR] per δ]}}``. Queries outside the grid are clamped to its edge.
@@ -88,6 +89,10 @@ class CalibrationTable:
     def tau_variance(
         self, codec: str, delta: np.ndarray, snr_db: float, channel: str
     ) -> np.ndarray:
+        return self.lookup(codec, delta, snr_db, channel)
+
+    def lookup(self, codec: str, delta: np.ndarray, snr_db: float, channel: str) -> np.ndarray:
+        """The tabled value for tiles sent with keep ratios ``delta`` (any shape)."""
         key = f"{codec}/{'rayleigh' if channel.startswith('rayleigh') else channel}"
         if key not in self.tables:
             raise KeyError(f"no calibration for {key}; have {sorted(self.tables)}")

@@ -10,12 +10,14 @@ card's quality figures.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from pathsc.allocation.perturbation import CalibrationTable
 from pathsc.channels import ChannelConfig, DigitalLink
+from pathsc.codecs import Transceiver
 from pathsc.link import Uplink
 from pathsc.pipeline import send_map
 from pathsc.planning import CostModel
@@ -38,7 +40,7 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def measure(
-    codec: object,
+    codec: Transceiver,
     images: list[np.ndarray],
     delta: float,
     channel: str,
@@ -70,12 +72,12 @@ def measure(
 
 
 def calibrate(
-    codecs: dict[str, object],
+    codecs: dict[str, Transceiver],
     images: list[np.ndarray],
     deltas: tuple[float, ...],
     snrs: tuple[float, ...],
     channels: tuple[str, ...],
-    progress=None,
+    progress: Callable[[], None] | None = None,
 ) -> tuple[CalibrationTable, dict]:
     """The σ_τ² table on a δ x SNR grid per codec/channel, and every measurement made."""
     tables, measured = {}, {}
@@ -96,3 +98,55 @@ def calibrate(
                         progress()
             tables[f"{name}/{'rayleigh' if channel.startswith('rayleigh') else channel}"] = grid
     return CalibrationTable(np.array(deltas, float), np.array(snrs, float), tables), measured
+
+
+def noise_quantile(
+    codec: Transceiver,
+    images: list[np.ndarray],
+    delta: float,
+    channel: str,
+    snr_db: float,
+    quantile: float,
+    seed: int = 0,
+) -> float:
+    """The ``quantile`` of |τ̂_a − τ̂_b| over cells, for each image sent twice at the same δ
+    through independent channel draws (epochs 0 and 1): what noise alone moves τ̂ by."""
+    changes = []
+    for index, image in enumerate(images):
+        grid = TileGrid(image.shape[0], image.shape[1], 4)
+        uplink = Uplink(ChannelConfig(channel, snr_db), DigitalLink(), seed + index)
+        delta_k = np.full(grid.count, delta)
+        first, second = (send_map(codec, grid, image, delta_k, uplink, epoch) for epoch in (0, 1))
+        a = estimate_traversability(first.assembled.image)
+        b = estimate_traversability(second.assembled.image)
+        changes.append(np.abs(a - b).ravel())
+    return float(np.quantile(np.concatenate(changes), quantile))
+
+
+def frontier_noise(
+    codecs: dict[str, Transceiver],
+    images: list[np.ndarray],
+    deltas: tuple[float, ...],
+    snrs: tuple[float, ...],
+    channels: tuple[str, ...],
+    quantile: float = 0.999,
+    progress: Callable[[], None] | None = None,
+) -> CalibrationTable:
+    """The frontier's noise levels (:mod:`pathsc.allocation.frontier`) on a δ x SNR grid per
+    codec/channel: the |Δτ̂| that channel noise alone exceeds in 1 − ``quantile`` of cells."""
+    tables = {}
+    for name, codec in codecs.items():
+        fixed = name != "path_sc"
+        for channel in channels:
+            grid = np.zeros((len(deltas), len(snrs)))
+            for j, snr in enumerate(snrs):
+                for i, delta in enumerate(deltas):
+                    if fixed and i > 0:
+                        grid[i, j] = grid[0, j]
+                        continue
+                    sent_at = 1.0 if fixed else delta
+                    grid[i, j] = noise_quantile(codec, images, sent_at, channel, snr, quantile)
+                    if progress:
+                        progress()
+            tables[f"{name}/{'rayleigh' if channel.startswith('rayleigh') else channel}"] = grid
+    return CalibrationTable(np.array(deltas, float), np.array(snrs, float), tables)

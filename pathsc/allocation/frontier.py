@@ -1,0 +1,96 @@
+"""The frontier F_t of Algorithm 1: the vertices whose traversability changed since t − 1.
+
+The paper marks u when |τ̂_t(u) − τ̂_{t−1}(u)| exceeds a tolerance (``rule="paper"``). In a
+closed loop, every epoch's received map carries fresh channel noise and new δ_k, so that
+reading marks almost every cell: W_t covered 92-96 % of the map, and online MC-LBC cost more
+than the offline pass.
+
+``rule="noise"`` (our reading, the default) marks the changes that the link does not explain:
+
+1. **Cells.** u is in F_t when |Δτ̂(u)| exceeds the level that channel noise alone reaches
+   in only a small share of cells (the 99.9th percentile), for u's tile under both epochs'
+   conditions (codec, δ_k, SNR, channel); the larger of the two levels counts. The level is
+   calibrated like σ_τ² (``scripts/calibrate.py``): each held-out map is sent twice at the same
+   δ through independent channel draws, and |τ̂_a − τ̂_b| is measured per cell
+   (``frontier_noise.json``). Where no calibration covers a codec, the analytic channel term
+   of :class:`pathsc.allocation.perturbation.AnalyticPerturbation` stands in.
+2. **Tiles.** A tile whose δ_k (or SNR) changed enough to change its σ_τ² by more than
+   ``sigma_change`` (relative) joins F_t whole: its vertex variances, and so the priorities of
+   the paths through it, are not those of t − 1.
+
+A true change of the scene (a flood, a vehicle, rubble) moves τ̂ by far more than channel
+noise, so it passes the cell test; a static scene under noise passes it in about one cell in
+a thousand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pathsc.allocation.perturbation import CalibrationTable, PerturbationModel
+
+FRONTIER_RULES = ("noise", "paper")
+SHIPPED_NOISE_TABLE = Path(__file__).with_name("frontier_noise.json")
+
+
+class NoiseLevels:
+    """|Δτ̂| that channel noise alone exceeds in one cell in a thousand, per tile."""
+
+    def __init__(self, table: CalibrationTable | None) -> None:
+        self.table = table
+
+    @classmethod
+    def shipped(cls) -> NoiseLevels:
+        path = SHIPPED_NOISE_TABLE
+        return cls(CalibrationTable.load(path) if path.exists() else None)
+
+    def level(self, codec: str, delta: np.ndarray, snr_db: float, channel: str) -> np.ndarray:
+        if self.table is not None:
+            try:
+                return self.table.lookup(codec, delta, snr_db, channel)
+            except KeyError:
+                pass
+        return analytic_level(np.asarray(delta, float), snr_db, channel)
+
+
+def analytic_level(delta: np.ndarray, snr_db: float, channel: str) -> np.ndarray:
+    """Fallback: 4 standard deviations of the difference of two draws of the analytic
+    channel term 0.1·10^(−SNR/20) (x1.6 on Rayleigh), plus a floor of 0.02."""
+    sigma = 0.1 * 10.0 ** (-snr_db / 20.0) * (1.6 if channel.startswith("rayleigh") else 1.0)
+    return np.full(np.shape(delta), 4.0 * np.sqrt(2.0) * sigma + 0.02)
+
+
+@dataclass(frozen=True)
+class EpochLink:
+    """What the frontier needs of one epoch besides τ̂: each tile's δ_k and the link."""
+
+    tau: np.ndarray
+    delta: np.ndarray  # (n²,)
+    codec: str
+    snr_db: float
+    channel: str
+
+
+def noise_frontier(
+    current: EpochLink,
+    previous: EpochLink,
+    owners: np.ndarray,
+    levels: NoiseLevels,
+    perturbation: PerturbationModel,
+    sigma_change: float,
+) -> np.ndarray:
+    """F_t by the noise rule (module docstring); ``owners`` maps each cell to its tile."""
+    level = np.maximum(
+        levels.level(current.codec, current.delta, current.snr_db, current.channel),
+        levels.level(previous.codec, previous.delta, previous.snr_db, previous.channel),
+    )
+    cells = np.abs(current.tau - previous.tau) > level[owners]
+    now = perturbation.tau_variance(current.codec, current.delta, current.snr_db, current.channel)
+    before = perturbation.tau_variance(
+        previous.codec, previous.delta, previous.snr_db, previous.channel
+    )
+    tiles = np.abs(now - before) > sigma_change * np.maximum(before, 1e-12)
+    return cells | tiles[owners]
