@@ -1,19 +1,28 @@
-"""The UGV's epoch assembler: decoded tiles in, whole maps out, never waiting forever.
+"""The UGV's epoch assembler: tiles in, whole maps out, never waiting forever.
 
 An epoch's map is complete when all n² tiles arrived, or when ``timeout_s`` passed since its
 first tile (the missing tiles are then unknown). Tiles of an epoch already published, or older
 than the newest epoch by more than ``max_open`` epochs, are stale: dropped and counted, as are
 duplicates. Time comes in as an argument, so the logic is testable without clocks.
+
+With a ``decode`` function the assembler takes packets and decodes each map's tiles when the
+map is published, as one batch (one decoder forward for the 16 tiles of an epoch instead of
+16); tiles that do not decode are unknown and counted as ``tile_lost_on_channel``.
 """
 
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from pathsc.codecs.base import DecodedTile
 from pathsc.tiling import TileGrid
+
+BatchDecoder = Callable[[Sequence[Any]], list[DecodedTile]]
 
 
 @dataclass
@@ -30,17 +39,24 @@ class AssembledMap:
 @dataclass
 class _Pending:
     first_seen: float
-    tiles: dict[int, np.ndarray] = field(default_factory=dict)
+    tiles: dict[int, Any] = field(default_factory=dict)  # decoded tiles, or packets
     delta: dict[int, float] = field(default_factory=dict)
     bits: int = 0
     airtime: float = 0.0
 
 
 class EpochAssembler:
-    def __init__(self, grid: TileGrid, timeout_s: float, max_open: int = 3) -> None:
+    def __init__(
+        self,
+        grid: TileGrid,
+        timeout_s: float,
+        max_open: int = 3,
+        decode: BatchDecoder | None = None,
+    ) -> None:
         self.grid = grid
         self.timeout_s = timeout_s
         self.max_open = max_open
+        self.decode = decode
         self._pending: dict[int, _Pending] = {}
         self._last_published = -1
         self.drops: Counter[str] = Counter()
@@ -49,13 +65,14 @@ class EpochAssembler:
         self,
         epoch: int,
         uav_id: int,
-        tile: np.ndarray | None,
+        tile: Any,
         delta: float,
         bits: int,
         airtime_s: float,
         now: float,
     ) -> list[AssembledMap]:
-        """Add one tile (None: it arrived but could not be decoded). Returns finished maps."""
+        """Add one tile: a decoded (H, W, 3) array, None when it arrived but could not be
+        decoded, or (with ``decode``) the packet itself. Returns the finished maps."""
         if not 0 <= uav_id < self.grid.count:
             self.drops["unknown_uav"] += 1
             return self.poll(now)
@@ -92,6 +109,11 @@ class EpochAssembler:
         for older in [e for e in self._pending if e < epoch]:
             self.drops["stale_epoch"] += len(self._pending.pop(older).delta)
         self._last_published = max(self._last_published, epoch)
+        if self.decode is not None and pending.tiles:
+            uavs = sorted(pending.tiles)
+            decoded = self.decode([pending.tiles[k] for k in uavs])
+            self.drops["tile_lost_on_channel"] += sum(not d.ok for d in decoded)
+            pending.tiles = {k: d.image for k, d in zip(uavs, decoded, strict=True) if d.ok}
         tiles = [pending.tiles.get(k) for k in range(self.grid.count)]
         received = np.array([t is not None for t in tiles])
         delta = np.array([pending.delta.get(k, np.nan) for k in range(self.grid.count)])

@@ -14,7 +14,6 @@ import numpy as np
 from pathsc.allocation import LinkState
 from pathsc.assembly import AssembledMap, EpochAssembler
 from pathsc.codecs import Packet, Transceiver, load_transceiver
-from pathsc.codecs.base import DecodedTile
 from pathsc.config import SystemConfig
 from pathsc.link import Uplink
 from pathsc.tiling import TileGrid
@@ -29,8 +28,15 @@ class EpochResult:
     plan: PlanResult
     delta_sent: np.ndarray
     encode_ms: float  # per tile, median
-    decode_ms: float  # per tile, median
+    decode_ms: float  # the epoch's batch
+    assemble_ms: float
     epoch_ms: float
+
+    @property
+    def ugv_ms(self) -> float:
+        """What the UGV does per epoch: decode, stitch, traversability, graph, Dijkstra,
+        MC-LBC."""
+        return self.decode_ms + self.assemble_ms + self.plan.ugv_ms
 
 
 class DirectPipeline:
@@ -76,7 +82,8 @@ class DirectPipeline:
             plan,
             delta_sent,
             float(np.median(sent.encode_ms)),
-            float(np.median(sent.decode_ms)),
+            sent.decode_ms,
+            sent.assemble_ms,
             (time.perf_counter() - start) * 1e3,
         )
 
@@ -85,8 +92,9 @@ class DirectPipeline:
 class SentMap:
     packets: list[Packet]
     assembled: AssembledMap
-    encode_ms: list[float]
-    decode_ms: list[float]
+    encode_ms: list[float]  # per tile (the UAVs encode in parallel)
+    decode_ms: float  # the UGV decoding every tile of the epoch, as one batch
+    assemble_ms: float  # the UGV stitching the decoded tiles into the map
 
 
 def send_map(
@@ -97,29 +105,31 @@ def send_map(
     uplink: Uplink,
     epoch: int = 0,
 ) -> SentMap:
-    """Every UAV encodes its tile at its δ, the uplink carries it, the UGV decodes and
-    stitches: one epoch of the transmission, timed per tile."""
-    assembler = EpochAssembler(grid, timeout_s=float("inf"))  # every tile arrives here
-    packets, encode, decode, finished = [], [], [], []
+    """Every UAV encodes its tile at its δ, the uplink carries it, the UGV decodes the
+    epoch's tiles as one batch and stitches them: one epoch of the transmission, timed."""
+    packets, encode = [], []
     for uav_id, tile in enumerate(grid.split(image)):
         t0 = time.perf_counter()
         packet = codec.encode(tile, float(delta[uav_id]))
         encode.append((time.perf_counter() - t0) * 1e3)
         row, col = grid.position(uav_id)
-        received = uplink.send(
-            packet.with_channel(uav_id=uav_id, epoch=epoch, tile_row=row, tile_col=col)
+        packets.append(
+            uplink.send(packet.with_channel(uav_id=uav_id, epoch=epoch, tile_row=row, tile_col=col))
         )
-        packets.append(received)
-        t1 = time.perf_counter()
-        decoded: DecodedTile = codec.decode(received)
-        decode.append((time.perf_counter() - t1) * 1e3)
+    t1 = time.perf_counter()
+    decoded = codec.decode_batch(packets)
+    decode_ms = (time.perf_counter() - t1) * 1e3
+    t2 = time.perf_counter()
+    assembler = EpochAssembler(grid, timeout_s=float("inf"))  # every tile arrives here
+    finished: list[AssembledMap] = []
+    for received, decoded_tile in zip(packets, decoded, strict=True):
         finished += assembler.add(
             epoch,
-            uav_id,
-            decoded.image if decoded.ok else None,
+            received.uav_id,
+            decoded_tile.image if decoded_tile.ok else None,
             received.delta,
             received.payload_bits,
             received.airtime_s,
             now=0.0,
         )
-    return SentMap(packets, finished[-1], encode, decode)
+    return SentMap(packets, finished[-1], encode, decode_ms, (time.perf_counter() - t2) * 1e3)

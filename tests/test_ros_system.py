@@ -418,13 +418,13 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
     from pathsc_msgs.msg import PlanStats
 
     from pathsc.config import SystemConfig
-    from pathsc_apps.system.bag_tools import changing_epochs
+    from pathsc.maps.changes import changing_scenes
     from pathsc_ros.bags import BagError, read_bag, write_tile_bag
     from pathsc_ros.qos import LATEST
 
     base = generate_map(1500, seed=4).image
     bag = tmp_path / "tiles"
-    assert write_tile_bag(bag, changing_epochs(base, 2, 4), storage="mcap") == 32
+    assert write_tile_bag(bag, changing_scenes(base, 2, 4), storage="mcap") == 32
     observer = _observer(ros_context, executor)
     stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
     _start(

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -17,7 +17,7 @@ from pathsc_msgs.msg import ReceivedMap, SemanticPacket
 from sensor_msgs.msg import Image
 
 from pathsc.assembly import AssembledMap, EpochAssembler
-from pathsc.codecs import Transceiver, load_transceiver
+from pathsc.codecs import DecodedTile, Packet, Transceiver, load_transceiver
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_to_msg, to_msg_array
 from pathsc_ros.names import epoch_frame_id
@@ -32,7 +32,9 @@ class UgvDecoderNode(PathScNode):
         self.config = self.declare_settings("decoder", overrides)
         size = self.config.map_size
         self.grid = TileGrid(size, size, self.config.grid_n)
-        self.assembler = EpochAssembler(self.grid, timeout_s=self.config.timeout_s)
+        self.assembler = EpochAssembler(
+            self.grid, timeout_s=self.config.timeout_s, decode=self._decode_batch
+        )
         self.codecs: dict[str, Transceiver] = {}
         self.channel = ("", 0.0)
         self.codec_name = ""
@@ -40,12 +42,30 @@ class UgvDecoderNode(PathScNode):
         self.map_publisher = self.create_publisher(ReceivedMap, "/ugv/received_map", LATEST)
         self.image_publisher = self.create_publisher(Image, "/ugv/map", LATEST)
         self.create_subscription(SemanticPacket, "/ugv/rx_packet", self.on_packet, STREAM)
-        self.create_timer(0.05, lambda: self.publish(self.assembler.poll(time.monotonic())))
+        self.create_timer(0.05, lambda: self._assemble(lambda now: self.assembler.poll(now)))
 
     def _codec(self, name: str) -> Transceiver:
         if name not in self.codecs:
             self.codecs[name] = load_transceiver(name, seed=self.config.seed)
         return self.codecs[name]
+
+    def _decode_batch(self, packets: Sequence[Packet]) -> list[DecodedTile]:
+        """An epoch's packets, decoded per codec as one batch each (in arrival order)."""
+        decoded: dict[int, DecodedTile] = {}
+        for codec in {p.codec for p in packets}:
+            group = [i for i, p in enumerate(packets) if p.codec == codec]
+            tiles = self._codec(codec).decode_batch([packets[i] for i in group])
+            decoded.update(zip(group, tiles, strict=True))
+        return [decoded[i] for i in range(len(packets))]
+
+    def _assemble(self, step: Callable[[float], list[AssembledMap]]) -> None:
+        """Run one assembler step; count its new drops and publish the maps it finished."""
+        before = dict(self.assembler.drops)
+        finished = step(time.monotonic())
+        for cause, count in self.assembler.drops.items():
+            for _ in range(count - before.get(cause, 0)):
+                self.drops.drop(cause)
+        self.publish(finished)
 
     def on_packet(self, msg: SemanticPacket) -> None:
         try:
@@ -59,28 +79,23 @@ class UgvDecoderNode(PathScNode):
                     f"tile {packet.tile_height}x{packet.tile_width} does not fit "
                     f"UAV {packet.uav_id}'s place in the map"
                 )
-            decoded = self._codec(packet.codec).decode(packet)
+            self._codec(packet.codec).check(packet)  # now: one bad packet never spoils a batch
         except (ValueError, TypeError, RuntimeError) as error:
             self.drops.drop("undecodable_packet", str(error))
             return
         self.codec_name = packet.codec
         self.channel = (packet.channel_model, packet.snr_db)
-        if not decoded.ok:
-            self.drops.drop("tile_lost_on_channel", "erased or undecodable")
-        before = dict(self.assembler.drops)
-        finished = self.assembler.add(
-            packet.epoch,
-            packet.uav_id,
-            decoded.image if decoded.ok else None,
-            packet.delta,
-            packet.payload_bits,
-            packet.airtime_s,
-            time.monotonic(),
+        self._assemble(
+            lambda now: self.assembler.add(
+                packet.epoch,
+                packet.uav_id,
+                packet,  # decoded with its epoch's batch when the map is published
+                packet.delta,
+                packet.payload_bits,
+                packet.airtime_s,
+                now,
+            )
         )
-        for cause, count in self.assembler.drops.items():
-            for _ in range(count - before.get(cause, 0)):
-                self.drops.drop(cause)
-        self.publish(finished)
 
     def publish(self, maps: list[AssembledMap]) -> None:
         for assembled in maps:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
@@ -79,7 +80,15 @@ class Transceiver(Protocol):
 
     def encode(self, tile: np.ndarray, delta: float) -> Packet: ...
 
+    def check(self, packet: Packet) -> None:
+        """Raise ``ValueError`` for a packet this transceiver cannot decode."""
+        ...
+
     def decode(self, packet: Packet) -> DecodedTile: ...
+
+    def decode_batch(self, packets: Sequence[Packet]) -> list[DecodedTile]:
+        """The tiles of ``packets``, in order; equal to decoding each one alone."""
+        ...
 
 
 def grey_tile(height: int, width: int) -> np.ndarray:

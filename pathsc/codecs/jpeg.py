@@ -6,6 +6,8 @@ claims another size) becomes mid-grey and is flagged.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import cv2
 import numpy as np
 
@@ -35,6 +37,13 @@ class JpegTransceiver:
             payload=payload,
             payload_bits=8 * len(payload),
         )
+
+    def check(self, packet: Packet) -> None:
+        packet.validate()
+
+    def decode_batch(self, packets: Sequence[Packet]) -> list[DecodedTile]:
+        """JPEG decodes tile by tile: libjpeg has no batch to share."""
+        return [self.decode(packet) for packet in packets]
 
     def decode(self, packet: Packet) -> DecodedTile:
         height, width = packet.tile_height, packet.tile_width

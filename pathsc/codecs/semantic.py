@@ -10,6 +10,7 @@ A tile of another size than the model's is resized to it and the reconstruction 
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,8 +28,9 @@ from pathsc.codecs.base import (
 )
 from pathsc.codecs.checkpoints import load_modules
 from pathsc.codecs.symbols import DEFAULT_BITS, normalise_and_quantise
-from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder, scatter_tokens
+from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder
 
+DECODE_CHUNK = 4  # tiles per decoder forward (see SemanticTransceiver.decode_batch)
 MAE_KEEP = 0.3
 
 
@@ -110,9 +112,11 @@ class SemanticTransceiver:
         )
 
     def decode(self, packet: Packet) -> DecodedTile:
+        return self.decode_batch([packet])[0]
+
+    def check(self, packet: Packet) -> None:
+        """Raise ``ValueError`` for a packet this model cannot decode."""
         packet.validate()
-        if packet.erased:
-            return DecodedTile(grey_tile(packet.tile_height, packet.tile_width), ok=False)
         if (packet.token_rows, packet.token_cols, packet.symbol_dim) != (
             self.config.grid,
             self.config.grid,
@@ -122,20 +126,51 @@ class SemanticTransceiver:
                 f"packet geometry {packet.token_rows}x{packet.token_cols}x"
                 f"{packet.symbol_dim} does not match the {self.name} model"
             )
-        kept = len(packet.kept_indices)
-        symbols = torch.from_numpy(np.asarray(packet.symbols, np.float32).copy()).view(
-            1, kept, self.config.symbol_dim
-        )
-        index = torch.from_numpy(np.asarray(packet.kept_indices, np.int64).copy())[None]
+
+    def decode_batch(self, packets: Sequence[Packet]) -> list[DecodedTile]:
+        """Decoder forwards over the packets that arrived, ``DECODE_CHUNK`` tiles at a time
+        (erased ones come back grey).
+
+        The decoder sees all N token positions of every tile (dropped ones masked), so tiles
+        of any δ share one (B, N, C) batch. Outputs equal per-tile decoding to float rounding
+        (a test checks it). Chunks of 4, not all 16: on this 2-core machine 16 tiles took 96
+        ms one by one, 70 ms in chunks of 4 and 78 ms in one batch of 16 (2 threads), whose
+        activations no longer fit the caches.
+        """
+        for packet in packets:
+            self.check(packet)
+        live = [i for i, p in enumerate(packets) if not p.erased]
+        tiles: list[DecodedTile] = [
+            DecodedTile(grey_tile(p.tile_height, p.tile_width), ok=False) for p in packets
+        ]
+        if not live:
+            return tiles
+        for start in range(0, len(live), DECODE_CHUNK):
+            chunk = live[start : start + DECODE_CHUNK]
+            for i, pixels in zip(chunk, self._pixels([packets[i] for i in chunk]), strict=True):
+                packet = packets[i]
+                if pixels.shape[:2] != (packet.tile_height, packet.tile_width):
+                    pixels = cv2.resize(
+                        pixels,
+                        (packet.tile_width, packet.tile_height),
+                        interpolation=cv2.INTER_CUBIC,
+                    )
+                tiles[i] = DecodedTile(pixels, ok=True)
+        return tiles
+
+    def _pixels(self, packets: Sequence[Packet]) -> np.ndarray:
+        """(B, H, W, 3) uint8 reconstructions of B packets in one decoder forward."""
+        tokens, channels = self.config.tokens, self.config.symbol_dim
+        full = torch.zeros(len(packets), tokens, channels)  # (B, N, C), zero where dropped
+        keep = torch.zeros(len(packets), tokens)  # (B, N)
+        for row, packet in enumerate(packets):
+            index = torch.from_numpy(np.asarray(packet.kept_indices, np.int64))
+            symbols = torch.from_numpy(np.asarray(packet.symbols, np.float32))
+            full[row, index] = symbols.view(len(index), channels)
+            keep[row, index] = 1.0
         with torch.inference_mode():
-            full, keep = scatter_tokens(index, symbols, self.config.tokens)
-            image = self.decoder(full, keep).clamp(0.0, 1.0)[0]
-        pixels = (image.permute(1, 2, 0).numpy() * 255.0 + 0.5).astype(np.uint8)
-        if pixels.shape[:2] != (packet.tile_height, packet.tile_width):
-            pixels = cv2.resize(
-                pixels, (packet.tile_width, packet.tile_height), interpolation=cv2.INTER_CUBIC
-            )
-        return DecodedTile(pixels, ok=True)
+            images = self.decoder(full, keep).clamp(0.0, 1.0)  # (B, 3, H, W)
+        return (images.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
 
 
 @functools.lru_cache(maxsize=8)
