@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Benchmarks, JSON out: ``scripts/bench.py SUITE --json OUT``.
 
-Suites: planning, allocation, codec, system. Medians of repeated runs in one process on
-one core; these machines are shared and noisy, so compare ratios measured in one run.
+Suites: planning, allocation, codec, ugv, system. Medians of repeated runs in one process (on
+one core unless a suite says otherwise); these machines are noisy: compare ratios of one run.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ SUITES = {
     "planning": ("pathsc_apps.experiments.benchmarks", "planning"),
     "allocation": ("pathsc_apps.experiments.benchmarks", "allocation"),
     "codec": ("pathsc_apps.experiments.benchmarks", "codec"),
+    "ugv": ("pathsc_apps.experiments.benchmarks", "ugv"),
     "system": ("pathsc_apps.system.bench_system", "system"),
 }
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import platform
 
+import numpy as np
+
 from pathsc.maps import generate_map
 from pathsc.planning import CostModel, choose_endpoints, grid_graph, shortest_path
 from pathsc.traversability import estimate_traversability
@@ -44,36 +46,138 @@ def _planning_at(image, cell: int, model: CostModel, repeats: int, seed: int) ->
     return {**timings, "total_ms": sum(timings.values()), "vertices": int(tau.size)}
 
 
-def allocation(map_size: int = 1500, repeats: int = 31, seed: int = 0) -> dict:
-    """MC-LBC cost: offline over the full map, online in the window W_t, 16 UAVs, r = 10."""
-    import numpy as np
+def allocation(map_size: int = 1500, epochs: int = 8, repeats: int = 31, seed: int = 0) -> dict:
+    """MC-LBC in the closed loop users run: Path-SC at 12 dB AWGN through ``DirectPipeline``
+    (event pacing, epochs 0-7), on a static map and on one that changes every epoch; per
+    epoch the window share |W_t|/|V|, the online and offline times and the recall of the
+    cells whose true τ changed. The synthetic one-tile change of earlier benchmarks is kept
+    under its own key, labelled as such."""
+    from pathsc.maps.changes import SceneChanges
 
+    limit_to_one_core()
+    base = generate_map(map_size, seed=seed).image
+    scenes = {
+        "static": [base] * epochs,
+        "changing": SceneChanges(seed=seed).scenes(base, epochs),
+    }
+    result: dict = {
+        "loop": "DirectPipeline, Path-SC, awgn 12 dB, event pacing, 16 UAVs, r = 10",
+        "epochs": epochs,
+        "threads": 1,
+        "changed_cell": f"|Δτ| > {TRUE_CHANGE} between the clean scenes of t − 1 and t",
+    }
+    for name, frames in scenes.items():
+        result[name] = _closed_loop(frames, seed)
+    static_later = [e for e in result["static"]["per_epoch"] if e["epoch"] >= 2]
+    changing_later = [e for e in result["changing"]["per_epoch"] if e["epoch"] >= 1]
+    recalls = [e["changed_recall"] for e in changing_later if e["changed_recall"] is not None]
+    result["static_median_window_share_epochs_2_plus"] = _median(
+        [e["window_share"] for e in static_later]
+    )
+    result["static_median_online_ms_epochs_2_plus"] = _median(
+        [e["online_ms"] for e in static_later]
+    )
+    result["changing_min_changed_recall"] = min(recalls) if recalls else None
+    result["goal_window_share"] = 0.35
+    result["goal_online_ms"] = 10.0
+    result["goal_changed_recall"] = 0.95
+    result["goal_met"] = (
+        result["static_median_window_share_epochs_2_plus"] <= 0.35
+        and result["static_median_online_ms_epochs_2_plus"] <= 10.0
+        and result["changing_min_changed_recall"] is not None
+        and result["changing_min_changed_recall"] >= 0.95
+    )
+    result["synthetic_one_tile_change"] = _synthetic_change(base, repeats, seed)
+    return result
+
+
+TRUE_CHANGE = 0.1  # |Δτ| on the clean scenes that counts as a true change of the ground
+
+
+def _median(values: list[float]) -> float:
+    return float(np.median(values)) if values else float("nan")
+
+
+def _closed_loop(frames: list[np.ndarray], seed: int) -> dict:
+    """Run the loop over ``frames``; time an offline pass on each epoch's inputs beside it."""
+    from pathsc.allocation import EpochInputs, LinkState, MCLBCAllocator
+    from pathsc.config import SystemConfig
+    from pathsc.pipeline import DirectPipeline
+
+    config = SystemConfig(seed=seed)
+    pipeline = DirectPipeline(frames[0].shape[:2], config)
+    planner = pipeline.planner
+    cell = config.cell_px
+    rows, previous_truth = [], None
+    for epoch, frame in enumerate(frames):
+        result = pipeline.run_epoch(frame)
+        plan, allocation = result.plan, result.plan.allocation
+        assert allocation is not None  # Path-SC runs MC-LBC every epoch
+        inputs = EpochInputs(
+            plan.tau,
+            plan.start,
+            plan.goal,
+            result.delta_sent,
+            LinkState(config.codec, config.snr_db, config.channel_model),
+            optimal=plan.path,
+        )
+        reference = MCLBCAllocator(
+            pipeline.grid,
+            planner.config.cost,
+            planner.allocator.perturbation,
+            planner.config.allocation,
+            seed=seed,
+        )
+        offline_ms = median_ms(lambda r=reference, i=inputs: r.offline(i), 3, warmup=0)
+        truth = estimate_traversability(frame, cell)
+        changed = None if previous_truth is None else np.abs(truth - previous_truth) > TRUE_CHANGE
+        window = allocation.window
+        recall = None
+        if changed is not None and changed.any():
+            covered = window if window is not None else np.ones_like(changed)
+            recall = float((covered & changed).sum() / changed.sum())
+        rows.append(
+            {
+                "epoch": epoch,
+                "mode": allocation.mode,
+                "window_share": allocation.window_vertices / allocation.total_vertices,
+                "online_ms": plan.timings_ms["allocation"] if allocation.mode == "online" else None,
+                "offline_ms": offline_ms,
+                "changed_cells": None if changed is None else int(changed.sum()),
+                "changed_recall": recall,
+                "mean_delta_sent": float(np.mean(result.delta_sent)),
+            }
+        )
+        previous_truth = truth
+    return {"per_epoch": rows}
+
+
+def _synthetic_change(image: np.ndarray, repeats: int, seed: int) -> dict:
+    """SYNTHETIC: one tile's τ halved between two otherwise identical epochs (no channel, no
+    δ change): the online window of a pure scene change, timed over repeated calls."""
     from pathsc.allocation import AllocationParams, EpochInputs, LinkState, MCLBCAllocator
     from pathsc.tiling import TileGrid
 
-    limit_to_one_core()
-    image = generate_map(map_size, seed=seed).image
     model = CostModel()
     tau = estimate_traversability(image, 10)
     start, goal = choose_endpoints(model.traversable(tau), seed=seed)
-    # The next epoch's map: the same scene with one tile's traversability changed.
     changed = tau.copy()
     changed[40:55, 80:95] = np.clip(changed[40:55, 80:95] * 0.5, 0.01, 1.0)
     delta = np.full(16, 0.5)
-    tiles = TileGrid(map_size, map_size)
+    tiles = TileGrid(image.shape[0], image.shape[1])
+    link = LinkState("path_sc", 12.0, "awgn")
 
     def run(params: AllocationParams) -> dict:
         allocator = MCLBCAllocator(tiles, model, params=params, seed=seed)
         prior = shortest_path(model.vertex_costs(tau), start, goal)
         current = shortest_path(model.vertex_costs(changed), start, goal)
-
-        link = LinkState("path_sc", 12.0, "awgn")
+        before = EpochInputs(tau, start, goal, delta, link, optimal=prior)
 
         def offline():
-            return allocator.offline(EpochInputs(tau, start, goal, delta, link, optimal=prior))
+            return allocator.offline(before)
 
         def online():
-            allocator.remember(tau)  # every repeat is the same epoch t-1 -> t
+            allocator.remember(before)  # every repeat is the same epoch t-1 -> t
             return allocator.online(EpochInputs(changed, start, goal, delta, link, optimal=current))
 
         offline_ms = median_ms(offline, max(5, repeats // 3))
@@ -92,10 +196,7 @@ def allocation(map_size: int = 1500, repeats: int = 31, seed: int = 0) -> dict:
         }
 
     result: dict = {
-        "map_size": map_size,
-        "cell_px": 10,
-        "uavs": 16,
-        "threads": 1,
+        "label": "synthetic: one tile's τ halved, no channel noise",
         **run(AllocationParams()),
     }
     # Online cost against the window size: widen the corridor and the window.
@@ -107,9 +208,56 @@ def allocation(map_size: int = 1500, repeats: int = 31, seed: int = 0) -> dict:
         }
         for rc in (1, 4, 12, 30)
     ]
-    result["goal_online_ms"] = 10.0
-    result["goal_offline_ms"] = 200.0
-    result["goal_met"] = result["online_ms"] <= 10.0 and result["offline_ms"] <= 200.0
+    return result
+
+
+def ugv(map_size: int = 1500, epochs: int = 8, threads: int = 2, seed: int = 0) -> dict:
+    """The UGV's epoch end to end in the closed loop (Path-SC, 12 dB AWGN, static map): decode
+    the 16 packets as one batch, stitch, traversability, graph, Dijkstra, MC-LBC, on
+    ``threads`` threads; and the UAV's encode of one tile at δ 0.5 and 1.0 on one thread."""
+    import cv2
+    import torch
+
+    from pathsc.codecs import load_transceiver
+    from pathsc.config import SystemConfig
+    from pathsc.pipeline import DirectPipeline
+    from pathsc.tiling import TileGrid
+
+    image = generate_map(map_size, seed=seed).image
+    torch.set_num_threads(threads)
+    cv2.setNumThreads(threads)
+    pipeline = DirectPipeline(image.shape[:2], SystemConfig(seed=seed))
+    rows = []
+    for _ in range(epochs):
+        epoch = pipeline.run_epoch(image)
+        parts = {
+            "decode_ms": epoch.decode_ms,
+            "assemble_ms": epoch.assemble_ms,
+            **{f"{k}_ms": v for k, v in epoch.plan.timings_ms.items()},
+        }
+        rows.append({"epoch": epoch.epoch, "ugv_epoch_ms": epoch.ugv_ms, **parts})
+    later = rows[1:]  # epoch 0 also runs the offline pass
+    result: dict = {
+        "loop": "DirectPipeline, Path-SC, awgn 12 dB, static map, 16 UAVs",
+        "threads": threads,
+        "per_epoch": rows,
+        "ugv_epoch_ms": _median([r["ugv_epoch_ms"] for r in rows]),
+        "ugv_epoch_ms_online_epochs": _median([r["ugv_epoch_ms"] for r in later]),
+        "parts_median_ms": {
+            key: _median([r[key] for r in rows if key in r])
+            for key in rows[-1]
+            if key.endswith("_ms") and key != "ugv_epoch_ms"
+        },
+    }
+    limit_to_one_core()
+    tile = TileGrid(map_size, map_size).split(image)[5]
+    codec = load_transceiver("path_sc")
+    result["uav_encode_ms"] = {
+        f"{d:g}": median_ms(lambda d=d: codec.encode(tile, d), 9) for d in (0.5, 1.0)
+    }
+    result["uav_threads"] = 1
+    result["goal_ugv_epoch_ms"] = 60.0
+    result["goal_met"] = result["ugv_epoch_ms"] <= 60.0
     return result
 
 

@@ -12,8 +12,8 @@ same mean), ``path_only`` (δ_max on the tiles the previous epoch's p̂* crosses
 
 Timings (Table I): UGV computation = traversability + graph + Dijkstra (+ allocation for
 Path-SC); end-to-end = the median tile encode (the UAVs encode in parallel) + the airtime of
-all 16 packets on the one shared uplink + the UGV decoding all 16 tiles; total = end-to-end +
-UGV computation.
+all 16 packets on the one shared uplink + the UGV decoding all 16 tiles (one batch);
+total = end-to-end + UGV computation.
 """
 
 from __future__ import annotations
@@ -68,6 +68,7 @@ METRICS = (
     "end_to_end_ms",
     "total_ms",
     "mean_delta",
+    "window_share",
 )
 
 
@@ -303,7 +304,7 @@ def _row(context, variant, pair_index, sent, plan, costs, blocked, reference, de
     comparison = compare_paths(costs, blocked, reference, plan.path.vertices)
     airtime_ms = sum(p.airtime_s for p in sent.packets) * 1e3
     encode_ms = float(np.median(sent.encode_ms))
-    decode_ms = float(np.sum(sent.decode_ms))
+    decode_ms = sent.decode_ms
     end_to_end = encode_ms + airtime_ms + decode_ms
     row = {
         **context,
@@ -321,6 +322,10 @@ def _row(context, variant, pair_index, sent, plan, costs, blocked, reference, de
         if delta is not None
         else float(np.nanmean(sent.assembled.delta)),
         "tiles_lost": int((~sent.assembled.received).sum()),
+        # |W_t| / |V| of the epoch's MC-LBC pass (1 for an offline pass), None without one
+        "window_share": None
+        if plan.allocation is None
+        else plan.allocation.window_vertices / plan.allocation.total_vertices,
     }
     row["exact_match"] = int(row["exact_match"])
     return row
