@@ -68,6 +68,8 @@ def allocation(map_size: int = 1500, epochs: int = 8, repeats: int = 31, seed: i
     }
     for name, frames in scenes.items():
         result[name] = _closed_loop(frames, seed)
+    # The ablation: the paper's frontier (|Δτ̂| > 1e-3) in the same loop on the static map.
+    result["static_paper_rule"] = _closed_loop(scenes["static"], seed, frontier_rule="paper")
     static_later = [e for e in result["static"]["per_epoch"] if e["epoch"] >= 2]
     changing_later = [e for e in result["changing"]["per_epoch"] if e["epoch"] >= 1]
     recalls = [e["changed_recall"] for e in changing_later if e["changed_recall"] is not None]
@@ -76,6 +78,13 @@ def allocation(map_size: int = 1500, epochs: int = 8, repeats: int = 31, seed: i
     )
     result["static_median_online_ms_epochs_2_plus"] = _median(
         [e["online_ms"] for e in static_later]
+    )
+    result["static_median_online_over_offline_epochs_2_plus"] = _median(
+        [e["online_ms"] / e["offline_ms"] for e in static_later]
+    )
+    paper_later = [e for e in result["static_paper_rule"]["per_epoch"] if e["epoch"] >= 2]
+    result["static_paper_rule_median_window_share_epochs_2_plus"] = _median(
+        [e["window_share"] for e in paper_later]
     )
     result["changing_min_changed_recall"] = min(recalls) if recalls else None
     result["goal_window_share"] = 0.35
@@ -88,6 +97,11 @@ def allocation(map_size: int = 1500, epochs: int = 8, repeats: int = 31, seed: i
         and result["changing_min_changed_recall"] >= 0.95
     )
     result["synthetic_one_tile_change"] = _synthetic_change(base, repeats, seed)
+    # The machine's speed in this run (the planning suite's r = 10 case), so that figures from
+    # runs on differently loaded machines can be compared as ratios.
+    result["reference_planning_total_ms_r10"] = _planning_at(base, 10, CostModel(), repeats, seed)[
+        "total_ms"
+    ]
     return result
 
 
@@ -98,13 +112,13 @@ def _median(values: list[float]) -> float:
     return float(np.median(values)) if values else float("nan")
 
 
-def _closed_loop(frames: list[np.ndarray], seed: int) -> dict:
+def _closed_loop(frames: list[np.ndarray], seed: int, frontier_rule: str = "noise") -> dict:
     """Run the loop over ``frames``; time an offline pass on each epoch's inputs beside it."""
     from pathsc.allocation import EpochInputs, LinkState, MCLBCAllocator
     from pathsc.config import SystemConfig
     from pathsc.pipeline import DirectPipeline
 
-    config = SystemConfig(seed=seed)
+    config = SystemConfig(seed=seed, frontier_rule=frontier_rule)
     pipeline = DirectPipeline(frames[0].shape[:2], config)
     planner = pipeline.planner
     cell = config.cell_px
