@@ -71,6 +71,33 @@ def measure(
     )
 
 
+def _grid(
+    codecs: dict[str, Transceiver],
+    deltas: tuple[float, ...],
+    snrs: tuple[float, ...],
+    channels: tuple[str, ...],
+    value: Callable[[str, Transceiver, float, str, float], float],
+    progress: Callable[[], None] | None,
+) -> CalibrationTable:
+    """``value(name, codec, δ, channel, SNR)`` on a δ x SNR grid per codec/channel. Only
+    Path-SC depends on δ: the other codecs are measured once per SNR, at δ = 1."""
+    tables = {}
+    for name, codec in codecs.items():
+        fixed = name != "path_sc"  # DeiT-SC, MAE-SC and JPEG do not depend on δ
+        for channel in channels:
+            grid = np.zeros((len(deltas), len(snrs)))
+            for j, snr in enumerate(snrs):
+                for i, delta in enumerate(deltas):
+                    if fixed and i > 0:
+                        grid[i, j] = grid[0, j]
+                        continue
+                    grid[i, j] = value(name, codec, 1.0 if fixed else delta, channel, snr)
+                    if progress:
+                        progress()
+            tables[f"{name}/{'rayleigh' if channel.startswith('rayleigh') else channel}"] = grid
+    return CalibrationTable(np.array(deltas, float), np.array(snrs, float), tables)
+
+
 def calibrate(
     codecs: dict[str, Transceiver],
     images: list[np.ndarray],
@@ -80,24 +107,14 @@ def calibrate(
     progress: Callable[[], None] | None = None,
 ) -> tuple[CalibrationTable, dict]:
     """The σ_τ² table on a δ x SNR grid per codec/channel, and every measurement made."""
-    tables, measured = {}, {}
-    for name, codec in codecs.items():
-        fixed = name != "path_sc"  # DeiT-SC, MAE-SC and JPEG do not depend on δ
-        for channel in channels:
-            grid = np.zeros((len(deltas), len(snrs)))
-            for j, snr in enumerate(snrs):
-                column = None
-                for i, delta in enumerate(deltas):
-                    if fixed and column is not None:
-                        grid[i, j] = column
-                        continue
-                    quality = measure(codec, images, 1.0 if fixed else delta, channel, snr)
-                    measured[f"{name}/{channel}/{delta:g}/{snr:g}"] = asdict(quality)
-                    grid[i, j] = column = quality.tau_variance
-                    if progress:
-                        progress()
-            tables[f"{name}/{'rayleigh' if channel.startswith('rayleigh') else channel}"] = grid
-    return CalibrationTable(np.array(deltas, float), np.array(snrs, float), tables), measured
+    measured: dict[str, dict] = {}
+
+    def variance(name: str, codec: Transceiver, delta: float, channel: str, snr: float) -> float:
+        quality = measure(codec, images, delta, channel, snr)
+        measured[f"{name}/{channel}/{delta:g}/{snr:g}"] = asdict(quality)
+        return quality.tau_variance
+
+    return _grid(codecs, deltas, snrs, channels, variance, progress), measured
 
 
 def noise_quantile(
@@ -134,19 +151,8 @@ def frontier_noise(
 ) -> CalibrationTable:
     """The frontier's noise levels (:mod:`pathsc.allocation.frontier`) on a δ x SNR grid per
     codec/channel: the |Δτ̂| that channel noise alone exceeds in 1 − ``quantile`` of cells."""
-    tables = {}
-    for name, codec in codecs.items():
-        fixed = name != "path_sc"
-        for channel in channels:
-            grid = np.zeros((len(deltas), len(snrs)))
-            for j, snr in enumerate(snrs):
-                for i, delta in enumerate(deltas):
-                    if fixed and i > 0:
-                        grid[i, j] = grid[0, j]
-                        continue
-                    sent_at = 1.0 if fixed else delta
-                    grid[i, j] = noise_quantile(codec, images, sent_at, channel, snr, quantile)
-                    if progress:
-                        progress()
-            tables[f"{name}/{'rayleigh' if channel.startswith('rayleigh') else channel}"] = grid
-    return CalibrationTable(np.array(deltas, float), np.array(snrs, float), tables)
+
+    def level(_: str, codec: Transceiver, delta: float, channel: str, snr: float) -> float:
+        return noise_quantile(codec, images, delta, channel, snr, quantile)
+
+    return _grid(codecs, deltas, snrs, channels, level, progress)
