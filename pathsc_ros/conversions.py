@@ -8,11 +8,13 @@ the buffer protocol, so ``np.frombuffer`` reads them without a copy.
 from __future__ import annotations
 
 import array
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
     from sensor_msgs.msg import Image
 
 _TYPECODES = {
@@ -35,7 +37,9 @@ def to_msg_array(values: np.ndarray | list | tuple, dtype: np.dtype | type) -> a
     return out
 
 
-def from_msg_array(field: object, dtype: np.dtype | type) -> np.ndarray:
+def from_msg_array(
+    field: Sequence[float] | bytes | array.array, dtype: np.dtype | type
+) -> np.ndarray:
     """A read-only numpy view of a received message sequence field."""
     dtype = np.dtype(dtype)
     if isinstance(field, (bytes, bytearray, memoryview, array.array)):
@@ -43,7 +47,7 @@ def from_msg_array(field: object, dtype: np.dtype | type) -> np.ndarray:
     return np.asarray(field, dtype=dtype)
 
 
-def image_to_msg(image: np.ndarray, frame_id: str = "", stamp: object | None = None):
+def image_to_msg(image: np.ndarray, frame_id: str = "", stamp: Time | None = None) -> Image:
     """An ``rgb8`` (HxWx3) or ``mono8`` (HxW) uint8 array as a sensor_msgs/Image."""
     from sensor_msgs.msg import Image
 

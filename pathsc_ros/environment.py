@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import IO
 
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
 # Scripts use this domain unless ROS_DOMAIN_ID is set; tests pick their own per worker.
@@ -46,7 +47,7 @@ def apply_ros_environment(domain_id: int | None = None) -> None:
 
 
 _DOMAIN_LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp")) / "pathsc-ros-domains"
-_held_domain_locks: list[object] = []
+_held_domain_locks: list[IO[str]] = []  # open lock files: a claim lasts as long as the process
 
 
 def claim_domain_id(first: int = 100, last: int = 200) -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from pathsc_msgs.msg import SemanticPacket
 
 from pathsc.codecs.base import Packet
@@ -29,9 +30,7 @@ _SCALARS = (
 )
 
 
-def packet_to_msg(packet: Packet, stamp: object | None = None):
-    from pathsc_msgs.msg import SemanticPacket
-
+def packet_to_msg(packet: Packet, stamp: Time | None = None) -> SemanticPacket:
     msg = SemanticPacket()
     if stamp is not None:
         msg.header.stamp = stamp

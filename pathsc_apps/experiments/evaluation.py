@@ -43,7 +43,7 @@ from pathsc.ugv import PlannerConfig, PlanResult, UgvPlanner
 
 SNRS = (0, 3, 6, 9, 12, 15, 18)
 CHANNELS = ("awgn", "rayleigh_block")
-CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg_uncoded", "jpeg_ideal")
+VARIANTS = ("path_sc", "deit_sc", "mae_sc", "jpeg_uncoded", "jpeg_ideal")  # codec and link
 ABLATIONS = ("path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
 VARIANT_CODEC = {
     "path_sc": "path_sc",
@@ -99,7 +99,7 @@ class SweepConfig:
     maps: tuple[MapSpec, ...]
     snrs: tuple[float, ...] = SNRS
     channels: tuple[str, ...] = CHANNELS
-    codecs: tuple[str, ...] = CODECS
+    codecs: tuple[str, ...] = VARIANTS
     ablations: bool = True
     pairs: int = 2
     epochs: int = 3
@@ -124,12 +124,14 @@ class SweepConfig:
 
 @functools.cache
 def model_fingerprint() -> str:
-    """SHA-256 of the shipped checkpoints and σ² table, as the sweep loads them."""
+    """SHA-256 of the shipped checkpoints, σ² table and frontier noise levels, as the sweep
+    loads them."""
+    from pathsc.allocation.frontier import SHIPPED_NOISE_TABLE
     from pathsc.allocation.perturbation import SHIPPED_TABLE
     from pathsc.codecs.base import CHECKPOINT_DIR
 
     digest = hashlib.sha256()
-    for path in [*sorted(CHECKPOINT_DIR.glob("*.pt")), SHIPPED_TABLE]:
+    for path in [*sorted(CHECKPOINT_DIR.glob("*.pt")), SHIPPED_TABLE, SHIPPED_NOISE_TABLE]:
         if path.exists():
             digest.update(path.name.encode())
             digest.update(path.read_bytes())
