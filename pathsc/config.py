@@ -197,10 +197,18 @@ class SystemConfig:
         AllocationParams.n_paths, "Monte Carlo paths", nodes=("planner",), low=1, high=100000
     )
     delta_min: float = setting(
-        AllocationParams.delta_min, "lowest δ_k", nodes=("planner",), low=0.0, high=1.0
+        AllocationParams.delta_min,
+        "lowest δ_k: the planner's allocation, and the UAVs' clamp of commands",
+        nodes=("uav", "planner"),
+        low=0.0,
+        high=1.0,
     )
     delta_max: float = setting(
-        AllocationParams.delta_max, "highest δ_k", nodes=("planner",), low=0.0, high=1.0
+        AllocationParams.delta_max,
+        "highest δ_k: the planner's allocation, and the UAVs' clamp of commands",
+        nodes=("uav", "planner"),
+        low=0.0,
+        high=1.0,
     )
     frontier_rule: str = setting(
         AllocationParams.frontier_rule,

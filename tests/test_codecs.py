@@ -237,3 +237,47 @@ def test_shipped_checkpoints_load_and_beat_a_psnr_floor(tile, name, floor_db):
     decoded = codec.decode(packet)  # ideal channel
     assert decoded.ok and _psnr(decoded.image, tile) > floor_db
     assert codec.metadata["steps"] > 0
+
+
+def test_a_jpeg_that_declares_another_size_is_not_decoded(tile, monkeypatch):
+    from pathsc.codecs import jpeg
+
+    codec = JpegTransceiver()
+    packet = codec.encode(tile)
+    data = bytearray(packet.payload)
+    assert jpeg.jpeg_dimensions(bytes(data)) == tile.shape[:2]  # the control
+    start = data.index(b"\xff\xc0")  # baseline frame header: FF C0, length, precision, H, W
+    data[start + 5 : start + 9] = (20000).to_bytes(2, "big") * 2
+    assert jpeg.jpeg_dimensions(bytes(data)) == (20000, 20000)
+
+    def no_decode(*_):
+        raise AssertionError("a 20000x20000 JPEG was decoded")
+
+    monkeypatch.setattr(jpeg.cv2, "imdecode", no_decode)
+    decoded = codec.decode(packet.with_channel(payload=bytes(data)))
+    assert not decoded.ok and decoded.image.shape == tile.shape
+    assert jpeg.jpeg_dimensions(b"\xff\xd8\xff\xda\x00\x02") is None  # scan, no frame
+    assert jpeg.jpeg_dimensions(b"not a jpeg") is None
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"snr_db": float("nan")}, "SNR nan dB outside"),
+        ({"airtime_s": float("inf")}, "airtime inf s is not a finite duration"),
+        ({"channel_model": "bogus"}, "unknown channel model 'bogus'"),
+        ({"fading_gain": -1.0}, "fading gain -1.0"),
+    ],
+)
+def test_received_packets_with_impossible_link_fields_are_rejected(tile, fields, message):
+    packet = JpegTransceiver().encode(tile).with_channel(channel_model="awgn", snr_db=12.0)
+    packet.validate_link()  # the control: a real link's fields pass
+    with pytest.raises(ValueError, match=message):
+        packet.with_channel(**fields).validate_link()
+
+
+def test_a_jpeg_larger_than_its_raw_tile_is_malformed(tile):
+    packet = JpegTransceiver().encode(tile)
+    packet.validate()
+    with pytest.raises(ValueError, match=r"JPEG of 430000 bytes for a 421875-byte tile"):
+        packet.with_channel(payload=bytes(430_000)).validate()

@@ -138,11 +138,19 @@ def test_a_delta_command_reaches_exactly_its_uav(ros_context, executor):
     assert {len(p.kept_indices) for p in seen[3][mark[3] + 1 :]} == {round(0.2 * 225)}
     assert {len(p.kept_indices) for p in seen[2]} == {round(0.5 * 225)}
     assert uavs[2].drops.counts["delta_for_another_uav"] == 1
-    command.publish(DeltaCommand(uav_id=3, epoch=1, delta=1.7))
+    # Impossible values are rejected and the UAV keeps its δ; an empty command carries δ = 0.
+    for bad in (DeltaCommand(uav_id=3, epoch=1, delta=1.7), DeltaCommand(uav_id=3)):
+        command.publish(bad)
+        mark3 = len(seen[3])
+        assert spin_until(executor, lambda m=mark3: len(seen[3]) >= m + 3, timeout_s=20)
+        assert len(seen[3][-1].kept_indices) == round(0.2 * 225)
+    assert uavs[3].drops.counts["delta_out_of_range"] == 2
+    # A δ below the fleet's δ_min (0.1) is clamped to it, and counted.
+    command.publish(DeltaCommand(uav_id=3, epoch=2, delta=0.05))
     mark3 = len(seen[3])
     assert spin_until(executor, lambda: len(seen[3]) >= mark3 + 3, timeout_s=20)
     assert uavs[3].drops.counts["delta_clamped"] == 1
-    assert len(seen[3][-1].kept_indices) == 225
+    assert len(seen[3][-1].kept_indices) == round(0.1 * 225)
 
 
 def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, executor):
@@ -226,6 +234,14 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     bad_delta = msg(delta=1.5)
     uplink.publish(bad_delta)
     downlink.publish(msg(uav_id=99))  # unknown UAV
+    # Received packets whose channel fields are not a channel's: NaN SNR, infinite airtime,
+    # an unknown model, and a JPEG larger than the raw tile it claims to compress.
+    link = {"epoch": 9, "channel_model": "awgn", "snr_db": 12.0}
+    nan_snr, endless, bogus = msg(**link), msg(**link), msg(**link)
+    nan_snr.snr_db, endless.airtime_s, bogus.channel_model = float("nan"), float("inf"), "bogus"
+    oversized = msg(**link, payload=bytes(good.payload) + bytes(430_000))
+    for packet in (nan_snr, endless, bogus, oversized):
+        downlink.publish(packet)
     wrong_encoding = image_to_msg(tiles[1], epoch_frame_id(0))
     wrong_encoding.encoding = "16UC1"
     images.publish(wrong_encoding)
@@ -235,9 +251,10 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     images.publish(truncated)
     assert spin_until(
         executor,
-        lambda: channel.drops.total >= 4 and uav.drops.total >= 3 and decoder.drops.total >= 1,
+        lambda: channel.drops.total >= 4 and uav.drops.total >= 3 and decoder.drops.total >= 5,
         timeout_s=20,
     )
+    assert decoder.drops.counts["undecodable_packet"] == 4 and not maps
     assert channel.drops.counts["malformed_packet"] == 3
     assert channel.drops.counts["uav_id_mismatch"] == 1
     assert decoder.drops.counts["unknown_uav"] == 1
@@ -255,7 +272,7 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     assert spin_until(executor, lambda: len(maps) == 1, timeout_s=20)
     assert maps[0].epoch == 0 and all(maps[0].tile_received)
     # Late and duplicate packets of a published epoch are stale: dropped and counted.
-    downlink.publish(packet_to_msg(good.with_channel(uav_id=3, epoch=0)))
+    downlink.publish(packet_to_msg(good.with_channel(uav_id=3, epoch=0, channel_model="awgn")))
     images.publish(image_to_msg(tiles[1], epoch_frame_id(0)))  # UAV 1 saw epoch 0 already
     assert spin_until(
         executor,

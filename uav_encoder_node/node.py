@@ -97,9 +97,13 @@ class UavEncoderNode(PathScNode):
         if not math.isfinite(delta):
             self.drops.drop("non_finite_delta")
             return
-        if not 0.0 <= delta <= 1.0:
-            self.drops.drop("delta_clamped", f"{delta} outside [0, 1]")
-            delta = min(1.0, max(0.0, delta))
+        if not 0.0 < delta <= 1.0:  # 0 is what an empty (default) DeltaCommand carries
+            self.drops.drop("delta_out_of_range", f"{delta} outside (0, 1]; δ stays {self.delta}")
+            return
+        low, high = self.config.delta_min, self.config.delta_max
+        if not low <= delta <= high:
+            self.drops.drop("delta_clamped", f"{delta} outside [{low}, {high}]")
+            delta = min(high, max(low, delta))
         self.pending_delta = delta
         self.command_epoch = max(self.command_epoch, int(msg.epoch))
         if self.config.map_source != "topic" and self.config.pacing == "event":

@@ -74,6 +74,7 @@ class UgvDecoderNode(PathScNode):
             if packet.uav_id >= self.grid.count:
                 self.drops.drop("unknown_uav", f"uav_id {packet.uav_id}")
                 return
+            packet.validate_link()
             if (packet.tile_height, packet.tile_width) != self.grid.tile_shape(packet.uav_id):
                 raise ValueError(
                     f"tile {packet.tile_height}x{packet.tile_width} does not fit "

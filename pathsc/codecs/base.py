@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -9,9 +10,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from pathsc.channels import MODELS
+
 SEMANTIC_CODECS = ("path_sc", "deit_sc", "mae_sc")
 CODECS = (*SEMANTIC_CODECS, "jpeg")
 CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")  # the shipped checkpoints
+JPEG_HEADER_ALLOWANCE = 4096  # bytes a JPEG may carry beyond the raw pixels (headers, tables)
 JPEG_QUALITY = 30  # ≈ 1.2 Mbit per map, the paper's JPEG data volume
 
 
@@ -45,6 +49,18 @@ class Packet:
     def with_channel(self, **fields: Any) -> Packet:
         return replace(self, **fields)
 
+    def validate_link(self) -> None:
+        """Raise ``ValueError`` when the channel's fields of a received packet are not a
+        channel's: a NaN SNR, an infinite airtime or an unknown channel model."""
+        if not -30.0 <= self.snr_db <= 60.0:  # also false for NaN
+            raise ValueError(f"SNR {self.snr_db} dB outside [-30, 60]")
+        if not (math.isfinite(self.airtime_s) and self.airtime_s >= 0):
+            raise ValueError(f"airtime {self.airtime_s} s is not a finite duration")
+        if not (math.isfinite(self.fading_gain) and self.fading_gain >= 0):
+            raise ValueError(f"fading gain {self.fading_gain} is not finite and >= 0")
+        if self.channel_model not in MODELS:
+            raise ValueError(f"unknown channel model {self.channel_model!r}")
+
     def validate(self) -> None:
         """Raise ``ValueError`` when the packet's fields contradict each other."""
         if self.codec not in CODECS:
@@ -54,6 +70,11 @@ class Packet:
         if self.tile_height <= 0 or self.tile_width <= 0:
             raise ValueError(f"bad tile size {self.tile_height}x{self.tile_width}")
         if self.codec == "jpeg":
+            raw = self.tile_height * self.tile_width * 3
+            if len(self.payload) > raw + JPEG_HEADER_ALLOWANCE:
+                # Bit errors keep a payload's length: only a forged packet is larger than
+                # the raw tile it claims to compress.
+                raise ValueError(f"JPEG of {len(self.payload)} bytes for a {raw}-byte tile")
             return
         tokens = self.token_rows * self.token_cols
         k = len(self.kept_indices)
