@@ -5,6 +5,10 @@ first tile (the missing tiles are then unknown). Tiles of an epoch already publi
 than the newest epoch by more than ``max_open`` epochs, are stale: dropped and counted, as are
 duplicates. Time comes in as an argument, so the logic is testable without clocks.
 
+A UAV whose tile is missing from a map that had to time out is taken for absent: later maps
+are published as soon as every other UAV's tile is in, instead of waiting ``timeout_s`` each
+epoch for a UAV that is down. Any packet from it, even a stale one, makes it expected again.
+
 With a ``decode`` function the assembler takes packets and decodes each map's tiles when the
 map is published, as one batch (one decoder forward for the 16 tiles of an epoch instead of
 16); tiles that do not decode are unknown and counted as ``tile_lost_on_channel``.
@@ -59,6 +63,7 @@ class EpochAssembler:
         self.decode = decode
         self._pending: dict[int, _Pending] = {}
         self._last_published = -1
+        self.absent: set[int] = set()  # UAVs missing from the last map that timed out
         self.drops: Counter[str] = Counter()
 
     def add(
@@ -76,6 +81,7 @@ class EpochAssembler:
         if not 0 <= uav_id < self.grid.count:
             self.drops["unknown_uav"] += 1
             return self.poll(now)
+        self.absent.discard(uav_id)  # it is sending: wait for it again
         if epoch <= self._last_published:
             self.drops["stale_epoch"] += 1
             return self.poll(now)
@@ -91,15 +97,21 @@ class EpochAssembler:
         return self.poll(now)
 
     def poll(self, now: float) -> list[AssembledMap]:
-        """Maps that are complete or timed out, oldest first; older epochs are given up."""
+        """Maps that are complete (every UAV, or every UAV not absent) or timed out, oldest
+        first; older epochs are given up."""
         finished = []
         for epoch in sorted(self._pending):
             pending = self._pending[epoch]
             complete = len(pending.delta) == self.grid.count
+            alive = len(pending.delta) + len(self.absent) == self.grid.count and not (
+                self.absent & pending.delta.keys()
+            )
             newest = max(self._pending)
             expired = now - pending.first_seen >= self.timeout_s
             overtaken = newest - epoch >= self.max_open
-            if complete or expired or overtaken:
+            if complete or alive or expired or overtaken:
+                if not (complete or alive):  # it had to time out: who did not send is down
+                    self.absent = set(range(self.grid.count)) - pending.delta.keys()
                 finished.append(self._publish(epoch, complete))
         return finished
 

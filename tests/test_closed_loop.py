@@ -162,3 +162,24 @@ def test_scene_changes_are_reproducible_and_each_epoch_independent_of_the_rest()
 def test_scene_changes_reject_bad_settings(kwargs, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
         SceneChanges(**kwargs)
+
+
+def test_an_absent_uav_costs_one_timeout_not_one_per_epoch():
+    assembler = EpochAssembler(TileGrid(750, 750, 2), timeout_s=2.0)
+    tile = np.zeros((375, 375, 3), np.uint8)
+
+    def send(epoch, uavs, now):
+        maps = []
+        for k in uavs:
+            maps += assembler.add(epoch, k, tile, 0.5, 10, 0.0, now=now)
+        return maps
+
+    assert send(0, (0, 1, 2), now=0.0) == []  # UAV 3 is down
+    (first,) = assembler.poll(now=2.0)  # the one timeout it costs
+    assert first.received.tolist() == [True, True, True, False] and assembler.absent == {3}
+    (second,) = send(1, (0, 1, 2), now=2.1)  # no waiting: published with the third tile
+    assert second.epoch == 1 and not second.complete
+    assert send(2, (0, 1), now=2.2) == []  # a UAV that is not absent is still waited for
+    (third,) = send(2, (3, 2), now=2.3)  # UAV 3 is back: expected again
+    assert third.complete and assembler.absent == set()
+    assert send(3, (0, 1, 2), now=2.4) == []  # and waited for again

@@ -294,7 +294,7 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     observer = _observer(ros_context, executor)
     stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
     params = SystemConfig(
-        codec="jpeg", timeout_s=1.0, digital_scheme="ideal_code", epoch_timeout_s=3.0
+        codec="jpeg", timeout_s=4.0, digital_scheme="ideal_code", epoch_timeout_s=6.0
     )
     nodes = _start(executor, ros_context, params)
     assert spin_until(executor, lambda: len(stats) >= 1, timeout_s=60)
@@ -303,6 +303,13 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     executor.remove_node(victim)
     victim.destroy_node()
     assert spin_until(executor, lambda: stats[-1].tiles_missing == 1, timeout_s=30)
+    first_without = len(stats) - 1
+    # The dead UAV costs one decoder timeout (4 s), then epochs run at their normal pace.
+    assert spin_until(executor, lambda: len(stats) >= first_without + 4, timeout_s=30)
+    later = stats[first_without : first_without + 4]
+    assert all(s.tiles_missing == 1 for s in later)
+    stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in later]
+    assert max(np.diff(stamps)) < 2.0, np.diff(stamps)  # not one 4 s timeout per epoch
     planned_without = stats[-1].epoch
     assert stats[-1].tiles_received == 15 and stats[-1].path_length > 0
     revived = UavEncoderNode(

@@ -60,11 +60,18 @@ class UgvDecoderNode(PathScNode):
 
     def _assemble(self, step: Callable[[float], list[AssembledMap]]) -> None:
         """Run one assembler step; count its new drops and publish the maps it finished."""
-        before = dict(self.assembler.drops)
+        before, absent = dict(self.assembler.drops), set(self.assembler.absent)
         finished = step(time.monotonic())
         for cause, count in self.assembler.drops.items():
             for _ in range(count - before.get(cause, 0)):
                 self.drops.drop(cause)
+        if self.assembler.absent - absent:
+            self.get_logger().warning(
+                f"UAVs {sorted(self.assembler.absent - absent)} sent nothing within "
+                f"{self.config.timeout_s} s: not waiting for them until they send again"
+            )
+        if absent - self.assembler.absent:
+            self.get_logger().info(f"UAVs {sorted(absent - self.assembler.absent)} are back")
         self.publish(finished)
 
     def on_packet(self, msg: SemanticPacket) -> None:
@@ -122,7 +129,8 @@ class UgvDecoderNode(PathScNode):
             self.maps_published += 1
 
     def diagnostics_values(self) -> dict[str, object]:
-        return {"maps_published": self.maps_published}
+        absent = sorted(self.assembler.absent)
+        return {"maps_published": self.maps_published, "absent_uavs": absent}
 
 
 def main(args: list[str] | None = None) -> int:
