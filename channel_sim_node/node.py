@@ -56,6 +56,7 @@ class ChannelSimNode(PathScNode):
         )
 
     def on_packet(self, topic_uav: int, msg: SemanticPacket) -> None:
+        self.heard()
         if msg.uav_id != topic_uav:
             self.drops.drop("uav_id_mismatch", f"uav_id {msg.uav_id} on /uav_{topic_uav}")
             return

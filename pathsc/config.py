@@ -96,6 +96,13 @@ class SystemConfig:
         low=0,
         high=2**31 - 1,
     )
+    starvation_s: float = setting(
+        10.0,
+        "a node that receives nothing for this long reports ERROR on /diagnostics",
+        nodes=ALL_NODES,
+        low=0.1,
+        high=3600.0,
+    )
     # -- UAV ---------------------------------------------------------------------------
     uav_id: int = setting(0, "this UAV's index k", nodes=("uav",), low=0, high=255, flag=False)
     codec: str = setting("path_sc", "transceiver of every UAV", nodes=("uav",), choices=CODECS)

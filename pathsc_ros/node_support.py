@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -48,11 +49,15 @@ class DropCounter:
 
 class PathScNode(Node):
     """A Node whose parameters come from :class:`pathsc.config.SystemConfig`, with drop
-    counters and a /diagnostics heartbeat."""
+    counters and a /diagnostics heartbeat that turns ERROR when the node is starved: nothing
+    received (good or bad, see :meth:`heard`) for ``starvation_s``."""
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self.drops = DropCounter(self)
+        self._last_heard = time.monotonic()
+        self._starvation_s = SystemConfig.starvation_s
+        self._starved = False
         self._settings: dict[str, Setting] = {}
         self._on_change: dict[str, Callable[[Any], None]] = {}
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -81,7 +86,16 @@ class PathScNode(Node):
             ).value
             if (error := item.check(values[item.name])) is not None:  # choices from -p
                 raise ConfigError(f"parameter {item.name}={values[item.name]!r}: {error}")
-        return defaults.replace(**values)
+        config = defaults.replace(**values)
+        self._starvation_s = config.starvation_s
+        return config
+
+    def heard(self) -> None:
+        """Note that input arrived (call it first in every subscription callback)."""
+        self._last_heard = time.monotonic()
+        if self._starved:
+            self._starved = False
+            self.get_logger().info("input arrives again")
 
     def on_change(self, name: str, callback: Callable[[Any], None]) -> None:
         """Call ``callback(value)`` after a run-time change of setting ``name``."""
@@ -108,6 +122,13 @@ class PathScNode(Node):
         status = DiagnosticStatus(name=self.get_fully_qualified_name(), hardware_id="pathsc")
         status.level = DiagnosticStatus.WARN if self.drops.total else DiagnosticStatus.OK
         status.message = f"{self.drops.total} inputs dropped"
+        silent = time.monotonic() - self._last_heard
+        if silent > self._starvation_s:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f"no input for {silent:.0f} s; {status.message}"
+            if not self._starved:
+                self._starved = True
+                self.get_logger().error(f"no input for {silent:.1f} s (starvation_s)")
         values = {
             **{f"dropped.{k}": v for k, v in self.drops.counts.items()},
             **self.diagnostics_values(),

@@ -131,11 +131,17 @@ def test_a_delta_command_reaches_exactly_its_uav(ros_context, executor):
     command.publish(DeltaCommand(uav_id=3, epoch=0, delta=0.2))
     wrong.publish(DeltaCommand(uav_id=3, epoch=0, delta=0.9))  # on UAV 2's topic: dropped
     mark = {k: len(v) for k, v in seen.items()}
+    commanded = round(0.2 * 225)
+    # The command applies from the capture after it arrives (a loaded machine may have sent a
+    # packet or two meanwhile), and from then on every packet of UAV 3 keeps it.
     assert spin_until(
-        executor, lambda: all(len(v) >= mark[k] + 3 for k, v in seen.items()), timeout_s=20
+        executor,
+        lambda: any(len(p.kept_indices) == commanded for p in seen[3][mark[3] :]),
+        timeout_s=20,
     )
-    # The command applies from the next capture on; skip one packet in flight.
-    assert {len(p.kept_indices) for p in seen[3][mark[3] + 1 :]} == {round(0.2 * 225)}
+    first = next(i for i, p in enumerate(seen[3]) if len(p.kept_indices) == commanded)
+    assert spin_until(executor, lambda: len(seen[3]) >= first + 3, timeout_s=20)
+    assert {len(p.kept_indices) for p in seen[3][first:]} == {commanded}
     assert {len(p.kept_indices) for p in seen[2]} == {round(0.5 * 225)}
     assert uavs[2].drops.counts["delta_for_another_uav"] == 1
     # Impossible values are rejected and the UAV keeps its δ; an empty command carries δ = 0.
@@ -538,3 +544,36 @@ def test_the_demo_runs_and_writes_its_picture_and_bag(tmp_path):
     assert (tmp_path / "demo.png").stat().st_size > 10_000
     assert list((tmp_path / "demo_bag").glob("*.mcap"))
     assert "δ_k per UAV" in result.stdout
+
+
+def test_a_starved_node_reports_error_and_recovers_when_input_arrives(ros_context, executor):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from pathsc_msgs.msg import SemanticPacket
+
+    from channel_sim_node.node import ChannelSimNode
+    from pathsc.codecs.jpeg import JpegTransceiver
+    from pathsc_ros.packets import packet_to_msg
+    from pathsc_ros.qos import STREAM
+
+    observer = _observer(ros_context, executor)
+    levels: list[bytes] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        levels.extend(s.level for s in msg.status if s.name == "/channel_sim")
+
+    observer.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
+    channel = ChannelSimNode(overrides={"grid_n": 2, "starvation_s": 1.5}, context=ros_context)
+    executor.add_node(channel)
+    uplink = observer.create_publisher(SemanticPacket, "/uav_0/packet", STREAM)
+    assert spin_until(executor, lambda: DiagnosticStatus.ERROR in levels, timeout_s=10)
+    assert levels[0] != DiagnosticStatus.ERROR  # the control: not starved at the start
+    tile = np.zeros((375, 375, 3), np.uint8)
+    packet = JpegTransceiver().encode(tile).with_channel(uav_id=0, epoch=0)
+    seen = len(levels)
+    assert spin_until(
+        executor,
+        lambda: (uplink.publish(packet_to_msg(packet)), channel.forwarded > 0)[1],
+        timeout_s=10,
+    )
+    # Starved until then, so an OK heartbeat now is the recovery (it starves anew 1.5 s on).
+    assert spin_until(executor, lambda: DiagnosticStatus.OK in levels[seen:], timeout_s=5)

@@ -90,6 +90,7 @@ class UavEncoderNode(PathScNode):
     # -- inputs ------------------------------------------------------------------------
 
     def on_delta(self, msg: DeltaCommand) -> None:
+        self.heard()
         if msg.uav_id != self.uav_id:
             self.drops.drop("delta_for_another_uav", f"got uav_id {msg.uav_id}")
             return
@@ -110,6 +111,7 @@ class UavEncoderNode(PathScNode):
             self.on_tick()  # the command is the event: capture now, not at the next tick
 
     def on_image(self, msg: Image) -> None:
+        self.heard()
         try:
             tile = image_from_msg(msg)
         except ValueError as error:

@@ -75,6 +75,7 @@ class UgvDecoderNode(PathScNode):
         self.publish(finished)
 
     def on_packet(self, msg: SemanticPacket) -> None:
+        self.heard()
         try:
             packet = packet_from_msg(msg)
             packet.validate()

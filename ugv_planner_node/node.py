@@ -44,6 +44,7 @@ class UgvPlannerNode(PathScNode):
         self.create_subscription(ReceivedMap, "/ugv/received_map", self.on_map, LATEST)
 
     def on_map(self, msg: ReceivedMap) -> None:
+        self.heard()
         try:
             image = image_from_msg(msg.image)
             if image.shape[:2] != (self.grid.height, self.grid.width) or image.ndim != 3:
