@@ -5,7 +5,10 @@ Set before ``rclpy.init``: Fast DDS reads these when the participant is created.
 
 from __future__ import annotations
 
+import ctypes
 import os
+import signal
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import IO
@@ -69,3 +72,27 @@ def claim_domain_id(first: int = 100, last: int = 200) -> int:
         _held_domain_locks.append(handle)
         return domain_id
     raise RuntimeError(f"every ROS domain id in [{first}, {last}] is held by another process")
+
+
+LAUNCHER_PID = "PATHSC_LAUNCHER_PID"  # set by the launcher for the node processes it starts
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_launcher() -> None:
+    """In a node process started by ``scripts/run_system``: have the kernel kill it when the
+    launcher dies, however it dies (SIGKILL included), and exit at once if it already has.
+
+    SIGKILL, not SIGTERM: a launcher that stops normally has already stopped its nodes with
+    SIGINT, so this only fires when the launcher itself was killed. A clean shutdown of 19
+    nodes on two cores took 1.9 s idle and more than 2 s under load; the Fast DDS files they
+    leave are reclaimed by the next run (``reclaim_stale_shm``). Does nothing outside a
+    launcher (no ``PATHSC_LAUNCHER_PID``) or off Linux.
+    """
+    parent = os.environ.get(LAUNCHER_PID)
+    if not parent or not sys.platform.startswith("linux"):
+        return
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
+        raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
+    if os.getppid() != int(parent):  # the launcher died before the request took effect
+        raise SystemExit(f"the launcher (pid {parent}) is gone")

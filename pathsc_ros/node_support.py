@@ -24,7 +24,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from pathsc.config import ConfigError, Setting, SystemConfig, settings
-from pathsc_ros.environment import apply_ros_environment
+from pathsc_ros.environment import apply_ros_environment, die_with_launcher
 
 
 class DropCounter:
@@ -161,7 +161,9 @@ def _descriptor(item: Setting) -> ParameterDescriptor:
 
 
 def run(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
-    """Create the nodes on one executor and spin until Ctrl-C or an external shutdown."""
+    """Create the nodes on one executor and spin until Ctrl-C or an external shutdown
+    (SIGTERM); a node process whose launcher dies is killed with it (``die_with_launcher``)."""
+    die_with_launcher()
     apply_ros_environment()
     rclpy.init(args=args if args is not None else sys.argv)
     executor = SingleThreadedExecutor()

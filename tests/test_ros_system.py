@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -385,6 +386,102 @@ def test_run_system_runs_and_cleans_up(exclusive_launcher, mode, banner):
     assert leftover == []
 
 
+class _Launcher:
+    """``scripts/run_system`` in the background, its stderr collected line by line."""
+
+    def __init__(self, *flags: str, max_seconds: float = 150) -> None:
+        self.process = subprocess.Popen(
+            _run_system(*flags, max_seconds=max_seconds),
+            stderr=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            text=True,
+            env=_launcher_env(),
+        )
+        self.lines: list[str] = []
+        self.reader = threading.Thread(
+            target=lambda: self.lines.extend(self.process.stderr), daemon=True
+        )
+        self.reader.start()
+
+    def wait_for(self, predicate, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and self.process.poll() is None:
+            if predicate():
+                return True
+            time.sleep(0.1)
+        return predicate()
+
+    def wait_for_a_plan(self) -> None:
+        assert self.wait_for(lambda: bool(_epochs(self.lines)), 150), "".join(self.lines[-20:])
+
+    def stop(self, stop_signal: int) -> None:
+        if self.process.poll() is None:
+            self.process.send_signal(stop_signal)
+        self.process.wait(timeout=60)
+        self.reader.join(timeout=5)
+
+
+def _node_processes() -> list[str]:
+    """PIDs of node processes any launcher started (python -m <package>_node --ros-args)."""
+    found = subprocess.run(["pgrep", "-f", "_node --ros-args"], capture_output=True, text=True)
+    return found.stdout.split()
+
+
+@pytest.mark.parametrize("stop_signal", [signal.SIGHUP, signal.SIGTERM], ids=["hup", "term"])
+def test_a_signal_to_the_launcher_stops_every_node_and_cleans_up(exclusive_launcher, stop_signal):
+    """SIGHUP is what closing the terminal sends; SIGTERM what a process manager sends."""
+    running = _Launcher()
+    try:
+        running.wait_for_a_plan()
+        assert len(_node_processes()) == 19  # the control: the nodes are running
+    finally:
+        running.stop(stop_signal)
+    assert running.process.returncode == 0, "".join(running.lines[-20:])
+    assert any("stopped; removed" in line for line in running.lines)
+    assert _node_processes() == []
+
+
+def test_sigkill_of_the_launcher_leaves_no_node_running_within_2_s(exclusive_launcher):
+    running = _Launcher()
+    try:
+        running.wait_for_a_plan()
+        assert len(_node_processes()) == 19
+        running.process.kill()  # no handler runs: only the kernel's parent-death signal
+        deadline = time.monotonic() + 2.0
+        while _node_processes() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert _node_processes() == []
+    finally:
+        running.stop(signal.SIGKILL)
+        for pid in _node_processes():  # never leave a stray node to later tests
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(int(pid), signal.SIGKILL)
+
+
+def test_the_next_run_reclaims_the_segments_of_a_killed_single_process_run(exclusive_launcher):
+    from pathsc_apps.system.launcher import shm_files_in_use
+
+    before = set(Path("/dev/shm").glob("*fastrtps*"))
+    running = _Launcher("--single-process")
+    running.wait_for_a_plan()
+    running.stop(signal.SIGKILL)  # no clean-up at all
+    in_use = shm_files_in_use()
+    left = [p for p in set(Path("/dev/shm").glob("*fastrtps*")) - before if str(p) not in in_use]
+    assert left, "the killed run left no segment behind: nothing to reclaim"
+    for path in left:  # as if the crash were a minute old
+        os.utime(path, (time.time() - 60, time.time() - 60))
+    result = subprocess.run(
+        _run_system("--single-process", "--epochs", "1"),
+        capture_output=True,
+        text=True,
+        timeout=200,
+        env=_launcher_env(),
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "reclaimed" in result.stderr
+    assert not any(path.exists() for path in left)
+
+
 def _epochs(lines: list[str]) -> dict[int, int]:
     """{epoch: tiles received} from run_system's progress lines."""
     found = (re.search(r"\] epoch (\d+): (\d+) tiles", line) for line in lines)
@@ -394,25 +491,8 @@ def _epochs(lines: list[str]) -> dict[int, int]:
 def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop(exclusive_launcher):
     """kill -9 of one UAV process under --restart: the launcher says so, starts it again, and
     a later epoch has all 16 tiles again (the new process rejoined the running epochs)."""
-    launcher = subprocess.Popen(
-        _run_system("--restart", "--timeout-s", "1.0", max_seconds=240),
-        stderr=subprocess.PIPE,
-        stdout=subprocess.DEVNULL,
-        text=True,
-        env=_launcher_env(),
-    )
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(launcher.stderr), daemon=True)
-    reader.start()
-
-    def wait_for(predicate, timeout_s: float) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline and launcher.poll() is None:
-            if predicate():
-                return True
-            time.sleep(0.1)
-        return predicate()
-
+    running = _Launcher("--restart", "--timeout-s", "1.0", max_seconds=240)
+    lines, wait_for = running.lines, running.wait_for
     try:
         # Epoch 0 may miss a UAV still loading torch: wait for the first complete map.
         assert wait_for(lambda: 16 in _epochs(lines).values(), 150), "".join(lines[-20:])
@@ -438,10 +518,8 @@ def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop(exclusive_laun
         assert 15 in _epochs(lines).values()  # the kill did cost its tile for a while
         assert any("node uav_5 exited with code -9" in line for line in lines)
     finally:
-        launcher.send_signal(signal.SIGINT)
-        launcher.wait(timeout=60)
-        reader.join(timeout=5)
-    assert launcher.returncode == 0, "".join(lines[-30:])
+        running.stop(signal.SIGINT)
+    assert running.process.returncode == 0, "".join(lines[-30:])
 
 
 def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path):

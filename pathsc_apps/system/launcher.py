@@ -5,8 +5,12 @@ prefixed with the node's label, watched by a health monitor that reports a node 
 with ``--restart``, starts it again. ``--single-process`` builds every node on one executor in
 this process instead (less memory and start-up; one Python interpreter does all the work).
 
-Ctrl-C (or ``--epochs N`` reached) stops every node with SIGINT, then SIGTERM and SIGKILL for
-any that lingers, and removes the Fast DDS shared-memory files this run left in /dev/shm.
+Ctrl-C, SIGTERM or SIGHUP (a closed terminal), or ``--epochs N`` reached, stops every node with
+SIGINT, then SIGTERM and SIGKILL for any that lingers, and removes the Fast DDS shared-memory
+files this run left in /dev/shm. The launcher owns its node processes: each asks the kernel
+to kill it when the launcher dies (``PR_SET_PDEATHSIG``), so even a SIGKILL of the launcher
+leaves no node running. At start it reclaims the Fast DDS files that earlier runs left and no
+process uses any more.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 from pathsc.config import SystemConfig, describe, setting
 from pathsc_apps.cli import add_settings, add_system_arguments, make_parser, system_config
-from pathsc_ros.environment import claim_domain_id, ros_environment
+from pathsc_ros.environment import LAUNCHER_PID, claim_domain_id, ros_environment
 from pathsc_ros.executors import EXECUTOR_KINDS, make_executor
 
 if TYPE_CHECKING:
@@ -204,10 +208,29 @@ def remove_leftover_shm(before: set[Path]) -> list[Path]:
     return removed
 
 
+def reclaim_stale_shm(min_age_s: float = 10.0) -> list[Path]:
+    """Delete the Fast DDS files in /dev/shm that no live process uses and that are older
+    than ``min_age_s`` (a participant starting right now may not have mapped its file yet)."""
+    in_use, now = shm_files_in_use(), time.time()
+    removed = []
+    for path in SHM.glob("*fastrtps*"):
+        try:
+            if str(path) not in in_use and now - path.stat().st_mtime > min_age_s:
+                path.unlink()
+                removed.append(path)
+        except OSError:
+            continue
+    return removed
+
+
 def child_environment(domain_id: int | None) -> dict[str, str]:
     env = ros_environment(domain_id=domain_id)
     env.update(
-        OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PATHSC_TORCH_THREADS="1", PYTHONUNBUFFERED="1"
+        OMP_NUM_THREADS="1",
+        MKL_NUM_THREADS="1",
+        PATHSC_TORCH_THREADS="1",
+        PYTHONUNBUFFERED="1",
+        **{LAUNCHER_PID: str(os.getpid())},
     )
     return env
 
@@ -233,7 +256,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.domain_id is None and "ROS_DOMAIN_ID" not in os.environ:
         args.domain_id = claim_domain_id(first=60, last=99)
     env = child_environment(args.domain_id)
-    os.environ.update(env)
+    os.environ.update({k: v for k, v in env.items() if k != LAUNCHER_PID})
+    reclaimed = reclaim_stale_shm()
+    if reclaimed:
+        print(
+            f"[run_system] reclaimed {len(reclaimed)} shared-memory files of earlier runs",
+            file=sys.stderr,
+            flush=True,
+        )
     shm_before = set(SHM.glob("*fastrtps*"))
 
     import rclpy
@@ -250,8 +280,8 @@ def main(argv: list[str] | None = None) -> int:
     group = None
     nodes = []
     stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    for stop_signal in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(stop_signal, lambda *_: stop.set())
     started = time.monotonic()
     print(
         f"[run_system] {config.uavs} UAVs, codec {config.codec}, {config.channel_model} "
