@@ -50,8 +50,8 @@ class ChannelSimNode(PathScNode):
     def _change(self, **values: float) -> None:
         self.config = self.config.replace(**values)
         self.uplink = self._uplink()
-        self.get_logger().info(
-            f"link now {self.config.channel_model} at {self.config.snr_db} dB, "
+        self.get_logger().warning(  # a changed link changes every result: never silently
+            f"link changed at run time: {self.config.channel_model} at {self.config.snr_db} dB, "
             f"erasure probability {self.config.erasure_probability}"
         )
 

@@ -146,6 +146,13 @@ class SystemConfig:
     channel_model: str = setting(
         ChannelConfig.model, "channel model", nodes=("channel",), choices=MODELS, flag="--channel"
     )
+    runtime_changes: bool = setting(
+        False,
+        "let ROS parameter sets change snr_db and erasure_probability while the channel runs "
+        "(off: read-only, so no participant on the domain can change the link)",
+        nodes=("channel",),
+        flag="--allow-runtime-changes",
+    )
     snr_db: float = setting(
         ChannelConfig.snr_db,
         "SNR per complex symbol, dB",

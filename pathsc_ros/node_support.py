@@ -4,6 +4,7 @@ one executor and shuts down cleanly (topic names and frame ids: :mod:`pathsc_ros
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import time
@@ -59,6 +60,7 @@ class PathScNode(Node):
         self._starvation_s = SystemConfig.starvation_s
         self._starved = False
         self._settings: dict[str, Setting] = {}
+        self._writable: set[str] = set()  # run-time settings this node lets change
         self._on_change: dict[str, Callable[[Any], None]] = {}
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -72,11 +74,17 @@ class PathScNode(Node):
         ``overrides`` replace the configuration's defaults (the in-process composition passes
         a node's values this way); ``-p`` arguments on the command line win over both. The
         descriptors carry each setting's help, range and choices, so ROS tools can show them.
+        Settings that may change at run time are writable only when ``runtime_changes`` (declared
+        before them) is on; otherwise they are read-only like the rest.
         Raises :class:`ConfigError` for a value outside its range or choices.
         """
         defaults = SystemConfig()
         values: dict[str, Any] = {}
         for item in settings(kind):
+            if item.runtime and not values.get("runtime_changes", False):
+                item = dataclasses.replace(item, runtime=False)  # declared read-only
+            elif item.runtime:
+                self._writable.add(item.name)
             value = (overrides or {}).get(item.name, getattr(defaults, item.name))
             if (error := item.check(value)) is not None:  # before rclpy's own range check
                 raise ConfigError(f"parameter {item.name}={value!r}: {error}")
@@ -98,10 +106,12 @@ class PathScNode(Node):
             self.get_logger().info("input arrives again")
 
     def on_change(self, name: str, callback: Callable[[Any], None]) -> None:
-        """Call ``callback(value)`` after a run-time change of setting ``name``."""
-        if not self._settings[name].runtime:
-            raise ConfigError(f"parameter {name} is read-only")
-        self._on_change[name] = callback
+        """Call ``callback(value)`` after a run-time change of setting ``name`` (nothing to do
+        when run-time changes are off for this node)."""
+        if not any(s.name == name and s.runtime for s in settings()):
+            raise ConfigError(f"parameter {name} cannot change at run time")
+        if name in self._writable:
+            self._on_change[name] = callback
 
     def _validate(self, parameters: Sequence[Parameter]) -> SetParametersResult:
         for parameter in parameters:

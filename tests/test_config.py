@@ -44,7 +44,8 @@ def test_every_node_parameter_comes_from_the_configuration(ros_context, kind):
         for item in settings(kind):
             descriptor = node.describe_parameter(item.name)
             assert descriptor.description == item.help
-            assert descriptor.read_only is (not item.runtime)
+            # run-time settings are writable only with runtime_changes (off by default)
+            assert descriptor.read_only is True
             if item.low is not None and item.type is float:
                 (span,) = descriptor.floating_point_range
                 assert (span.from_value, span.to_value) == (item.low, item.high)
@@ -66,10 +67,28 @@ def test_a_node_rejects_an_out_of_range_override_by_name(ros_context):
 
 
 @pytest.mark.ros
+def test_the_link_cannot_be_changed_at_run_time_unless_allowed(ros_context):
+    """Anyone on the domain could otherwise set erasure_probability to 1 and starve the UGV."""
+    from rclpy.parameter import Parameter
+
+    from channel_sim_node.node import ChannelSimNode
+
+    node = ChannelSimNode(overrides={"grid_n": 2}, context=ros_context)
+    try:
+        (refused,) = node.set_parameters([Parameter("erasure_probability", value=1.0)])
+        assert not refused.successful and "read-only" in refused.reason
+        assert node.uplink.config.erasure_probability == 0.0
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.ros
 def test_a_run_time_change_is_checked_and_a_read_only_one_refused(ros_context):
     from rclpy.parameter import Parameter
 
-    node = _node("channel", ros_context)
+    from channel_sim_node.node import ChannelSimNode
+
+    node = ChannelSimNode(overrides={"grid_n": 2, "runtime_changes": True}, context=ros_context)
     try:
         (bad,) = node.set_parameters([Parameter("snr_db", value=99.0)])
         assert not bad.successful and "snr_db" in bad.reason
