@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc.allocation.perturbation import CalibrationTable, PerturbationModel
+from pathsc.allocation.perturbation import CalibrationTable, LinkState, PerturbationModel
 
 FRONTIER_RULES = ("noise", "paper")
 SHIPPED_NOISE_TABLE = Path(__file__).with_name("frontier_noise.json")
@@ -69,9 +69,7 @@ class EpochLink:
 
     tau: np.ndarray
     delta: np.ndarray  # (n²,)
-    codec: str
-    snr_db: float
-    channel: str
+    link: LinkState
 
 
 def noise_frontier(
@@ -83,14 +81,16 @@ def noise_frontier(
     sigma_change: float,
 ) -> np.ndarray:
     """F_t by the noise rule (module docstring); ``owners`` maps each cell to its tile."""
-    level = np.maximum(
-        levels.level(current.codec, current.delta, current.snr_db, current.channel),
-        levels.level(previous.codec, previous.delta, previous.snr_db, previous.channel),
-    )
-    cells = np.abs(current.tau - previous.tau) > level[owners]
-    now = perturbation.tau_variance(current.codec, current.delta, current.snr_db, current.channel)
-    before = perturbation.tau_variance(
-        previous.codec, previous.delta, previous.snr_db, previous.channel
-    )
+
+    def level(epoch: EpochLink) -> np.ndarray:
+        link = epoch.link
+        return levels.level(link.codec, epoch.delta, link.snr_db, link.channel)
+
+    def variance(epoch: EpochLink) -> np.ndarray:
+        link = epoch.link
+        return perturbation.tau_variance(link.codec, epoch.delta, link.snr_db, link.channel)
+
+    cells = np.abs(current.tau - previous.tau) > np.maximum(level(current), level(previous))[owners]
+    now, before = variance(current), variance(previous)
     tiles = np.abs(now - before) > sigma_change * np.maximum(before, 1e-12)
     return cells | tiles[owners]

@@ -39,6 +39,7 @@ import numpy as np
 from pathsc.allocation.frontier import FRONTIER_RULES, EpochLink, NoiseLevels, noise_frontier
 from pathsc.allocation.perturbation import (
     AnalyticPerturbation,
+    LinkState,
     PerturbationModel,
     vertex_cost_variance,
 )
@@ -81,15 +82,6 @@ class AllocationParams:
 
 
 @dataclass(frozen=True)
-class LinkState:
-    """How an epoch's tiles crossed the uplink: what the perturbation model reads."""
-
-    codec: str
-    snr_db: float
-    channel: str
-
-
-@dataclass(frozen=True)
 class EpochInputs:
     """What the UGV knows at one epoch, as the allocator reads it."""
 
@@ -101,9 +93,7 @@ class EpochInputs:
     optimal: PlannedPath | None = None  # p̂*_t when the caller has it already
 
     def frontier_view(self) -> EpochLink:
-        link = self.link
-        delta = np.asarray(self.delta, float)
-        return EpochLink(np.asarray(self.tau), delta, link.codec, link.snr_db, link.channel)
+        return EpochLink(np.array(self.tau, np.float32), np.asarray(self.delta, float), self.link)
 
 
 @dataclass(frozen=True)
@@ -171,8 +161,7 @@ class MCLBCAllocator:
 
     def remember(self, inputs: EpochInputs) -> None:
         """Make this epoch the snapshot t − 1 that the next frontier F_t is measured against."""
-        view = inputs.frontier_view()
-        self._previous = replace(view, tau=np.array(view.tau, dtype=np.float32))
+        self._previous = inputs.frontier_view()
 
     def window(self, inputs: EpochInputs, path: np.ndarray) -> np.ndarray:
         """W_t = N_r(C_t ∪ F_t) as a boolean grid (Chebyshev distances, i.e. grid cells)."""

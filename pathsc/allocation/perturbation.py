@@ -19,6 +19,15 @@ import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
 
+@dataclass(frozen=True)
+class LinkState:
+    """How an epoch's tiles crossed the uplink: what the perturbation model reads."""
+
+    codec: str
+    snr_db: float
+    channel: str
+
+
 class PerturbationModel(Protocol):
     def tau_variance(
         self, codec: str, delta: np.ndarray, snr_db: float, channel: str

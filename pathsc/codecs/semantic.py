@@ -127,15 +127,17 @@ class SemanticTransceiver:
                 f"{packet.symbol_dim} does not match the {self.name} model"
             )
 
-    def decode_batch(self, packets: Sequence[Packet]) -> list[DecodedTile]:
-        """Decoder forwards over the packets that arrived, ``DECODE_CHUNK`` tiles at a time
-        (erased ones come back grey).
+    def decode_batch(
+        self, packets: Sequence[Packet], chunk: int = DECODE_CHUNK
+    ) -> list[DecodedTile]:
+        """Decoder forwards over the packets that arrived, ``chunk`` tiles at a time (erased
+        ones come back grey).
 
         The decoder sees all N token positions of every tile (dropped ones masked), so tiles
         of any δ share one (B, N, C) batch. Outputs equal per-tile decoding to float rounding
-        (a test checks it). Chunks of 4, not all 16: on this 2-core machine 16 tiles took 96
-        ms one by one, 70 ms in chunks of 4 and 78 ms in one batch of 16 (2 threads), whose
-        activations no longer fit the caches.
+        (a test checks it). Chunks of 4 rather than all 16, whose activations no longer fit
+        the caches: ``scripts/bench.py ugv`` times chunks of 1, 4 and 16
+        (``decode_ms_by_chunk``).
         """
         for packet in packets:
             self.check(packet)
@@ -145,9 +147,9 @@ class SemanticTransceiver:
         ]
         if not live:
             return tiles
-        for start in range(0, len(live), DECODE_CHUNK):
-            chunk = live[start : start + DECODE_CHUNK]
-            for i, pixels in zip(chunk, self._pixels([packets[i] for i in chunk]), strict=True):
+        for start in range(0, len(live), chunk):
+            rows = live[start : start + chunk]
+            for i, pixels in zip(rows, self._pixels([packets[i] for i in rows]), strict=True):
                 packet = packets[i]
                 if pixels.shape[:2] != (packet.tile_height, packet.tile_width):
                     pixels = cv2.resize(

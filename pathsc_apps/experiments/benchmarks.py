@@ -122,7 +122,7 @@ def _closed_loop(frames: list[np.ndarray], seed: int, frontier_rule: str = "nois
     pipeline = DirectPipeline(frames[0].shape[:2], config)
     planner = pipeline.planner
     cell = config.cell_px
-    rows, previous_truth = [], None
+    rows, previous_truth, previous_tau = [], None, None
     for epoch, frame in enumerate(frames):
         result = pipeline.run_epoch(frame)
         plan, allocation = result.plan, result.plan.allocation
@@ -146,10 +146,16 @@ def _closed_loop(frames: list[np.ndarray], seed: int, frontier_rule: str = "nois
         truth = estimate_traversability(frame, cell)
         changed = None if previous_truth is None else np.abs(truth - previous_truth) > TRUE_CHANGE
         window = allocation.window
-        recall = None
+        recall = received_change = changed_tiles = None
         if changed is not None and changed.any():
             covered = window if window is not None else np.ones_like(changed)
             recall = float((covered & changed).sum() / changed.sum())
+            # What the received map shows of the change, and the δ its tiles were sent at.
+            received_change = float(np.median(np.abs(plan.tau - previous_tau)[changed]))
+            owners = pipeline.grid.cell_owners(*changed.shape)
+            changed_tiles = {
+                int(k): round(float(result.delta_sent[k]), 3) for k in np.unique(owners[changed])
+            }
         rows.append(
             {
                 "epoch": epoch,
@@ -159,10 +165,12 @@ def _closed_loop(frames: list[np.ndarray], seed: int, frontier_rule: str = "nois
                 "offline_ms": offline_ms,
                 "changed_cells": None if changed is None else int(changed.sum()),
                 "changed_recall": recall,
+                "changed_cells_received_change_median": received_change,
+                "changed_tiles_delta_sent": changed_tiles,
                 "mean_delta_sent": float(np.mean(result.delta_sent)),
             }
         )
-        previous_truth = truth
+        previous_truth, previous_tau = truth, plan.tau
     return {"per_epoch": rows}
 
 
@@ -251,12 +259,18 @@ def ugv(map_size: int = 1500, epochs: int = 8, threads: int = 2, seed: int = 0) 
         }
         rows.append({"epoch": epoch.epoch, "ugv_epoch_ms": epoch.ugv_ms, **parts})
     later = rows[1:]  # epoch 0 also runs the offline pass
+    codec = pipeline.codec
+    by_chunk = {
+        str(chunk): median_ms(lambda c=chunk: codec.decode_batch(epoch.packets, chunk=c), 5)
+        for chunk in (1, 4, 16)
+    }
     result: dict = {
         "loop": "DirectPipeline, Path-SC, awgn 12 dB, static map, 16 UAVs",
         "threads": threads,
         "per_epoch": rows,
         "ugv_epoch_ms": _median([r["ugv_epoch_ms"] for r in rows]),
         "ugv_epoch_ms_online_epochs": _median([r["ugv_epoch_ms"] for r in later]),
+        "decode_ms_by_chunk": by_chunk,  # the last epoch's 16 packets, tiles per forward
         "parts_median_ms": {
             key: _median([r[key] for r in rows if key in r])
             for key in rows[-1]
