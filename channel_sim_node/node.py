@@ -27,6 +27,8 @@ class ChannelSimNode(PathScNode):
         self.on_change("snr_db", self._set_snr)
         self.on_change("erasure_probability", self._set_erasure)
         self.uplink = self._uplink()
+        if self.uplink.digital == "ldpc":
+            self.uplink.coded.prepare()  # before subscribing: no packet waits for Sionna
         self.forwarded = 0
         self.publisher = self.create_publisher(SemanticPacket, "/ugv/rx_packet", STREAM)
         for uav_id in range(self.config.uavs):
@@ -38,8 +40,7 @@ class ChannelSimNode(PathScNode):
             )
 
     def _uplink(self) -> Uplink:
-        config = self.config
-        return Uplink(config.channel_config(), config.digital_link(), config.seed)
+        return self.config.uplink()
 
     def _set_snr(self, value: float) -> None:
         self._change(snr_db=float(value))

@@ -36,6 +36,7 @@ class AssembledMap:
     received: np.ndarray  # (n²,) bool
     delta: np.ndarray  # (n²,) δ each tile was sent with (nan where missing)
     data_bits: int
+    channel_uses: int  # complex channel uses of every packet that arrived
     airtime_s: float
     complete: bool
 
@@ -46,6 +47,7 @@ class _Pending:
     tiles: dict[int, Any] = field(default_factory=dict)  # decoded tiles, or packets
     delta: dict[int, float] = field(default_factory=dict)
     bits: int = 0
+    channel_uses: int = 0
     airtime: float = 0.0
 
 
@@ -73,6 +75,7 @@ class EpochAssembler:
         tile: Any,
         delta: float,
         bits: int,
+        channel_uses: int,
         airtime_s: float,
         now: float,
     ) -> list[AssembledMap]:
@@ -93,6 +96,7 @@ class EpochAssembler:
             pending.tiles[uav_id] = tile
         pending.delta[uav_id] = delta
         pending.bits += bits
+        pending.channel_uses += channel_uses
         pending.airtime += airtime_s
         return self.poll(now)
 
@@ -135,6 +139,7 @@ class EpochAssembler:
             received,
             delta,
             pending.bits,
+            pending.channel_uses,
             pending.airtime,
             complete and bool(received.all()),
         )

@@ -1,5 +1,6 @@
-"""The simulated wireless uplink: AWGN and Rayleigh fading for analog (semantic) symbols, bit
-errors and outage for digital payloads, and the airtime of a packet.
+"""The simulated wireless channel: AWGN and Rayleigh fading of complex symbols (analog
+semantic symbols and the QAM symbols of the coded digital link, :mod:`pathsc.digital`), and
+the closed-form uncoded bit error rates the digital link's mapper is checked against.
 
 Conventions:
 
@@ -11,9 +12,8 @@ Conventions:
   ŝ = h*·y / (|h|² + N0): unlike zero-forcing it does not blow noise up in a deep fade, where
   it shrinks the symbol toward 0 instead, a bounded error the decoder learns to live with.
   ``equaliser="zf"`` gives ŝ = y / h.
-* Airtime on one shared uplink of bandwidth B: bits / (B·log2(1 + SNR)) for an ideal
-  capacity-achieving code; bits / (B·bits_per_symbol) for uncoded modulation (one symbol per
-  second per hertz).
+* Airtime on one shared uplink of bandwidth B: complex channel uses / B (one use per second
+  per hertz); :mod:`pathsc.digital.accounting` counts the uses.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import numpy as np
 from scipy.special import erfc
 
 MODELS = ("ideal", "awgn", "rayleigh_block", "rayleigh_fast")
-MODULATIONS = {"bpsk": 1, "qpsk": 2, "16qam": 4, "64qam": 6}
+MODULATIONS = {"bpsk": 1, "qpsk": 2, "16qam": 4, "64qam": 6, "256qam": 8}
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,7 @@ class ChannelOutput:
     symbols: np.ndarray  # equalised complex symbols, same shape as sent
     fading_gain: float  # |h| (block), mean |h| (fast), 1 otherwise
     erased: bool
+    gain: np.ndarray  # h: one per packet (block), one per symbol (fast), [1] otherwise
 
 
 def normalise_power(symbols: np.ndarray) -> tuple[np.ndarray, float]:
@@ -84,29 +85,39 @@ def complex_to_reals(symbols: np.ndarray, count: int) -> np.ndarray:
     return reals[:count]
 
 
-def transmit(symbols: np.ndarray, config: ChannelConfig, rng: np.random.Generator) -> ChannelOutput:
-    """Send unit-power complex symbols through the channel and equalise them."""
+def transmit(
+    symbols: np.ndarray,
+    config: ChannelConfig,
+    rng: np.random.Generator,
+    gain: np.ndarray | None = None,
+) -> ChannelOutput:
+    """Send unit-power complex symbols through the channel and equalise them. ``gain``: the
+    block-fading h already drawn for this packet (its other parts use the same block)."""
     symbols = np.asarray(symbols, dtype=np.complex128)
     erased = bool(rng.random() < config.erasure_probability)
+    unit = np.ones(1, np.complex128)
     if config.model == "ideal":
-        return ChannelOutput(symbols.copy(), 1.0, erased)
+        return ChannelOutput(symbols.copy(), 1.0, erased, unit)
     n0 = config.noise_power
     noise = np.sqrt(n0 / 2.0) * (
         rng.standard_normal(symbols.shape) + 1j * rng.standard_normal(symbols.shape)
     )
     if config.model == "awgn":
-        return ChannelOutput(symbols + noise, 1.0, erased)
+        return ChannelOutput(symbols + noise, 1.0, erased, unit)
     shape = (1,) if config.model == "rayleigh_block" else symbols.shape
-    h = np.sqrt(0.5) * (rng.standard_normal(shape) + 1j * rng.standard_normal(shape))
+    if gain is not None and config.model == "rayleigh_block":
+        h = np.asarray(gain, np.complex128).reshape(1)
+    else:
+        h = np.sqrt(0.5) * (rng.standard_normal(shape) + 1j * rng.standard_normal(shape))
     received = h * symbols + noise
     if config.equaliser == "zf":
         equalised = received / h
     else:
         equalised = np.conj(h) * received / (np.abs(h) ** 2 + n0)
-    return ChannelOutput(equalised, float(np.mean(np.abs(h))), erased)
+    return ChannelOutput(equalised, float(np.mean(np.abs(h))), erased, h)
 
 
-# -- digital link ------------------------------------------------------------------------
+# -- closed-form uncoded bit error rates (the oracle of the QAM mapper's tests) ------------
 
 
 def _q(x: np.ndarray) -> np.ndarray:
@@ -134,54 +145,3 @@ def bit_error_rate(modulation: str, snr: float | np.ndarray, fading: str = "awgn
     if fading == "rayleigh":
         return np.minimum(0.5, factor * 0.5 * (1.0 - np.sqrt(g / (1.0 + g))))
     return np.minimum(0.5, factor * _q(np.sqrt(2.0 * g)))
-
-
-def flip_bits(payload: bytes, ber: float, rng: np.random.Generator) -> bytes:
-    """Each bit flips independently with probability ``ber``."""
-    if ber <= 0 or not payload:
-        return payload
-    bits = np.unpackbits(np.frombuffer(payload, dtype=np.uint8))
-    flips = rng.random(bits.size) < ber
-    return np.packbits(bits ^ flips).tobytes()
-
-
-@dataclass(frozen=True)
-class DigitalLink:
-    """How a byte payload crosses the channel: uncoded modulation, or an ideal code."""
-
-    scheme: str = "qpsk"  # a modulation name, or "ideal_code"
-    rate_backoff_db: float = 3.0  # ideal code: rate = log2(1 + SNR − backoff)
-
-    def send(
-        self, payload: bytes, config: ChannelConfig, rng: np.random.Generator
-    ) -> tuple[bytes, bool, float]:
-        """(received bytes, outage, |h|). An outage delivers nothing usable."""
-        if config.model == "ideal":
-            return payload, False, 1.0
-        gain_sq = 1.0
-        if config.model == "rayleigh_block":
-            gain_sq = float(rng.exponential())
-        if self.scheme == "ideal_code":
-            rate = np.log2(1 + config.linear_snr * 10 ** (-self.rate_backoff_db / 10))
-            if config.model == "rayleigh_fast":
-                # Ergodic capacity E[log2(1 + |h|²γ)] against the chosen rate.
-                draws = rng.exponential(size=256)
-                capacity = float(np.mean(np.log2(1 + draws * config.linear_snr)))
-            else:
-                capacity = float(np.log2(1 + gain_sq * config.linear_snr))
-            outage = capacity < rate
-            return (b"" if outage else payload), outage, float(np.sqrt(gain_sq))
-        fading = "rayleigh" if config.model == "rayleigh_fast" else "awgn"
-        ber = float(bit_error_rate(self.scheme, gain_sq * config.linear_snr, fading))
-        return flip_bits(payload, ber, rng), False, float(np.sqrt(gain_sq))
-
-    def airtime(self, bits: int, config: ChannelConfig) -> float:
-        if self.scheme == "ideal_code":
-            rate = np.log2(1 + config.linear_snr * 10 ** (-self.rate_backoff_db / 10))
-            return bits / (config.bandwidth_hz * rate)
-        return bits / (config.bandwidth_hz * MODULATIONS[self.scheme])
-
-
-def capacity_airtime(bits: int, config: ChannelConfig) -> float:
-    """Airtime of ``bits`` at the Shannon capacity B·log2(1 + SNR) of the nominal SNR."""
-    return bits / (config.bandwidth_hz * np.log2(1.0 + config.linear_snr))

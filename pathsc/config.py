@@ -20,15 +20,16 @@ from typing import Any
 
 from pathsc.allocation.frontier import FRONTIER_RULES
 from pathsc.allocation.mclbc import AllocationParams
-from pathsc.channels import MODELS, MODULATIONS, ChannelConfig, DigitalLink
+from pathsc.channels import MODELS, ChannelConfig
 from pathsc.codecs.base import CODECS, JPEG_QUALITY
+from pathsc.digital.mcs import LinkAdaptation
+from pathsc.link import DIGITAL_LINKS, Uplink
 from pathsc.maps.synthetic import PRESETS
 from pathsc.planning import CostModel
 from pathsc.ugv import PlannerConfig
 
 NODE_KINDS = ("uav", "channel", "decoder", "planner")
 ALL_NODES = NODE_KINDS
-DIGITAL_SCHEMES = (*MODULATIONS, "ideal_code")
 PACINGS = ("event", "rate")
 
 
@@ -140,7 +141,11 @@ class SystemConfig:
         high=600.0,
     )
     jpeg_quality: int = setting(
-        JPEG_QUALITY, "JPEG quality of the digital baseline", nodes=("uav",), low=1, high=100
+        JPEG_QUALITY,
+        "quality (1-100) of the digital baselines, JPEG and AVIF, at full resolution",
+        nodes=("uav",),
+        low=1,
+        high=100,
     )
     # -- channel -----------------------------------------------------------------------
     channel_model: str = setting(
@@ -172,11 +177,19 @@ class SystemConfig:
     bandwidth_hz: float = setting(
         ChannelConfig.bandwidth_hz, "uplink bandwidth, Hz", nodes=("channel",), low=1e3, high=1e10
     )
-    digital_scheme: str = setting(
-        DigitalLink.scheme,
-        "how JPEG bytes cross the link: uncoded modulation or an ideal code",
+    digital_link: str = setting(
+        Uplink.digital,
+        "how digital bits cross the link: 5G NR LDPC + QAM (ldpc), or an ideal code at "
+        "capacity (capacity_bound, an upper bound)",
         nodes=("channel",),
-        choices=DIGITAL_SCHEMES,
+        choices=DIGITAL_LINKS,
+    )
+    target_loss: float = setting(
+        LinkAdaptation.target_loss,
+        "link adaptation: the largest packet-loss probability an MCS may have",
+        nodes=("channel",),
+        low=1e-6,
+        high=0.999,
     )
     # -- UGV decoder -------------------------------------------------------------------
     timeout_s: float = setting(
@@ -271,8 +284,10 @@ class SystemConfig:
             self.channel_model, self.snr_db, self.bandwidth_hz, self.erasure_probability
         )
 
-    def digital_link(self) -> DigitalLink:
-        return DigitalLink(self.digital_scheme)
+    def uplink(self) -> Uplink:
+        return Uplink(
+            self.channel_config(), self.digital_link, self.seed, LinkAdaptation(self.target_loss)
+        )
 
     def planner_config(self, adaptive: bool = True) -> PlannerConfig:
         return PlannerConfig(

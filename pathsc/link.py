@@ -1,54 +1,133 @@
 """One packet across the uplink: what the channel node does, callable without ROS.
 
-Semantic packets: the real symbols are paired into complex ones and sent through
-:func:`pathsc.channels.transmit`; airtime at capacity. Digital (JPEG) packets: the bytes cross
-:class:`pathsc.channels.DigitalLink`; an outage or erasure empties the payload. Each packet's
-noise comes from a generator seeded by (seed, epoch, uav_id), so the result does not depend on
-the order in which packets arrive: the ROS system and the direct pipeline agree exactly.
+Every packet pays in complex channel uses for what really crosses the channel, and its
+airtime is channel uses / bandwidth:
+
+* Semantic packets: the real symbols travel as analog amplitudes, two per complex use
+  (:func:`pathsc.channels.transmit`); the kept-index side information travels digitally,
+  coded (:class:`pathsc.digital.ldpc.CodedLink`), in the same fading block. A side
+  information that fails its CRC loses the packet: the decoder cannot place the tokens.
+* Digital packets (JPEG, AVIF): the bytes cross the coded link with the packet's MCS (the
+  transmitter's choice when it adapted to a budget, else link adaptation's); a failed code
+  block loses the packet. ``digital="capacity_bound"`` replaces the real code with an ideal
+  capacity-achieving one (rate log2(1 + SNR) at a back-off; outage when the fade's capacity
+  falls below it): an upper bound to label as such, not a baseline.
+
+Each packet's noise and fading come from a generator seeded by (seed, epoch, uav_id), so the
+result does not depend on the order in which packets arrive: the ROS system and the direct
+pipeline agree exactly.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pathsc.channels import (
-    ChannelConfig,
-    DigitalLink,
-    capacity_airtime,
-    complex_to_reals,
-    reals_to_complex,
-    transmit,
-)
-from pathsc.codecs.base import Packet
+from pathsc.channels import ChannelConfig, complex_to_reals, reals_to_complex, transmit
+from pathsc.codecs.base import DIGITAL_CODECS, NO_MCS, Packet, side_information
+from pathsc.digital.accounting import analog_channel_uses
+from pathsc.digital.ldpc import CodedLink
+from pathsc.digital.mcs import LinkAdaptation, Mcs, mcs
+
+DIGITAL_LINKS = ("ldpc", "capacity_bound")
+CAPACITY_BACKOFF_DB = 3.0  # the ideal code runs at log2(1 + SNR − 3 dB)
+
+
+def capacity_rate(config: ChannelConfig) -> float:
+    """Bits per complex use of the ideal code at the nominal SNR and the back-off."""
+    return float(np.log2(1 + config.linear_snr * 10 ** (-CAPACITY_BACKOFF_DB / 10)))
 
 
 @dataclass
 class Uplink:
     config: ChannelConfig = field(default_factory=ChannelConfig)
-    digital: DigitalLink = field(default_factory=DigitalLink)
+    digital: str = "ldpc"
     seed: int = 0
+    adaptation: LinkAdaptation = field(default_factory=LinkAdaptation)
+    coded: CodedLink = field(default_factory=CodedLink)
+
+    def __post_init__(self) -> None:
+        if self.digital not in DIGITAL_LINKS:
+            raise ValueError(f"unknown digital link {self.digital!r}; choose from {DIGITAL_LINKS}")
+
+    def scheme_for(self, packet: Packet, payload_bits: int) -> Mcs:
+        """The packet's own MCS, or link adaptation's for a payload of that size."""
+        if packet.mcs != NO_MCS:
+            return mcs(packet.mcs)
+        return self.adaptation.choose(self.config.snr_db, self.config.model, payload_bits)
 
     def send(self, packet: Packet) -> Packet:
         rng = np.random.default_rng([self.seed, packet.epoch, packet.uav_id])
-        if packet.codec == "jpeg":
-            received, outage, gain = self.digital.send(packet.payload, self.config, rng)
-            erased = outage or bool(rng.random() < self.config.erasure_probability)
-            return packet.with_channel(
-                payload=b"" if erased else received,
-                erased=erased,
-                fading_gain=gain,
-                snr_db=self.config.snr_db,
-                channel_model=self.config.model,
-                airtime_s=self.digital.airtime(packet.payload_bits, self.config),
-            )
-        out = transmit(reals_to_complex(packet.symbols), self.config, rng)
-        return packet.with_channel(
-            symbols=complex_to_reals(out.symbols, len(packet.symbols)).astype(np.float32),
-            erased=out.erased,
-            fading_gain=out.fading_gain,
+        if packet.codec in DIGITAL_CODECS:
+            sent = self._send_digital(packet, rng)
+        else:
+            sent = self._send_semantic(packet, rng)
+        return sent.with_channel(
             snr_db=self.config.snr_db,
             channel_model=self.config.model,
-            airtime_s=capacity_airtime(packet.payload_bits, self.config),
+            airtime_s=sent.channel_uses / self.config.bandwidth_hz,
+        )
+
+    def _send_digital(self, packet: Packet, rng: np.random.Generator) -> Packet:
+        payload = bytes(packet.payload)
+        if self.digital == "capacity_bound":
+            return self._send_ideal(packet, payload, rng)
+        scheme = self.scheme_for(packet, 8 * len(payload))
+        out = self.coded.send(payload, scheme, self.config, rng)
+        lost = out.payload is None
+        return packet.with_channel(
+            payload=b"" if lost else out.payload,
+            erased=lost,
+            fading_gain=out.fading_gain,
+            channel_uses=out.channel_uses,
+            mcs=scheme.index,
+        )
+
+    def _send_ideal(self, packet: Packet, payload: bytes, rng: np.random.Generator) -> Packet:
+        config, rate = self.config, capacity_rate(self.config)
+        erased = bool(rng.random() < config.erasure_probability)
+        gain_sq = float(rng.exponential()) if config.model == "rayleigh_block" else 1.0
+        if config.model == "rayleigh_fast":  # ergodic capacity E[log2(1 + |h|²γ)]
+            capacity = float(np.mean(np.log2(1 + rng.exponential(size=256) * config.linear_snr)))
+        else:
+            capacity = float(np.log2(1 + gain_sq * config.linear_snr))
+        lost = erased or (config.model != "ideal" and capacity < rate)
+        return packet.with_channel(
+            payload=b"" if lost else payload,
+            erased=lost,
+            fading_gain=math.sqrt(gain_sq),
+            channel_uses=math.ceil(8 * len(payload) / rate),
+            mcs=NO_MCS,
+        )
+
+    def _send_semantic(self, packet: Packet, rng: np.random.Generator) -> Packet:
+        out = transmit(reals_to_complex(packet.symbols), self.config, rng)
+        uses = analog_channel_uses(len(packet.symbols))
+        header = side_information(packet.kept_indices, packet.token_rows * packet.token_cols)
+        scheme_index, header_lost = NO_MCS, False
+        if header and self.digital == "capacity_bound":
+            # At capacity the side information shares the packet's fade: it is lost exactly
+            # when the ideal code's rate exceeds the fade's capacity.
+            rate = capacity_rate(self.config)
+            gain_sq = (
+                float(np.abs(out.gain[0]) ** 2) if self.config.model == "rayleigh_block" else 1.0
+            )
+            uses += math.ceil(8 * len(header) / rate)
+            header_lost = bool(np.log2(1 + gain_sq * self.config.linear_snr) < rate)
+        elif header:
+            scheme = self.scheme_for(packet, 8 * len(header))
+            # The side information shares the packet's fading block and its one erasure draw.
+            link = replace(self.config, erasure_probability=0.0)
+            block = out.gain if self.config.model == "rayleigh_block" else None
+            sent = self.coded.send(header, scheme, link, rng, gain=block)
+            uses += sent.channel_uses
+            scheme_index, header_lost = scheme.index, sent.payload is None
+        return packet.with_channel(
+            symbols=complex_to_reals(out.symbols, len(packet.symbols)).astype(np.float32),
+            erased=out.erased or header_lost,
+            fading_gain=out.fading_gain,
+            channel_uses=uses,
+            mcs=scheme_index,
         )

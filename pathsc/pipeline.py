@@ -52,7 +52,7 @@ class DirectPipeline:
             config.codec, jpeg_quality=config.jpeg_quality, seed=config.seed
         )
         self.channel = config.channel_config()
-        self.uplink = Uplink(self.channel, config.digital_link(), config.seed)
+        self.uplink = config.uplink()
         self.planner = UgvPlanner(
             self.grid, config.planner_config(adaptive=config.codec == "path_sc")
         )
@@ -129,6 +129,7 @@ def send_map(
             decoded_tile.image if decoded_tile.ok else None,
             received.delta,
             received.payload_bits,
+            received.channel_uses,
             received.airtime_s,
             now=0.0,
         )

@@ -22,9 +22,11 @@ _SCALARS = (
     "token_cols",
     "symbol_dim",
     "payload_bits",
+    "mcs",
     "snr_db",
     "channel_model",
     "fading_gain",
+    "channel_uses",
     "airtime_s",
     "erased",
 )

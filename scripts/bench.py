@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmarks, JSON out: ``scripts/bench.py SUITE --json OUT``.
 
-Suites: planning, allocation, codec, ugv, system. Medians of repeated runs in one process (on
+Suites: planning, allocation, codec, ugv, system, link. Medians of repeated runs in one process (on
 one core unless a suite says otherwise); these machines are noisy: compare ratios of one run.
 """
 
@@ -23,6 +23,7 @@ SUITES = {
     "codec": ("pathsc_apps.experiments.benchmarks", "codec"),
     "ugv": ("pathsc_apps.experiments.benchmarks", "ugv"),
     "system": ("pathsc_apps.system.bench_system", "system"),
+    "link": ("pathsc_apps.experiments.link_bench", "link"),
 }
 
 

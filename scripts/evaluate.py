@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Reproduce the paper's Figs. 4-6 and Table I.
+"""Reproduce the paper's Figs. 4-6 and Table I, and compare every codec at equal channel-use
+budgets.
 
 Writes runs.csv, summary.json, the figures and table_i.md to --out (default out/eval);
 --results-page also writes docs/results.md from this run. An interrupted sweep resumes from
@@ -21,7 +22,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main() -> int:
     parser = make_parser("scripts/evaluate.py", __doc__)
-    parser.add_argument("--quick", action="store_true", help="2 maps, SNR {0, 12}: minutes")
+    parser.add_argument(
+        "--quick", action="store_true", help="2 maps, SNR {0, 12}, one budget: minutes"
+    )
     parser.add_argument("--out", type=Path, default=Path("out/eval"), help="output folder")
     parser.add_argument(
         "--workers", type=int, choices=range(1, 65), metavar="N", default=2, help="processes"
@@ -51,6 +54,9 @@ def main() -> int:
             snrs=(0.0, 12.0),
             pairs=1,
             epochs=2,
+            # JPEG at quality 30 is 1.2 Mbit of LDPC decoding per map: the full run has it.
+            codecs=("path_sc", "deit_sc", "mae_sc", "jpeg_capacity_bound"),
+            budgets=(30_000,),
             workers=args.workers,
             ablations=not args.no_ablations,
         )

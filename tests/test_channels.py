@@ -7,11 +7,8 @@ import pytest
 
 from pathsc.channels import (
     ChannelConfig,
-    DigitalLink,
     bit_error_rate,
-    capacity_airtime,
     complex_to_reals,
-    flip_bits,
     normalise_power,
     reals_to_complex,
     transmit,
@@ -144,28 +141,25 @@ def test_rayleigh_ber_is_the_average_of_awgn_ber_over_the_fading():
             assert closed == pytest.approx(average, rel=0.03)
 
 
-def test_bit_flips_happen_at_the_asked_rate_and_ideal_code_is_all_or_nothing():
-    rng = RNG(8)
-    payload = rng.integers(0, 256, 100_000, dtype=np.uint8).tobytes()
-    flipped = flip_bits(payload, 0.01, rng)
-    errors = np.unpackbits(np.frombuffer(payload, np.uint8) ^ np.frombuffer(flipped, np.uint8))
-    assert errors.mean() == pytest.approx(0.01, rel=0.05)
+def test_the_capacity_bound_is_all_or_nothing_with_the_outage_of_its_rate():
+    from pathsc.codecs.base import Packet
+    from pathsc.link import Uplink
 
-    link = DigitalLink("ideal_code", rate_backoff_db=3.0)
-    awgn = ChannelConfig("awgn", 10.0)
-    assert link.send(payload, awgn, rng) == (payload, False, 1.0)
-    outages = [link.send(b"x", ChannelConfig("rayleigh_block", 10.0), rng)[1] for _ in range(20000)]
+    packet = Packet("jpeg", 1.0, 8, 8, payload=b"x" * 100, payload_bits=800)
+    awgn = Uplink(ChannelConfig("awgn", 10.0), "capacity_bound").send(packet)
+    assert awgn.payload == packet.payload and not awgn.erased
+    # Rate log2(1 + γ/2) (3 dB back-off) at 10 dB: 800 bits / log2(6) bits per use.
+    assert awgn.channel_uses == int(np.ceil(800 / np.log2(1 + 10 / 2)))
+    fading = Uplink(ChannelConfig("rayleigh_block", 10.0), "capacity_bound")
+    outages = [fading.send(packet.with_channel(epoch=e)).erased for e in range(20000)]
     # Outage when log2(1 + |h|²γ) < log2(1 + γ/2), i.e. |h|² < 1/2: P = 1 − e^(−1/2).
     assert np.mean(outages) == pytest.approx(1 - np.exp(-0.5), abs=0.015)
 
 
-def test_airtime_models():
-    config = ChannelConfig("awgn", 12.0, bandwidth_hz=10e6)
-    assert capacity_airtime(1_000_000, config) == pytest.approx(1e6 / (10e6 * np.log2(1 + 10**1.2)))
-    assert DigitalLink("16qam").airtime(4_000_000, config) == pytest.approx(0.1)
-    with pytest.raises(ValueError):
+def test_channel_configurations_are_checked():
+    with pytest.raises(ValueError, match="erasure probability must be in"):
         ChannelConfig("awgn", erasure_probability=2.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="unknown channel model 'martian'"):
         ChannelConfig("martian")
 
 

@@ -129,7 +129,7 @@ def test_the_assembler_decodes_a_map_once_as_a_batch_when_it_is_published():
 
     assembler = EpochAssembler(GRID, timeout_s=1.0, decode=decode)
     for k in range(15):
-        assert assembler.add(0, k, k, 0.5, 10, 0.0, now=0.0) == []
+        assert assembler.add(0, k, k, 0.5, 10, 5, 0.0, now=0.0) == []
     assert calls == []  # nothing decoded before the map is published
     (published,) = assembler.poll(now=1.5)  # UAV 15 never came
     assert calls == [15]
@@ -171,7 +171,7 @@ def test_an_absent_uav_costs_one_timeout_not_one_per_epoch():
     def send(epoch, uavs, now):
         maps = []
         for k in uavs:
-            maps += assembler.add(epoch, k, tile, 0.5, 10, 0.0, now=now)
+            maps += assembler.add(epoch, k, tile, 0.5, 10, 5, 0.0, now=now)
         return maps
 
     assert send(0, (0, 1, 2), now=0.0) == []  # UAV 3 is down

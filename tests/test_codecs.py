@@ -9,7 +9,7 @@ import torch
 from pathsc.codecs import Packet, load_transceiver
 from pathsc.codecs.base import CHECKPOINT_DIR, index_side_bits
 from pathsc.codecs.checkpoints import CheckpointError, save_checkpoint
-from pathsc.codecs.jpeg import JpegTransceiver
+from pathsc.codecs.image import ImageTransceiver
 from pathsc.codecs.semantic import SemanticTransceiver, architecture
 from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder, stage_counts
 from pathsc.maps import generate_map
@@ -106,7 +106,7 @@ def test_decoder_rejects_inconsistent_packets(tile):
 
 
 def test_jpeg_round_trip_and_fuzzed_bytes_never_crash(tile):
-    codec = JpegTransceiver(quality=60)
+    codec = ImageTransceiver("jpeg", quality=60)
     packet = codec.encode(tile)
     assert packet.payload_bits == 8 * len(packet.payload)
     clean = codec.decode(packet)
@@ -240,24 +240,24 @@ def test_shipped_checkpoints_load_and_beat_a_psnr_floor(tile, name, floor_db):
 
 
 def test_a_jpeg_that_declares_another_size_is_not_decoded(tile, monkeypatch):
-    from pathsc.codecs import jpeg
+    from pathsc.codecs import image
 
-    codec = JpegTransceiver()
+    codec = ImageTransceiver()
     packet = codec.encode(tile)
     data = bytearray(packet.payload)
-    assert jpeg.jpeg_dimensions(bytes(data)) == tile.shape[:2]  # the control
+    assert image.jpeg_dimensions(bytes(data)) == tile.shape[:2]  # the control
     start = data.index(b"\xff\xc0")  # baseline frame header: FF C0, length, precision, H, W
     data[start + 5 : start + 9] = (20000).to_bytes(2, "big") * 2
-    assert jpeg.jpeg_dimensions(bytes(data)) == (20000, 20000)
+    assert image.jpeg_dimensions(bytes(data)) == (20000, 20000)
 
     def no_decode(*_):
         raise AssertionError("a 20000x20000 JPEG was decoded")
 
-    monkeypatch.setattr(jpeg.cv2, "imdecode", no_decode)
+    monkeypatch.setattr(image.cv2, "imdecode", no_decode)
     decoded = codec.decode(packet.with_channel(payload=bytes(data)))
     assert not decoded.ok and decoded.image.shape == tile.shape
-    assert jpeg.jpeg_dimensions(b"\xff\xd8\xff\xda\x00\x02") is None  # scan, no frame
-    assert jpeg.jpeg_dimensions(b"not a jpeg") is None
+    assert image.jpeg_dimensions(b"\xff\xd8\xff\xda\x00\x02") is None  # scan, no frame
+    assert image.jpeg_dimensions(b"not a jpeg") is None
 
 
 @pytest.mark.parametrize(
@@ -270,14 +270,14 @@ def test_a_jpeg_that_declares_another_size_is_not_decoded(tile, monkeypatch):
     ],
 )
 def test_received_packets_with_impossible_link_fields_are_rejected(tile, fields, message):
-    packet = JpegTransceiver().encode(tile).with_channel(channel_model="awgn", snr_db=12.0)
+    packet = ImageTransceiver().encode(tile).with_channel(channel_model="awgn", snr_db=12.0)
     packet.validate_link()  # the control: a real link's fields pass
     with pytest.raises(ValueError, match=message):
         packet.with_channel(**fields).validate_link()
 
 
 def test_a_jpeg_larger_than_its_raw_tile_is_malformed(tile):
-    packet = JpegTransceiver().encode(tile)
+    packet = ImageTransceiver().encode(tile)
     packet.validate()
-    with pytest.raises(ValueError, match=r"JPEG of 430000 bytes for a 421875-byte tile"):
+    with pytest.raises(ValueError, match=r"jpeg payload of 430000 bytes for a 421875-byte tile"):
         packet.with_channel(payload=bytes(430_000)).validate()

@@ -41,22 +41,29 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "fig5_non_traversable.png",
         "fig6_urban.png",
         "ablation_allocators.png",
+        "budget_weight_error.png",
+        "budget_non_traversable.png",
+        "budget_wins.md",
         "table_i.md",
         "summary.json",
         "runs.csv",
     ):
         assert (out / name).stat().st_size > 0, name
-    codecs = {r["codec"] for r in rows}
-    assert codecs == {
+    main = {r["codec"] for r in rows if not r["budget"]}
+    assert main == {
         "path_sc",
         "deit_sc",
         "mae_sc",
-        "jpeg_uncoded",
-        "jpeg_ideal",
+        "jpeg_capacity_bound",
         "path_sc_uniform",
         "path_sc_path_only",
         "path_sc_oracle",
     }
+    # At 30 k uses per map DeiT-SC (57.6 k) does not fit: it is absent, not shrunk.
+    assert {r["codec"] for r in rows if r["budget"]} == {"path_sc", "mae_sc", "jpeg", "avif"}
+    for row in rows:
+        if row["budget"]:
+            assert int(row["channel_uses"]) <= int(row["budget"]), row
     assert {r["channel"] for r in rows} == {"awgn", "rayleigh_block"}
     assert {float(r["snr_db"]) for r in rows} == {0.0, 12.0}
     key = "path_sc/awgn/12"
@@ -69,15 +76,24 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     }
     assert {"mean", "ci95", "n"} == set(summary["by_condition"][key]["weight_error"])
     table = summary["table_i_awgn_12db"]
-    assert set(table) == codecs
+    assert set(table) == main
     assert "| DeiT-SC |" in (out / "table_i.md").read_text()
+    assert set(summary["budget_sweep"]) == {
+        f"{codec}/{channel}/{snr}/30000"
+        for codec in ("path_sc", "mae_sc", "jpeg", "avif")
+        for channel in ("awgn", "rayleigh_block")
+        for snr in ("0", "12")
+    }
 
 
 def test_quick_sweep_invariants(quick):
     _, rows, summary = quick
     for row in rows:
         assert float(row["weight_error"]) >= 0.0
-        assert float(row["data_kb"]) > 0 and float(row["total_ms"]) >= float(row["ugv_ms"])
+        assert float(row["total_ms"]) >= float(row["ugv_ms"])
+        # Only a budgeted image codec for which no tile fitted sends nothing at all.
+        nothing_fitted = row["budget"] and row.get("tiles_unsent") == "16"
+        assert (float(row["data_kb"]) > 0) != bool(nothing_fitted), row
     table = summary["table_i_awgn_12db"]
     assert table["mae_sc"]["data_kb"] < table["path_sc"]["data_kb"] < table["deit_sc"]["data_kb"]
     # Errors fall as SNR rises, on average over codecs and channels.
@@ -98,7 +114,8 @@ def test_an_ideal_channel_gives_near_zero_error_when_the_codec_keeps_the_image()
         maps=(spec,),
         snrs=(60.0,),
         channels=("ideal",),
-        codecs=("jpeg_ideal",),
+        codecs=("jpeg_capacity_bound",),
+        budgets=(),
         ablations=False,
         pairs=1,
         jpeg_quality=98,
@@ -123,6 +140,7 @@ def test_deit_sc_over_an_ideal_channel_is_no_worse_than_over_0_db():
             codecs=("deit_sc",),
             ablations=False,
             pairs=1,
+            budgets=(),
         )
         (rows[channel],) = evaluate_map(spec, config)
     assert rows["ideal"]["weight_error"] <= rows["awgn"]["weight_error"] + 1e-9
@@ -130,7 +148,7 @@ def test_deit_sc_over_an_ideal_channel_is_no_worse_than_over_0_db():
 
 
 def test_one_run_recomputed_directly():
-    from pathsc.channels import ChannelConfig, DigitalLink
+    from pathsc.channels import ChannelConfig
     from pathsc.codecs import load_transceiver
     from pathsc.link import Uplink
     from pathsc.metrics import compare_paths
@@ -142,7 +160,13 @@ def test_one_run_recomputed_directly():
 
     spec = MapSpec("urban", 201)
     config = SweepConfig(
-        maps=(spec,), snrs=(6.0,), channels=("awgn",), codecs=("mae_sc",), ablations=False, pairs=1
+        maps=(spec,),
+        snrs=(6.0,),
+        channels=("awgn",),
+        codecs=("mae_sc",),
+        ablations=False,
+        pairs=1,
+        budgets=(),
     )
     (row,) = evaluate_map(spec, config)
     image = spec.load()
@@ -156,7 +180,7 @@ def test_one_run_recomputed_directly():
         TileGrid(1500, 1500),
         image,
         np.ones(16),
-        Uplink(ChannelConfig("awgn", 6.0), DigitalLink("qpsk"), 0),
+        Uplink(ChannelConfig("awgn", 6.0), "ldpc", 0),
     )
     received_costs = model.vertex_costs(estimate_traversability(sent.assembled.image))
     planned = shortest_path(received_costs, start, goal).vertices

@@ -167,7 +167,7 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     from sensor_msgs.msg import Image
 
     from channel_sim_node.node import ChannelSimNode
-    from pathsc.codecs.jpeg import JpegTransceiver
+    from pathsc.codecs.image import ImageTransceiver
     from pathsc_ros.conversions import image_to_msg
     from pathsc_ros.names import epoch_frame_id
     from pathsc_ros.packets import packet_to_msg
@@ -210,7 +210,7 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
         timeout_s=20,
     )
     tiles = TileGrid(750, 750, 2).split(generate_map(750, seed=2).image)
-    good = JpegTransceiver().encode(tiles[0]).with_channel(uav_id=0, epoch=5)
+    good = ImageTransceiver().encode(tiles[0]).with_channel(uav_id=0, epoch=5)
 
     def msg(**fields):
         return packet_to_msg(good.with_channel(**fields))
@@ -271,7 +271,7 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     for k in (0, 2, 3):
         downlink.publish(
             packet_to_msg(
-                JpegTransceiver()
+                ImageTransceiver()
                 .encode(tiles[k])
                 .with_channel(uav_id=k, epoch=0, channel_model="awgn")
             )
@@ -301,7 +301,7 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     observer = _observer(ros_context, executor)
     stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
     params = SystemConfig(
-        codec="jpeg", timeout_s=4.0, digital_scheme="ideal_code", epoch_timeout_s=6.0
+        codec="jpeg", timeout_s=4.0, digital_link="capacity_bound", epoch_timeout_s=6.0
     )
     nodes = _start(executor, ros_context, params)
     assert spin_until(executor, lambda: len(stats) >= 1, timeout_s=60)
@@ -334,7 +334,7 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
 def _run_system(*flags: str, max_seconds: float = 150) -> list[str]:
     """run_system with JPEG over an ideal code, which never fails on AWGN: every tile of
     every epoch must arrive unless a node is missing."""
-    common = ["--codec", "jpeg", "--digital-scheme", "ideal_code"]
+    common = ["--codec", "jpeg", "--digital-link", "capacity_bound"]
     return [
         str(ROOT / "scripts" / "run_system"),
         *common,
@@ -538,7 +538,9 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
     _start(
         executor,
         ros_context,
-        SystemConfig(codec="jpeg", map_source="topic", timeout_s=30.0, digital_scheme="ideal_code"),
+        SystemConfig(
+            codec="jpeg", map_source="topic", timeout_s=30.0, digital_link="capacity_bound"
+        ),
     )
     replay = subprocess.Popen(
         [str(ROOT / "scripts" / "replay_bag"), str(bag), "--as-fast-as-consumed"],
@@ -629,7 +631,7 @@ def test_a_starved_node_reports_error_and_recovers_when_input_arrives(ros_contex
     from pathsc_msgs.msg import SemanticPacket
 
     from channel_sim_node.node import ChannelSimNode
-    from pathsc.codecs.jpeg import JpegTransceiver
+    from pathsc.codecs.image import ImageTransceiver
     from pathsc_ros.packets import packet_to_msg
     from pathsc_ros.qos import STREAM
 
@@ -646,7 +648,7 @@ def test_a_starved_node_reports_error_and_recovers_when_input_arrives(ros_contex
     assert spin_until(executor, lambda: DiagnosticStatus.ERROR in levels, timeout_s=10)
     assert levels[0] != DiagnosticStatus.ERROR  # the control: not starved at the start
     tile = np.zeros((375, 375, 3), np.uint8)
-    packet = JpegTransceiver().encode(tile).with_channel(uav_id=0, epoch=0)
+    packet = ImageTransceiver().encode(tile).with_channel(uav_id=0, epoch=0)
     seen = len(levels)
     assert spin_until(
         executor,

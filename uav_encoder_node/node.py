@@ -132,7 +132,12 @@ class UavEncoderNode(PathScNode):
         if self.epoch < 0:
             if self.command_epoch >= 0:
                 self.capture(self.command_epoch + 1)  # rejoin a running loop
-            elif now - self.started_at >= self.config.join_timeout_s:
+            elif now - self.started_at >= self.config.join_timeout_s and (
+                self.publisher.get_subscription_count() > 0
+                or now - self.started_at >= self.config.starvation_s
+            ):
+                # Epoch 0 waits for the channel to subscribe (it may still be importing its
+                # link), but never longer than the starvation limit.
                 self.capture(0)
         elif (
             self.command_epoch >= self.epoch

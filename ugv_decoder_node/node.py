@@ -101,6 +101,7 @@ class UgvDecoderNode(PathScNode):
                 packet,  # decoded with its epoch's batch when the map is published
                 packet.delta,
                 packet.payload_bits,
+                packet.channel_uses,
                 packet.airtime_s,
                 now,
             )
@@ -114,6 +115,7 @@ class UgvDecoderNode(PathScNode):
                 epoch=assembled.epoch,
                 image=image,
                 data_volume_bits=int(assembled.data_bits),
+                channel_uses=int(assembled.channel_uses),
                 airtime_s=float(assembled.airtime_s),
                 complete=bool(assembled.complete),
                 codec=self.codec_name,

@@ -118,6 +118,7 @@ class UgvPlannerNode(PathScNode):
             allocation_ms=t.get("allocation", 0.0),
             ugv_ms=result.ugv_ms,
             data_volume_bits=int(msg.data_volume_bits),
+            channel_uses=int(msg.channel_uses),
             tiles_received=int(received.sum()),
             tiles_missing=int((~received).sum()),
             airtime_s=float(msg.airtime_s),

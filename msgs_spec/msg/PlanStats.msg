@@ -17,8 +17,10 @@ float32 ugv_ms
 float32[] delta
 float32[] psi
 
-# Bits received in this epoch, side information included.
+# Bits received in this epoch, side information included, and the complex channel uses they
+# took on the air.
 uint64 data_volume_bits
+uint64 channel_uses
 uint16 tiles_received
 uint16 tiles_missing
 float32 airtime_s

@@ -5,8 +5,10 @@ sensor_msgs/Image image
 # Per UAV (index = uav_id): did its tile arrive decodable, and with which keep ratio.
 bool[] tile_received
 float32[] delta
-# Bits received in this epoch (side information included) and their airtime.
+# Bits received in this epoch (side information included: the data volume of Table I), the
+# complex channel uses they took on the air, and their airtime (channel uses / bandwidth).
 uint64 data_volume_bits
+uint64 channel_uses
 float32 airtime_s
 # All n² tiles arrived before the timeout.
 bool complete

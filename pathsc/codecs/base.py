@@ -11,9 +11,14 @@ from typing import Any, Protocol
 import numpy as np
 
 from pathsc.channels import MODELS
+from pathsc.digital.mcs import MCS_TABLE
+
+MCS_COUNT = len(MCS_TABLE)
 
 SEMANTIC_CODECS = ("path_sc", "deit_sc", "mae_sc")
-CODECS = (*SEMANTIC_CODECS, "jpeg")
+DIGITAL_CODECS = ("jpeg", "avif")  # image codecs whose bytes cross the coded digital link
+CODECS = (*SEMANTIC_CODECS, *DIGITAL_CODECS)
+NO_MCS = 255  # Packet.mcs of a packet that sent nothing digitally (or before the link)
 CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")  # the shipped checkpoints
 JPEG_HEADER_ALLOWANCE = 4096  # bytes a JPEG may carry beyond the raw pixels (headers, tables)
 JPEG_QUALITY = 30  # ≈ 1.2 Mbit per map, the paper's JPEG data volume
@@ -34,7 +39,10 @@ class Packet:
     symbol_dim: int = 0
     symbols: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     payload: bytes = b""
-    payload_bits: int = 0
+    payload_bits: int = 0  # the data volume (Table I); never the airtime of analog symbols
+    # The MCS of the packet's digital part (a digital codec's bytes, a semantic codec's
+    # side information): set by a transmitter that adapts to the link, else by the link.
+    mcs: int = NO_MCS
     uav_id: int = 0
     epoch: int = 0
     tile_row: int = 0
@@ -43,7 +51,8 @@ class Packet:
     snr_db: float = float("nan")
     channel_model: str = ""
     fading_gain: float = 1.0
-    airtime_s: float = 0.0
+    channel_uses: int = 0  # complex channel uses on the air, side information included
+    airtime_s: float = 0.0  # channel_uses / bandwidth
     erased: bool = False
 
     def with_channel(self, **fields: Any) -> Packet:
@@ -69,12 +78,15 @@ class Packet:
             raise ValueError(f"delta {self.delta} outside [0, 1]")
         if self.tile_height <= 0 or self.tile_width <= 0:
             raise ValueError(f"bad tile size {self.tile_height}x{self.tile_width}")
-        if self.codec == "jpeg":
+        if self.mcs != NO_MCS and self.mcs >= MCS_COUNT:
+            raise ValueError(f"MCS index {self.mcs} outside the table")
+        if self.codec in DIGITAL_CODECS:
             raw = self.tile_height * self.tile_width * 3
             if len(self.payload) > raw + JPEG_HEADER_ALLOWANCE:
-                # Bit errors keep a payload's length: only a forged packet is larger than
-                # the raw tile it claims to compress.
-                raise ValueError(f"JPEG of {len(self.payload)} bytes for a {raw}-byte tile")
+                # Only a forged packet is larger than the raw tile it claims to compress.
+                raise ValueError(
+                    f"{self.codec} payload of {len(self.payload)} bytes for a {raw}-byte tile"
+                )
             return
         tokens = self.token_rows * self.token_cols
         k = len(self.kept_indices)
@@ -125,3 +137,20 @@ def index_side_bits(kept: int, tokens: int) -> int:
         return 0  # every token is sent: nothing to signal
     per_index = max(1, int(np.ceil(np.log2(tokens))))
     return min(tokens, kept * per_index)
+
+
+def side_information(kept_indices: np.ndarray, tokens: int) -> bytes:
+    """The kept-index side information as sent: a bitmap of the token grid, or the indices at
+    ceil(log2 N) bits each, whichever :func:`index_side_bits` counts; zero-padded to bytes."""
+    kept = len(kept_indices)
+    bits = index_side_bits(kept, tokens)
+    if bits == 0:
+        return b""
+    if bits == tokens:
+        flags = np.zeros(tokens, np.uint8)
+        flags[np.asarray(kept_indices, np.int64)] = 1
+        return np.packbits(flags).tobytes()
+    per_index = bits // kept
+    shifts = np.arange(per_index - 1, -1, -1)
+    fields = (np.asarray(kept_indices, np.int64)[:, None] >> shifts) & 1
+    return np.packbits(fields.astype(np.uint8).ravel()).tobytes()

@@ -9,6 +9,7 @@ A tile of another size than the model's is resized to it and the reconstruction 
 
 from __future__ import annotations
 
+import copy
 import functools
 from collections.abc import Sequence
 from pathlib import Path
@@ -58,6 +59,7 @@ class SemanticTransceiver:
         self.config = encoder.config
         self.bits = bits
         self._mask_seed = np.random.default_rng(seed)
+        self.mae_keep = MAE_KEEP  # MAE-SC's keep ratio (a budget sweep sets others)
         self.metadata: dict = {}
 
     @classmethod
@@ -72,11 +74,19 @@ class SemanticTransceiver:
         transceiver.metadata = dict(metadata)
         return transceiver
 
+    def with_mae_keep(self, keep: float) -> SemanticTransceiver:
+        """MAE-SC at another keep ratio, sharing this one's modules."""
+        if not 0 < keep <= 1:
+            raise ValueError(f"keep ratio {keep} outside (0, 1]")
+        other = copy.copy(self)
+        other.mae_keep = keep
+        return other
+
     def effective_delta(self, delta: float) -> float:
         if self.name == "deit_sc":
             return 1.0
         if self.name == "mae_sc":
-            return MAE_KEEP
+            return self.mae_keep
         return float(np.clip(delta, 0.0, 1.0))
 
     def _to_model(self, tile: np.ndarray) -> torch.Tensor:
@@ -91,7 +101,7 @@ class SemanticTransceiver:
         with torch.inference_mode():
             if self.name == "mae_sc":
                 seed = int(self._mask_seed.integers(2**31))
-                index, symbols = self.encoder.forward_infer(images, 1.0, seed, MAE_KEEP)
+                index, symbols = self.encoder.forward_infer(images, 1.0, seed, self.mae_keep)
             else:
                 index, symbols = self.encoder.forward_infer(images, delta)
             sent = normalise_and_quantise(symbols, bits=self.bits)

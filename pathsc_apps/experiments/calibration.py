@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from pathsc.allocation.perturbation import CalibrationTable
-from pathsc.channels import ChannelConfig, DigitalLink
+from pathsc.channels import ChannelConfig
 from pathsc.codecs import Transceiver
 from pathsc.link import Uplink
 from pathsc.pipeline import send_map
@@ -46,14 +46,14 @@ def measure(
     channel: str,
     snr_db: float,
     seed: int = 0,
-    digital: str = "qpsk",
+    digital: str = "ldpc",
 ) -> Quality:
     """Send every image at a uniform δ and compare what arrives with the original."""
     model = CostModel()
     errors, agreement, psnrs, bits = [], [], [], []
     for index, image in enumerate(images):
         grid = TileGrid(image.shape[0], image.shape[1], 4)
-        uplink = Uplink(ChannelConfig(channel, snr_db), DigitalLink(digital), seed + index)
+        uplink = Uplink(ChannelConfig(channel, snr_db), digital, seed + index)
         sent = send_map(codec, grid, image, np.full(grid.count, delta), uplink)
         tau = estimate_traversability(image)
         tau_hat = estimate_traversability(sent.assembled.image)
@@ -131,7 +131,7 @@ def noise_quantile(
     changes = []
     for index, image in enumerate(images):
         grid = TileGrid(image.shape[0], image.shape[1], 4)
-        uplink = Uplink(ChannelConfig(channel, snr_db), DigitalLink(), seed + index)
+        uplink = Uplink(ChannelConfig(channel, snr_db), seed=seed + index)
         delta_k = np.full(grid.count, delta)
         first, second = (send_map(codec, grid, image, delta_k, uplink, epoch) for epoch in (0, 1))
         a = estimate_traversability(first.assembled.image)

@@ -7,13 +7,22 @@ for every channel, SNR and codec the received map, its graph Ĝ, p̂* and the me
 Variants: ``path_sc`` runs the MC-LBC loop closed over ``epochs`` epochs (epoch 0 at a uniform
 δ) and reports the last epoch; the ablations re-send that epoch's map at ``uniform`` δ (the
 same mean), ``path_only`` (δ_max on the tiles the previous epoch's p̂* crosses) and
-``oracle`` (the same with p* of the original map); ``deit_sc``, ``mae_sc``, ``jpeg_uncoded``
-(QPSK with bit errors) and ``jpeg_ideal`` (ideal code with outage) are sent once.
+``oracle`` (the same with p* of the original map); ``deit_sc``, ``mae_sc`` and ``jpeg`` (the
+paper's JPEG at quality 30 over the coded LDPC link at link adaptation's MCS) are sent once
+per map and every pair is planned on that received map; ``jpeg_capacity_bound`` sends the
+same bytes over an ideal code at capacity (an upper bound, not a baseline).
 
-Timings (Table I): UGV computation = traversability + graph + Dijkstra (+ allocation for
-Path-SC); end-to-end = the median tile encode (the UAVs encode in parallel) + the airtime of
-all 16 packets on the one shared uplink + the UGV decoding all 16 tiles (one batch);
-total = end-to-end + UGV computation.
+Equal-budget sweep (``budgets``, complex channel uses per map): at every channel, SNR and
+budget, each codec fitted to the budget (:mod:`pathsc.budget`): Path-SC by its allocator's
+mean δ, MAE-SC by its keep ratio, DeiT-SC only where its full cost fits, JPEG and AVIF by
+resolution and quality at the MCS (:class:`pathsc.codecs.image.TileBudget`). Rows carry
+``budget``; the main variants' rows have ``budget`` None.
+
+Costs: ``channel_uses`` = complex uses of every packet of the map; airtime = uses /
+bandwidth. Timings (Table I): UGV computation = traversability + graph + Dijkstra
+(+ allocation for Path-SC); end-to-end = the median tile encode (the UAVs encode in
+parallel) + the airtime of all 16 packets on the one shared uplink + the UGV decoding all 16
+tiles (one batch); total = end-to-end + UGV computation.
 """
 
 from __future__ import annotations
@@ -30,9 +39,18 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc.allocation import LinkState, oracle_delta, path_only_delta, uniform_delta
-from pathsc.channels import ChannelConfig, DigitalLink
-from pathsc.codecs.base import JPEG_QUALITY
+from pathsc.allocation import (
+    AllocationParams,
+    LinkState,
+    oracle_delta,
+    path_only_delta,
+    uniform_delta,
+)
+from pathsc.budget import header_scheme, kept_for_budget, tile_budget
+from pathsc.channels import ChannelConfig
+from pathsc.codecs.base import JPEG_QUALITY, NO_MCS, Transceiver
+from pathsc.codecs.image import ImageTransceiver, TileBudget
+from pathsc.digital.mcs import LinkAdaptation
 from pathsc.link import Uplink
 from pathsc.metrics import compare_paths
 from pathsc.pipeline import SentMap, send_map
@@ -41,18 +59,23 @@ from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
 from pathsc.ugv import PlannerConfig, PlanResult, UgvPlanner
 
-SNRS = (0, 3, 6, 9, 12, 15, 18)
+SNRS = (0, 6, 12, 18)
 CHANNELS = ("awgn", "rayleigh_block")
-VARIANTS = ("path_sc", "deit_sc", "mae_sc", "jpeg_uncoded", "jpeg_ideal")  # codec and link
+VARIANTS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "jpeg_capacity_bound")  # codec and link
 ABLATIONS = ("path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
 VARIANT_CODEC = {
     "path_sc": "path_sc",
     "deit_sc": "deit_sc",
     "mae_sc": "mae_sc",
-    "jpeg_uncoded": "jpeg",
-    "jpeg_ideal": "jpeg",
+    "jpeg": "jpeg",
+    "jpeg_capacity_bound": "jpeg",
+    "avif": "avif",
     **{a: "path_sc" for a in ABLATIONS},
 }
+# Complex channel uses per map of the equal-budget sweep: from about MAE-SC's cost (≈ 21 k)
+# through DeiT-SC's (57.6 k) and beyond.
+BUDGETS = (20_000, 30_000, 45_000, 60_000, 90_000)
+BUDGET_CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "avif")
 METRICS = (
     "weight_error",
     "relative_weight_error",
@@ -61,6 +84,7 @@ METRICS = (
     "exact_match",
     "mean_deviation_cells",
     "data_kb",
+    "channel_uses",
     "ugv_ms",
     "encode_ms",
     "decode_ms",
@@ -103,6 +127,8 @@ class SweepConfig:
     ablations: bool = True
     pairs: int = 2
     epochs: int = 3
+    budgets: tuple[int, ...] = BUDGETS
+    budget_codecs: tuple[str, ...] = BUDGET_CODECS
     jpeg_quality: int = JPEG_QUALITY
     seed: int = 0
     workers: int = 2
@@ -124,14 +150,16 @@ class SweepConfig:
 
 @functools.cache
 def model_fingerprint() -> str:
-    """SHA-256 of the shipped checkpoints, σ² table and frontier noise levels, as the sweep
-    loads them."""
+    """SHA-256 of the shipped checkpoints, σ² table, frontier noise levels and MCS
+    thresholds, as the sweep loads them."""
     from pathsc.allocation.frontier import SHIPPED_NOISE_TABLE
     from pathsc.allocation.perturbation import SHIPPED_TABLE
     from pathsc.codecs.base import CHECKPOINT_DIR
+    from pathsc.digital.mcs import SHIPPED_THRESHOLDS
 
     digest = hashlib.sha256()
-    for path in [*sorted(CHECKPOINT_DIR.glob("*.pt")), SHIPPED_TABLE, SHIPPED_NOISE_TABLE]:
+    tables = [SHIPPED_TABLE, SHIPPED_NOISE_TABLE, SHIPPED_THRESHOLDS]
+    for path in [*sorted(CHECKPOINT_DIR.glob("*.pt")), *tables]:
         if path.exists():
             digest.update(path.name.encode())
             digest.update(path.read_bytes())
@@ -187,15 +215,20 @@ class MapEvaluation:
         ]
         self.references = [shortest_path(self.costs, s, g).vertices for s, g in self.pairs]
         self.codecs = _Codecs(config.jpeg_quality, config.seed)
+        self.adaptation = LinkAdaptation()
 
     def rows(self) -> list[dict]:
-        """Every run of the map: all channels, SNRs, codecs, pairs and ablations."""
+        """Every run of the map: all channels, SNRs, codecs, pairs, ablations and budgets."""
         rows: list[dict] = []
         for channel in self.config.channels:
             for snr in self.config.snrs:
                 link = ChannelConfig(channel, float(snr))
                 context = dict(
-                    map=self.spec.label, kind=self.spec.kind, channel=channel, snr_db=float(snr)
+                    map=self.spec.label,
+                    kind=self.spec.kind,
+                    channel=channel,
+                    snr_db=float(snr),
+                    budget=None,
                 )
                 for variant in self.config.codecs:
                     if variant != "path_sc":
@@ -203,12 +236,42 @@ class MapEvaluation:
                 if "path_sc" in self.config.codecs:
                     for pair in range(self.config.pairs):
                         rows += self.path_sc_rows(context, pair, link)
+                for budget in self.config.budgets:
+                    rows += self.budget_rows({**context, "budget": budget}, link, budget)
         return rows
 
-    def planner(self, pair: int, adaptive: bool) -> UgvPlanner:
+    def planner(self, pair: int, adaptive: bool, mean_delta: float | None = None) -> UgvPlanner:
         start, goal = self.pairs[pair]
-        config = PlannerConfig(start=start, goal=goal, adaptive=adaptive, seed=self.config.seed)
+        allocation = AllocationParams(budget=mean_delta)
+        config = PlannerConfig(
+            start=start, goal=goal, adaptive=adaptive, seed=self.config.seed, allocation=allocation
+        )
         return UgvPlanner(self.grid, config)
+
+    def send(
+        self,
+        variant: str,
+        delta: np.ndarray,
+        epoch: int,
+        link: ChannelConfig,
+        codec: Transceiver | None = None,
+    ) -> SentMap:
+        codec = codec or self.codecs.get(variant)
+        digital = "capacity_bound" if variant == "jpeg_capacity_bound" else "ldpc"
+        uplink = Uplink(link, digital, self.config.seed, self.adaptation)
+        return send_map(codec, self.grid, self.image, delta, uplink, epoch)
+
+    def plan(
+        self, sent: SentMap, codec: str, link: ChannelConfig, planner: UgvPlanner
+    ) -> PlanResult:
+        assembled = sent.assembled
+        return planner.plan(
+            sent.assembled.epoch,
+            assembled.image,
+            assembled.received,
+            assembled.delta,
+            LinkState(codec, link.snr_db, link.model),
+        )
 
     def send_and_plan(
         self,
@@ -218,19 +281,8 @@ class MapEvaluation:
         link: ChannelConfig,
         planner: UgvPlanner,
     ) -> tuple[SentMap, PlanResult]:
-        codec = self.codecs.get(variant)
-        digital = DigitalLink("ideal_code" if variant == "jpeg_ideal" else "qpsk")
-        uplink = Uplink(link, digital, self.config.seed)
-        sent = send_map(codec, self.grid, self.image, delta, uplink, epoch)
-        assembled = sent.assembled
-        plan = planner.plan(
-            epoch,
-            assembled.image,
-            assembled.received,
-            assembled.delta,
-            LinkState(codec.name, link.snr_db, link.model),
-        )
-        return sent, plan
+        sent = self.send(variant, delta, epoch, link)
+        return sent, self.plan(sent, VARIANT_CODEC[variant], link, planner)
 
     def row(
         self,
@@ -253,24 +305,32 @@ class MapEvaluation:
             delta,
         )
 
-    def fixed_ratio_rows(self, context: dict, variant: str, link: ChannelConfig) -> list[dict]:
-        """A codec sent once at δ = 1 (DeiT-SC, MAE-SC's own ratio, JPEG) for every pair."""
-        return [
-            self.row(
-                context,
-                variant,
-                pair,
-                self.send_and_plan(variant, np.ones(16), 0, link, self.planner(pair, False)),
-            )
-            for pair in range(self.config.pairs)
-        ]
+    def sent_once_rows(
+        self, context: dict, variant: str, link: ChannelConfig, codec: Transceiver | None = None
+    ) -> list[dict]:
+        """A codec that does not adapt to the route: one received map, every pair planned on
+        it."""
+        sent = self.send(variant, np.ones(self.grid.count), 0, link, codec)
+        if codec is not None:
+            context = {**context, **_operating_point_fields(codec, self.grid.split(self.image))}
+        rows = []
+        for pair in range(self.config.pairs):
+            plan = self.plan(sent, VARIANT_CODEC[variant], link, self.planner(pair, False))
+            rows.append(self.row(context, variant, pair, (sent, plan)))
+        return rows
 
-    def path_sc_rows(self, context: dict, pair: int, link: ChannelConfig) -> list[dict]:
-        """The closed MC-LBC loop over ``epochs`` epochs, its last epoch, and the ablations
-        re-sending that epoch's map at other δ of the same mean."""
+    def fixed_ratio_rows(self, context: dict, variant: str, link: ChannelConfig) -> list[dict]:
+        """DeiT-SC (δ = 1), MAE-SC (its own ratio) and JPEG (quality 30), sent once."""
+        return self.sent_once_rows(context, variant, link)
+
+    def path_sc_rows(
+        self, context: dict, pair: int, link: ChannelConfig, mean_delta: float | None = None
+    ) -> list[dict]:
+        """The closed MC-LBC loop over ``epochs`` epochs, its last epoch, and (without a
+        budget) the ablations re-sending that epoch's map at other δ of the same mean."""
         epochs = self.config.epochs
-        planner = self.planner(pair, adaptive=True)
-        delta = np.full(16, 0.5)
+        planner = self.planner(pair, adaptive=True, mean_delta=mean_delta)
+        delta = np.full(self.grid.count, 0.5 if mean_delta is None else mean_delta)
         known = None  # p̂* the UGV had when it chose the δ of the last epoch
         for epoch in range(epochs):
             run = self.send_and_plan("path_sc", delta, epoch, link, planner)
@@ -278,7 +338,7 @@ class MapEvaluation:
                 known = run[1].path.vertices
             delta_used, delta = delta, run[1].delta_next
         rows = [self.row(context, "path_sc", pair, run, delta_used)]
-        if not self.config.ablations:
+        if not self.config.ablations or mean_delta is not None:
             return rows
         known = run[1].path.vertices if known is None else known
         ablations = {
@@ -293,6 +353,30 @@ class MapEvaluation:
             rows.append(self.row(context, variant, pair, replay, ablation))
         return rows
 
+    def budget_rows(self, context: dict, link: ChannelConfig, budget: int) -> list[dict]:
+        """Every budget codec fitted to ``budget`` channel uses per map (module docstring)."""
+        per_tile = tile_budget(budget, self.grid.count)
+        rows: list[dict] = []
+        for variant in self.config.budget_codecs:
+            if variant in ("jpeg", "avif"):
+                scheme = self.adaptation.choose(link.snr_db, link.model)
+                codec = ImageTransceiver(variant, budget=TileBudget(per_tile, scheme))
+                rows += self.sent_once_rows(context, variant, link, codec)
+                continue
+            semantic = self.codecs.get(variant)
+            config = semantic.config
+            header = header_scheme(self.adaptation, link.snr_db, link.model, config.tokens)
+            kept = kept_for_budget(per_tile, config.tokens, config.symbol_dim, header)
+            ratio = kept / config.tokens
+            if variant == "deit_sc" and kept == config.tokens:
+                rows += self.sent_once_rows(context, variant, link)
+            elif variant == "mae_sc" and kept > 0:
+                rows += self.sent_once_rows(context, variant, link, semantic.with_mae_keep(ratio))
+            elif variant == "path_sc" and ratio >= AllocationParams.delta_min:
+                for pair in range(self.config.pairs):
+                    rows += self.path_sc_rows(context, pair, link, min(ratio, 1.0))
+        return rows
+
 
 def evaluate_map(spec: MapSpec, config: SweepConfig) -> list[dict]:
     """Every run of one map (one process-pool task)."""
@@ -300,6 +384,26 @@ def evaluate_map(spec: MapSpec, config: SweepConfig) -> list[dict]:
 
     torch.set_num_threads(1)
     return MapEvaluation(spec, config).rows()
+
+
+def _median_mcs(sent: SentMap) -> int | None:
+    """The median MCS index of the map's digital parts (None: nothing sent digitally)."""
+    indices = [p.mcs for p in sent.packets if p.mcs != NO_MCS]
+    return int(np.median(indices)) if indices else None
+
+
+def _operating_point_fields(codec: Transceiver, tiles: list[np.ndarray]) -> dict:
+    """What a budgeted image transmitter chose per tile: median scale and quality, and how
+    many tiles nothing fitted."""
+    if not isinstance(codec, ImageTransceiver) or codec.budget is None:
+        return {}
+    points = [codec.choose(tile) for tile in tiles]
+    chosen = [p for p in points if p is not None]
+    return {
+        "digital_scale": float(np.median([p.scale for p in chosen])) if chosen else None,
+        "digital_quality": float(np.median([p.quality for p in chosen])) if chosen else None,
+        "tiles_unsent": len(points) - len(chosen),
+    }
 
 
 def _row(context, variant, pair_index, sent, plan, costs, blocked, reference, delta=None):
@@ -314,6 +418,8 @@ def _row(context, variant, pair_index, sent, plan, costs, blocked, reference, de
         "pair": pair_index,
         **comparison.as_dict(),
         "data_kb": sent.assembled.data_bits / 1e3,
+        "channel_uses": sent.assembled.channel_uses,
+        "mcs": _median_mcs(sent),
         "ugv_ms": plan.ugv_ms,
         "encode_ms": encode_ms,
         "decode_ms": decode_ms,
@@ -380,7 +486,31 @@ def mean_ci(values: Iterable[float]) -> dict[str, float]:
     return {"mean": float(data.mean()), "ci95": float(half), "n": int(data.size)}
 
 
+BUDGET_METRICS = ("weight_error", "non_traversable_traversals", "channel_uses", "data_kb")
+
+
+def is_budget_row(row: dict) -> bool:
+    return row.get("budget") not in (None, "")
+
+
+def summarise_budgets(rows: list[dict]) -> dict:
+    """Per codec, channel, SNR and budget: mean and 95 % CI of the budget sweep's metrics."""
+    groups: dict[tuple, list[dict]] = {}
+    for row in rows:
+        if is_budget_row(row):
+            key = (row["codec"], row["channel"], float(row["snr_db"]), int(row["budget"]))
+            groups.setdefault(key, []).append(row)
+    return {
+        f"{c}/{ch}/{snr:g}/{budget}": {
+            m: mean_ci(float(r[m]) for r in runs) for m in BUDGET_METRICS
+        }
+        for (c, ch, snr, budget), runs in sorted(groups.items())
+    }
+
+
 def summarise(rows: list[dict]) -> dict:
+    budget_rows = [r for r in rows if is_budget_row(r)]
+    rows = [r for r in rows if not is_budget_row(r)]
     groups: dict[tuple, list[dict]] = {}
     for row in rows:
         groups.setdefault((row["codec"], row["channel"], row["snr_db"]), []).append(row)
@@ -396,6 +526,8 @@ def summarise(rows: list[dict]) -> dict:
                 m: mean_ci(r[m] for r in runs)["mean"]
                 for m in (
                     "data_kb",
+                    "channel_uses",
+                    "airtime_ms",
                     "ugv_ms",
                     "end_to_end_ms",
                     "total_ms",
@@ -417,8 +549,9 @@ def summarise(rows: list[dict]) -> dict:
                 if values:
                     urban[f"{subset}/{channel}/{codec}"] = mean_ci(values)
     return {
-        "runs": len(rows),
+        "runs": len(rows) + len(budget_rows),
         "by_condition": summary,
         "table_i_awgn_12db": table,
         "fig6_weight_error": urban,
+        "budget_sweep": summarise_budgets(budget_rows),
     }

@@ -8,19 +8,28 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc_apps.experiments.evaluation import METRICS, SweepConfig, mean_ci, summarise
+from pathsc_apps.experiments.evaluation import (
+    METRICS,
+    SweepConfig,
+    is_budget_row,
+    mean_ci,
+    summarise,
+)
 
 LABELS = {
     "path_sc": "Path-SC (MC-LBC)",
     "deit_sc": "DeiT-SC",
     "mae_sc": "MAE-SC",
-    "jpeg_uncoded": "JPEG (QPSK, uncoded)",
-    "jpeg_ideal": "JPEG (ideal code)",
+    "jpeg": "JPEG q30 (LDPC + QAM)",
+    "jpeg_capacity_bound": "JPEG q30 at capacity (upper bound)",
+    "avif": "AVIF (LDPC + QAM)",
     "path_sc_uniform": "Path-SC, uniform δ",
     "path_sc_path_only": "Path-SC, path-only δ",
     "path_sc_oracle": "Path-SC, oracle δ",
 }
-MAIN = ("deit_sc", "path_sc", "mae_sc", "jpeg_uncoded", "jpeg_ideal")
+MAIN = ("deit_sc", "path_sc", "mae_sc", "jpeg", "jpeg_capacity_bound")
+BUDGET_LABELS = {**LABELS, "jpeg": "JPEG (LDPC + QAM)"}  # fitted to the budget, not q30
+BUDGET_CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "avif")
 ABLATION = ("path_sc", "path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
 CHANNEL_NAMES = {"awgn": "AWGN", "rayleigh_block": "Rayleigh (block)"}
 
@@ -28,12 +37,22 @@ CHANNEL_NAMES = {"awgn": "AWGN", "rayleigh_block": "Rayleigh (block)"}
 def write_outputs(rows: list[dict], out: Path, title: str) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     with (out / "runs.csv").open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        # Budgeted digital runs add their operating points: the union of every row's fields.
+        fields = list(dict.fromkeys(key for row in rows for key in row))
+        writer = csv.DictWriter(handle, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)
     summary = summarise(rows)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    budget_rows = [r for r in rows if is_budget_row(r)]
+    rows = [r for r in rows if not is_budget_row(r)]
     figures = {
+        "budget_weight_error.png": _versus_budget(
+            budget_rows, "weight_error", "total weight error"
+        ),
+        "budget_non_traversable.png": _versus_budget(
+            budget_rows, "non_traversable_traversals", "non-traversable traversals", log=False
+        ),
         "fig4_weight_error.png": _versus_snr(rows, "weight_error", "total weight error", MAIN),
         "fig5_non_traversable.png": _versus_snr(
             rows, "non_traversable_traversals", "non-traversable traversals", MAIN, log=False
@@ -46,9 +65,118 @@ def write_outputs(rows: list[dict], out: Path, title: str) -> dict:
     for name, figure in figures.items():
         if figure is not None:
             figure.savefig(out / name, dpi=90)
-    table = table_i(summary)
-    (out / "table_i.md").write_text(table)
+    (out / "table_i.md").write_text(table_i(summary))
+    (out / "budget_wins.md").write_text(budget_wins(summary))
     return summary
+
+
+def _versus_budget(rows, metric, ylabel, log=True):
+    """One panel per channel (rows) and SNR (columns): the metric against the channel uses
+    each codec really spent per map, mean and 95 % CI band over the runs of each budget."""
+    if not rows:
+        return None
+    plt = _plt()
+    channels = sorted({r["channel"] for r in rows})
+    snrs = sorted({float(r["snr_db"]) for r in rows})
+    figure, axes = plt.subplots(
+        len(channels), len(snrs), figsize=(4 * len(snrs), 3.4 * len(channels)), squeeze=False
+    )
+    for i, channel in enumerate(channels):
+        for j, snr in enumerate(snrs):
+            axis = axes[i][j]
+            for codec in BUDGET_CODECS:
+                cells = sorted(
+                    {
+                        int(r["budget"])
+                        for r in rows
+                        if r["codec"] == codec
+                        and r["channel"] == channel
+                        and float(r["snr_db"]) == snr
+                    }
+                )
+                if not cells:
+                    continue
+                runs = [
+                    [
+                        r
+                        for r in rows
+                        if r["codec"] == codec
+                        and r["channel"] == channel
+                        and float(r["snr_db"]) == snr
+                        and int(r["budget"]) == b
+                    ]
+                    for b in cells
+                ]
+                uses = [np.mean([float(r["channel_uses"]) for r in cell]) / 1e3 for cell in runs]
+                stats = [mean_ci(float(r[metric]) for r in cell) for cell in runs]
+                means = np.array([st["mean"] for st in stats])
+                half = np.array([st["ci95"] for st in stats])
+                floor = 1e-1 if log else -np.inf
+                (line,) = axis.plot(
+                    uses, np.maximum(means, floor), marker="o", label=BUDGET_LABELS[codec]
+                )
+                axis.fill_between(
+                    uses,
+                    np.maximum(means - half, floor),
+                    np.maximum(means + half, floor),
+                    color=line.get_color(),
+                    alpha=0.15,
+                )
+            axis.set_title(f"{CHANNEL_NAMES.get(channel, channel)}, {snr:g} dB", fontsize=9)
+            axis.set_xlabel("channel uses per map (k)")
+            if j == 0:
+                axis.set_ylabel(ylabel)
+            if log:
+                axis.set_yscale("log")
+            axis.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    figure.tight_layout()
+    return figure
+
+
+def budget_wins(summary: dict) -> str:
+    """Per channel, SNR and budget: the codecs that fit, best first by mean weight error,
+    with the best one's mean, its margin over the runner-up and both NT traversal means."""
+    cells: dict[tuple, list[tuple[str, dict]]] = {}
+    for key, stats in summary.get("budget_sweep", {}).items():
+        codec, channel, snr, budget = key.split("/")
+        cells.setdefault((channel, float(snr), int(budget)), []).append((codec, stats))
+    lines = [
+        "| Channel | SNR (dB) | Budget (k uses/map) | Best (weight error) | Runner-up | "
+        "Runner-up / best | NT traversals (best, runner-up) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for (channel, snr, budget), entries in sorted(cells.items()):
+        ranked = sorted(entries, key=lambda e: e[1]["weight_error"]["mean"])
+        best = ranked[0]
+        second = ranked[1] if len(ranked) > 1 else None
+        ratio = (
+            second[1]["weight_error"]["mean"] / best[1]["weight_error"]["mean"]
+            if second and best[1]["weight_error"]["mean"] > 0
+            else float("nan")
+        )
+        lines.append(
+            f"| {CHANNEL_NAMES.get(channel, channel)} | {snr:g} | {budget / 1e3:g} | "
+            f"{BUDGET_LABELS[best[0]]} ({best[1]['weight_error']['mean']:.0f}) | "
+            + (
+                f"{BUDGET_LABELS[second[0]]} ({second[1]['weight_error']['mean']:.0f}) | "
+                f"{ratio:.2f} | "
+                f"{best[1]['non_traversable_traversals']['mean']:.2f}, "
+                f"{second[1]['non_traversable_traversals']['mean']:.2f} |"
+                if second
+                else "- | - | - |"
+            )
+        )
+    return "\n".join(lines) + "\n"
+
+
+def budget_win_counts(summary: dict) -> dict[str, int]:
+    """How many (channel, SNR, budget) cells each codec wins by mean weight error."""
+    counts: dict[str, int] = {}
+    for line in budget_wins(summary).splitlines()[2:]:
+        best = line.split("|")[4].strip()
+        counts[best.rsplit(" (", 1)[0]] = counts.get(best.rsplit(" (", 1)[0], 0) + 1
+    return counts
 
 
 def _plt():
@@ -145,15 +273,17 @@ def _urban(rows):
 def table_i(summary: dict) -> str:
     rows = summary["table_i_awgn_12db"]
     lines = [
-        "| Method | Data volume (kb) | UGV computation (ms) | End-to-end transmission (ms) "
+        "| Method | Data volume (kb) | Channel uses (k/map) | Airtime (ms) "
+        "| UGV computation (ms) | End-to-end transmission (ms) "
         "| Total (ms) | Weight error | NT traversals |",
-        "|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for codec in (*MAIN, *ABLATION[1:]):
         if codec in rows:
             r = rows[codec]
             lines.append(
-                f"| {LABELS[codec]} | {r['data_kb']:.1f} | {r['ugv_ms']:.2f} | "
+                f"| {LABELS[codec]} | {r['data_kb']:.1f} | {r['channel_uses'] / 1e3:.1f} | "
+                f"{r['airtime_ms']:.2f} | {r['ugv_ms']:.2f} | "
                 f"{r['end_to_end_ms']:.2f} | {r['total_ms']:.2f} | "
                 f"{r['weight_error']:.1f} | {r['non_traversable_traversals']:.2f} |"
             )
@@ -207,12 +337,16 @@ def results_page(
     """docs/results.md from this run's summary, tables and figures."""
     t = summary["table_i_awgn_12db"]
     order_error = sorted(
-        (c for c in ("deit_sc", "path_sc", "mae_sc", "jpeg_uncoded") if c in t),
+        (c for c in ("deit_sc", "path_sc", "mae_sc", "jpeg") if c in t),
         key=lambda c: t[c]["weight_error"],
     )
     order_volume = sorted(
-        (c for c in ("mae_sc", "path_sc", "deit_sc", "jpeg_uncoded") if c in t),
+        (c for c in ("mae_sc", "path_sc", "deit_sc", "jpeg") if c in t),
         key=lambda c: t[c]["data_kb"],
+    )
+    order_uses = sorted(
+        (c for c in ("mae_sc", "path_sc", "deit_sc", "jpeg") if c in t),
+        key=lambda c: t[c]["channel_uses"],
     )
     figures = "\n".join(
         f"![{name}](results/{name})"
@@ -223,6 +357,11 @@ def results_page(
             "ablation_allocators.png",
         )
     )
+    budget_figures = "\n".join(
+        f"![{name}](results/{name})"
+        for name in ("budget_weight_error.png", "budget_non_traversable.png")
+    )
+    wins = budget_win_counts(summary)
     maps = ", ".join(spec.label for spec in config.maps)
     lines = [
         "# Results",
@@ -245,6 +384,20 @@ def results_page(
         "deit_sc ≤ path_sc < mae_sc < jpeg",
         f"- data volume, measured (low to high): {' < '.join(order_volume)}; paper: "
         "mae_sc < path_sc < deit_sc < jpeg",
+        f"- channel uses, measured (low to high): {' < '.join(order_uses)}",
+        "",
+        "## Equal channel-use budgets",
+        "",
+        "Every codec fitted to each budget (complex channel uses per map) at each channel and "
+        f"SNR: budgets {list(config.budgets)}; Path-SC by its allocator's mean δ, MAE-SC by its "
+        "keep ratio, DeiT-SC only where its full cost fits, JPEG and AVIF by resolution and "
+        "quality at link adaptation's MCS. Cells won by mean weight error, per codec: "
+        + ", ".join(f"{name} {count}" for name, count in sorted(wins.items()))
+        + ". The best codec of each cell, and by how much (from `summary.json`, "
+        "`budget_sweep`):",
+        "",
+        (out / "budget_wins.md").read_text(),
+        budget_figures,
         "",
         "## Figures",
         "",

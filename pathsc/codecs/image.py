@@ -1,0 +1,245 @@
+"""Digital image codecs, the separation baseline: OpenCV JPEG and AVIF (AV1 intra, through
+imagecodecs), whose bytes cross the coded link (:mod:`pathsc.digital`).
+
+Two ways to encode a tile:
+
+* at a fixed quality and full resolution (the paper's JPEG baseline, quality 30);
+* fitted to a channel-use budget (:class:`TileBudget`), as a rate-adaptive transmitter would:
+  the MCS is link adaptation's for the link, it fixes how many payload bytes the budget
+  carries, and among the operating points (resolution scale x quality) whose bytes fit, the
+  transmitter sends the one whose reconstruction has the highest PSNR against the tile. No
+  point fits: nothing is sent and the tile is lost.
+
+The decoder never raises on bad bytes: an undecodable payload, or one whose header declares a
+size larger than the tile (a forged packet that would decode to hundreds of MB), becomes a
+mid-grey tile flagged as lost. A reduced-resolution payload is resized back to the tile.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from pathsc.codecs.base import (
+    DIGITAL_CODECS,
+    JPEG_QUALITY,
+    NO_MCS,
+    DecodedTile,
+    Packet,
+    grey_tile,
+)
+from pathsc.digital.accounting import payload_capacity_bits
+from pathsc.digital.mcs import Mcs
+
+SCALES = (1.0, 0.5, 0.25, 0.125)  # resolutions a budgeted transmitter may fall back to
+QUALITIES = tuple(range(5, 100, 5))
+AVIF_SPEED = 8  # libavif's encoder speed (0 slowest/best .. 10): a UAV's real-time setting
+
+
+@dataclass(frozen=True)
+class TileBudget:
+    """What one tile may cost: ``channel_uses`` at the MCS link adaptation chose."""
+
+    channel_uses: int
+    scheme: Mcs
+
+    @property
+    def payload_bytes(self) -> int:
+        return payload_capacity_bits(self.channel_uses, self.scheme) // 8
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    scale: float
+    quality: int
+    payload: bytes
+    psnr_db: float
+
+
+def encode_image(codec: str, image: np.ndarray, quality: int) -> bytes:
+    """(H, W, 3) uint8 RGB -> the codec's bytes at ``quality`` (1-100)."""
+    if codec == "jpeg":
+        bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+        ok, data = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        if not ok:
+            raise ValueError("OpenCV could not JPEG-encode the tile")
+        return data.tobytes()
+    if codec == "avif":
+        import imagecodecs
+
+        return bytes(
+            imagecodecs.avif_encode(
+                np.ascontiguousarray(image), level=quality, speed=AVIF_SPEED, numthreads=1
+            )
+        )
+    raise ValueError(f"unknown image codec {codec!r}; choose from {DIGITAL_CODECS}")
+
+
+def image_dimensions(codec: str, data: bytes) -> tuple[int, int] | None:
+    """(height, width) the payload's header declares, without decoding; None if none."""
+    return jpeg_dimensions(data) if codec == "jpeg" else avif_dimensions(data)
+
+
+def decode_image(codec: str, data: bytes, max_shape: tuple[int, int]) -> np.ndarray | None:
+    """The RGB image of a payload, or None when it is undecodable or larger than
+    ``max_shape``."""
+    shape = image_dimensions(codec, data)
+    if shape is None or not (0 < shape[0] <= max_shape[0] and 0 < shape[1] <= max_shape[1]):
+        return None
+    try:
+        if codec == "jpeg":
+            bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+            image = None if bgr is None else cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        else:
+            import imagecodecs
+
+            image = imagecodecs.avif_decode(data, numthreads=1)
+    except (cv2.error, RuntimeError, ValueError):
+        return None
+    if image is None or image.ndim != 3 or image.shape[:2] != shape or image.shape[2] < 3:
+        return None
+    return np.ascontiguousarray(image[..., :3], dtype=np.uint8)
+
+
+def _resized(image: np.ndarray, height: int, width: int) -> np.ndarray:
+    if image.shape[:2] == (height, width):
+        return image
+    shrinking = image.shape[0] > height
+    interpolation = cv2.INTER_AREA if shrinking else cv2.INTER_CUBIC
+    return cv2.resize(image, (width, height), interpolation=interpolation)
+
+
+def psnr_db(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
+    return float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
+
+
+@functools.lru_cache(maxsize=128)
+def _operating_points(codec: str, digest: str, tile_bytes: bytes, shape: tuple) -> tuple:
+    """Every (scale, quality) point of a tile, smallest payload first; cached per tile, since
+    a budget sweep fits the same tile to many budgets."""
+    tile = np.frombuffer(tile_bytes, np.uint8).reshape(shape)
+    height, width = shape[:2]
+    points = []
+    for scale in SCALES:
+        small = _resized(tile, max(1, round(height * scale)), max(1, round(width * scale)))
+        for quality in QUALITIES:
+            payload = encode_image(codec, small, quality)
+            decoded = decode_image(codec, payload, (height, width))
+            if decoded is None:
+                continue
+            quality_db = psnr_db(_resized(decoded, height, width), tile)
+            points.append(OperatingPoint(scale, quality, payload, quality_db))
+    return tuple(sorted(points, key=lambda p: len(p.payload)))
+
+
+def operating_points(codec: str, tile: np.ndarray) -> tuple[OperatingPoint, ...]:
+    tile = np.ascontiguousarray(tile, dtype=np.uint8)
+    data = tile.tobytes()
+    return _operating_points(codec, hashlib.sha1(data).hexdigest(), data, tile.shape)
+
+
+def best_fit(codec: str, tile: np.ndarray, payload_bytes: int) -> OperatingPoint | None:
+    """The highest-PSNR operating point whose payload fits ``payload_bytes``."""
+    fitting = [p for p in operating_points(codec, tile) if len(p.payload) <= payload_bytes]
+    return max(fitting, key=lambda p: (p.psnr_db, p.scale, p.quality)) if fitting else None
+
+
+class ImageTransceiver:
+    """JPEG or AVIF, at a fixed quality or fitted to a :class:`TileBudget`."""
+
+    def __init__(
+        self, name: str = "jpeg", quality: int = JPEG_QUALITY, budget: TileBudget | None = None
+    ) -> None:
+        if name not in DIGITAL_CODECS:
+            raise ValueError(f"unknown image codec {name!r}; choose from {DIGITAL_CODECS}")
+        if not 1 <= quality <= 100:
+            raise ValueError(f"{name} quality must be in [1, 100], got {quality}")
+        self.name, self.quality, self.budget = name, quality, budget
+
+    def choose(self, tile: np.ndarray) -> OperatingPoint | None:
+        """What the transmitter sends for ``tile``: its budget's best fit, or full resolution
+        at the fixed quality."""
+        if self.budget is None:
+            payload = encode_image(self.name, tile, self.quality)
+            return OperatingPoint(1.0, self.quality, payload, float("nan"))
+        return best_fit(self.name, tile, self.budget.payload_bytes)
+
+    def encode(self, tile: np.ndarray, delta: float = 1.0) -> Packet:
+        point = self.choose(tile)
+        payload = b"" if point is None else point.payload
+        return Packet(
+            codec=self.name,
+            delta=1.0,
+            tile_height=int(tile.shape[0]),
+            tile_width=int(tile.shape[1]),
+            payload=payload,
+            payload_bits=8 * len(payload),
+            mcs=NO_MCS if self.budget is None else self.budget.scheme.index,
+        )
+
+    def check(self, packet: Packet) -> None:
+        packet.validate()
+
+    def decode_batch(self, packets: Sequence[Packet]) -> list[DecodedTile]:
+        """Image codecs decode tile by tile: there is no batch to share."""
+        return [self.decode(packet) for packet in packets]
+
+    def decode(self, packet: Packet) -> DecodedTile:
+        height, width = packet.tile_height, packet.tile_width
+        if packet.erased or not packet.payload:
+            return DecodedTile(grey_tile(height, width), ok=False)
+        image = decode_image(packet.codec, bytes(packet.payload), (height, width))
+        if image is None:
+            return DecodedTile(grey_tile(height, width), ok=False)
+        return DecodedTile(_resized(image, height, width), ok=True)
+
+
+def avif_dimensions(data: bytes) -> tuple[int, int] | None:
+    """(height, width) from an AVIF's image spatial extents ('ispe') property (ISO/IEC
+    23008-12, 6.5.3): a full box, then 32-bit width and height."""
+    at = data.find(b"ispe")
+    if at < 4 or at + 16 > len(data):
+        return None
+    width = int.from_bytes(data[at + 8 : at + 12], "big")
+    height = int.from_bytes(data[at + 12 : at + 16], "big")
+    return height, width
+
+
+# Start-of-frame markers: baseline, extended, progressive and lossless JPEG (not DHT 0xC4,
+# JPG 0xC8 or DAC 0xCC, which share the range).
+_SOF_MARKERS = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
+
+
+def jpeg_dimensions(data: bytes) -> tuple[int, int] | None:
+    """(height, width) from a JPEG's frame header, without decoding; None if there is none.
+
+    Walks the marker segments from SOI to the first start-of-frame (ITU T.81, B.2): each
+    segment is 0xFF, a marker byte and a big-endian length that includes itself.
+    """
+    if len(data) < 4 or data[0] != 0xFF or data[1] != 0xD8:
+        return None
+    position = 2
+    while position + 4 <= len(data):
+        if data[position] != 0xFF:
+            return None
+        marker = data[position + 1]
+        if marker == 0xFF:  # fill byte
+            position += 1
+            continue
+        length = int.from_bytes(data[position + 2 : position + 4], "big")
+        if marker in _SOF_MARKERS:
+            if length < 7 or position + 9 > len(data):
+                return None
+            height = int.from_bytes(data[position + 5 : position + 7], "big")
+            width = int.from_bytes(data[position + 7 : position + 9], "big")
+            return height, width
+        if marker == 0xDA or length < 2:  # start of scan before any frame header
+            return None
+        position += 2 + length
+    return None

@@ -1,0 +1,233 @@
+"""The coded digital link and the channel-use accounting: hand counts, loss far below and far
+above an MCS's threshold, budgets never exceeded, and the LDPC link's block error rate
+against Sionna's own end-to-end chain."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pathsc.budget import kept_for_budget, semantic_channel_uses
+from pathsc.channels import ChannelConfig
+from pathsc.codecs.base import NO_MCS, Packet, index_side_bits, side_information
+from pathsc.codecs.image import ImageTransceiver, TileBudget, avif_dimensions, best_fit
+from pathsc.digital.accounting import (
+    coded_channel_uses,
+    payload_capacity_bits,
+    segment,
+)
+from pathsc.digital.ldpc import block_error_rate
+from pathsc.digital.mcs import MCS_TABLE, LinkAdaptation, mcs
+from pathsc.link import Uplink
+from pathsc.maps import generate_map
+
+QPSK_HALF, QAM16_THREE_QUARTERS = mcs(3), mcs(7)
+
+
+def _semantic(kept: int, tokens: int = 225, symbol_dim: int = 32) -> Packet:
+    rng = np.random.default_rng(kept)
+    return Packet(
+        codec="path_sc",
+        delta=kept / tokens,
+        tile_height=375,
+        tile_width=375,
+        token_rows=15,
+        token_cols=15,
+        kept_indices=np.sort(rng.choice(tokens, kept, replace=False)).astype(np.uint16),
+        symbol_dim=symbol_dim,
+        symbols=rng.standard_normal(kept * symbol_dim).astype(np.float32) * 0.7,
+    )
+
+
+@pytest.fixture(scope="module")
+def tile() -> np.ndarray:
+    return np.ascontiguousarray(generate_map(750, seed=5, preset="rural").image[:375, :375])
+
+
+def test_the_mcs_table_is_the_expected_range():
+    assert [s.name for s in (MCS_TABLE[0], MCS_TABLE[-1])] == ["BPSK r=0.333", "256QAM r=0.833"]
+    assert all(a.efficiency < b.efficiency for a, b in itertools.pairwise(MCS_TABLE))
+    with pytest.raises(ValueError, match="MCS index 13 outside the table"):
+        mcs(13)
+
+
+def test_channel_uses_match_a_hand_count():
+    # 45 of 225 tokens x 32 reals: 1,440 reals = 720 complex uses. Side information: 45 x 8 bits
+    # = 360 > 225, so a 225-bit bitmap, sent as 29 bytes = 232 bits; one block of 232 bits
+    # rounded to 256, + 24 CRC = 280 bits, at QPSK r=1/2: 560 coded bits = 280 uses.
+    packet = _semantic(45).with_channel(mcs=QPSK_HALF.index)
+    assert len(side_information(packet.kept_indices, 225)) == 29
+    sent = Uplink(ChannelConfig("awgn", 12.0)).send(packet)
+    assert sent.channel_uses == 720 + 280
+    assert sent.airtime_s == pytest.approx(1000 / 10e6)
+    # DeiT-SC: every token, no side information: 225 x 32 / 2 = 3,600 uses.
+    assert semantic_channel_uses(225, 225, 32, QPSK_HALF) == 3600
+    # 1,000 JPEG bytes = 8,000 bits, one block (8,000 is a multiple of 32) + 24 CRC = 8,024
+    # bits at 16QAM r=3/4: ceil(8,024 / 0.75 / 4) = 2,675 uses.
+    assert coded_channel_uses(8000, QAM16_THREE_QUARTERS) == 2675
+    # 20,000 bits need 3 blocks of at most 8,424 payload bits: 6,688 (rounded to 32) + 24 CRC
+    # = 6,712 bits each, at r=1/2 and 2 bits per use: 6,712 uses each.
+    layout = segment(20_000, QPSK_HALF)
+    assert (layout.blocks, layout.block_bits, layout.channel_uses) == (3, 6712, 3 * 6712)
+
+
+def test_side_information_is_a_bitmap_or_an_index_list_of_the_counted_size():
+    few = np.array([3, 200], np.uint16)  # 2 x 8 bits < 225: an index list
+    assert index_side_bits(2, 225) == 16
+    assert side_information(few, 225) == bytes([3, 200])
+    many = np.arange(0, 225, 3, dtype=np.uint16)  # 75 x 8 > 225: a bitmap
+    bitmap = np.unpackbits(np.frombuffer(side_information(many, 225), np.uint8))[:225]
+    assert np.flatnonzero(bitmap).tolist() == many.tolist()
+    assert side_information(np.arange(225, dtype=np.uint16), 225) == b""  # all: nothing
+
+
+def test_analog_airtime_does_not_depend_on_the_snr_but_coded_airtime_does():
+    deit = _semantic(225)
+    airtimes = {snr: Uplink(ChannelConfig("awgn", snr)).send(deit).airtime_s for snr in (0, 18)}
+    assert airtimes[0] == airtimes[18] == pytest.approx(3600 / 10e6)
+    # The control: the same bytes sent digitally cost fewer uses at a higher SNR.
+    digital = Packet("jpeg", 1.0, 375, 375, payload=bytes(range(256)) * 4, payload_bits=8192)
+    coded = {snr: Uplink(ChannelConfig("awgn", snr)).send(digital).airtime_s for snr in (0, 18)}
+    assert coded[18] < coded[0] / 3
+
+
+def test_a_digital_packet_is_lost_far_below_its_threshold_and_intact_far_above():
+    payload = np.random.default_rng(1).integers(0, 256, 3000, dtype=np.uint8).tobytes()
+    packet = Packet("avif", 1.0, 375, 375, payload=payload, payload_bits=8 * len(payload))
+    packet = packet.with_channel(mcs=QAM16_THREE_QUARTERS.index)
+    low = Uplink(ChannelConfig("awgn", 0.0)).send(packet)
+    assert low.erased and low.payload == b""
+    high = Uplink(ChannelConfig("awgn", 25.0)).send(packet)
+    assert not high.erased and high.payload == payload
+    assert high.mcs == low.mcs == QAM16_THREE_QUARTERS.index  # the transmitter's choice held
+
+
+def test_side_information_lost_in_a_deep_fade_loses_the_semantic_packet():
+    packet = _semantic(45)
+    lost = [
+        Uplink(ChannelConfig("rayleigh_block", 12.0), seed=s).send(packet).erased for s in range(60)
+    ]
+    # Link adaptation keeps the side information's loss near its 10 % target in block fading.
+    assert 0 < sum(lost) <= 15
+    clean = [Uplink(ChannelConfig("awgn", 12.0), seed=s).send(packet).erased for s in range(20)]
+    assert not any(clean)  # the control: no fading, no loss
+
+
+def test_link_adaptation_picks_faster_schemes_at_higher_snr_and_hedges_against_fading():
+    adaptation = LinkAdaptation()
+    awgn = [adaptation.choose(snr, "awgn").efficiency for snr in (0, 6, 12, 18, 24)]
+    assert awgn == sorted(awgn) and awgn[0] < awgn[-1]
+    for snr in (6, 12, 18):
+        assert (
+            adaptation.choose(snr, "rayleigh_block").efficiency
+            < adaptation.choose(snr, "awgn").efficiency
+        )
+    with pytest.raises(ValueError, match="target loss must be in"):
+        LinkAdaptation(target_loss=0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(uses=st.integers(1, 200_000), index=st.integers(0, len(MCS_TABLE) - 1))
+def test_the_payload_capacity_is_the_largest_payload_that_fits(uses, index):
+    scheme = MCS_TABLE[index]
+    bits = payload_capacity_bits(uses, scheme)
+    assert coded_channel_uses(bits, scheme) <= uses
+    assert coded_channel_uses(bits + 1, scheme) > uses  # and one bit more does not fit
+
+
+@settings(max_examples=40, deadline=None)
+@given(tile_uses=st.integers(0, 6000), index=st.integers(0, len(MCS_TABLE) - 1))
+def test_a_semantic_codec_fitted_to_a_budget_never_exceeds_it(tile_uses, index):
+    header = MCS_TABLE[index]
+    kept = kept_for_budget(tile_uses, 225, 32, header)
+    if kept:
+        assert semantic_channel_uses(kept, 225, 32, header) <= tile_uses
+    if kept < 225:
+        assert semantic_channel_uses(kept + 1, 225, 32, header) > tile_uses
+
+
+@pytest.mark.parametrize("codec", ["jpeg", "avif"])
+@pytest.mark.parametrize("snr", [0.0, 12.0])
+def test_an_image_codec_fitted_to_a_budget_never_exceeds_it(tile, codec, snr):
+    link = ChannelConfig("awgn", snr)
+    scheme = LinkAdaptation().choose(snr, "awgn")
+    for tile_uses in (400, 1500, 4000):
+        transmitter = ImageTransceiver(codec, budget=TileBudget(tile_uses, scheme))
+        sent = Uplink(link).send(transmitter.encode(tile))
+        assert sent.channel_uses <= tile_uses and sent.mcs == scheme.index
+        point = transmitter.choose(tile)
+        if point is not None:  # the best point that fits, and none better fits
+            assert len(point.payload) <= TileBudget(tile_uses, scheme).payload_bytes
+            assert point == best_fit(codec, tile, len(point.payload))
+            decoded = transmitter.decode(sent)
+            assert decoded.ok and decoded.image.shape == tile.shape
+
+
+def test_a_larger_budget_buys_a_better_reconstruction(tile):
+    scheme = QAM16_THREE_QUARTERS
+    small, large = (
+        ImageTransceiver("avif", budget=TileBudget(uses, scheme)).choose(tile)
+        for uses in (1500, 6000)
+    )
+    assert small is not None and large is not None and large.psnr_db > small.psnr_db + 1.0
+
+
+def test_an_avif_that_declares_a_larger_size_is_not_decoded(tile):
+    codec = ImageTransceiver("avif", quality=30)
+    packet = codec.encode(tile)
+    assert avif_dimensions(bytes(packet.payload)) == tile.shape[:2]  # the control
+    data = bytearray(packet.payload)
+    at = data.find(b"ispe")
+    data[at + 8 : at + 16] = (20000).to_bytes(4, "big") * 2
+    decoded = codec.decode(packet.with_channel(payload=bytes(data)))
+    assert not decoded.ok and decoded.image.shape == tile.shape
+    assert codec.decode(packet).ok
+
+
+def test_an_out_of_table_mcs_is_malformed():
+    packet = _semantic(45)
+    packet.validate()
+    with pytest.raises(ValueError, match="MCS index 20 outside the table"):
+        packet.with_channel(mcs=20).validate()
+    assert packet.mcs == NO_MCS
+
+
+def _binomial_z(a: int, b: int, n: int) -> float:
+    pooled = (a + b) / (2 * n)
+    spread = math.sqrt(max(pooled * (1 - pooled), 1e-12) * 2 / n)
+    return abs(a - b) / n / spread
+
+
+def test_the_ldpc_link_matches_sionnas_own_chain_at_two_points():
+    """Reference: Sionna's BinarySource, LDPC5G encoder/decoder, QAM mapper/demapper and AWGN
+    channel, block errors counted by comparing bits. Ours: CRC, our channel, CRC check. Same
+    code (k = 256 with the CRC, n = 512, QPSK), 400 blocks per point in the waterfall."""
+    import torch
+    from sionna.phy.channel import AWGN
+    from sionna.phy.fec.ldpc import LDPC5GDecoder, LDPC5GEncoder
+    from sionna.phy.mapping import BinarySource, Demapper, Mapper
+
+    torch.manual_seed(0)
+    encoder = LDPC5GEncoder(256, 512, num_bits_per_symbol=2)
+    decoder = LDPC5GDecoder(encoder, num_iter=20, hard_out=True)
+    mapper, demapper, channel = Mapper("qam", 2), Demapper("app", "qam", 2), AWGN()
+    blocks = 400
+
+    def reference(snr_db: float) -> int:
+        no = torch.tensor(10 ** (-snr_db / 10))
+        bits = BinarySource(seed=int(snr_db * 10))([blocks, 256])
+        decoded = decoder(demapper(channel(mapper(encoder(bits)), no), no))
+        return int((decoded != bits).any(dim=1).sum())
+
+    ours = {snr: block_error_rate(QPSK_HALF, snr, "awgn", 256, blocks)[0] for snr in (1.0, 2.0)}
+    theirs = {snr: reference(snr) for snr in (1.0, 2.0)}
+    for snr in (1.0, 2.0):
+        assert 0 < theirs[snr] < blocks  # a point in the waterfall, not on a floor
+        assert _binomial_z(ours[snr], theirs[snr], blocks) < 3.0, (snr, ours, theirs)
+    # The control: 1 dB apart, the two chains' counts are told apart.
+    assert _binomial_z(ours[2.0], theirs[1.0], blocks) > 3.0
