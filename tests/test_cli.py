@@ -16,6 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TOOLS = {
     "scripts/bench.py": ("path", "scripts/bench.py", []),
     "scripts/calibrate.py": ("path", "scripts/calibrate.py", []),
+    "scripts/calibrate_link.py": ("path", "scripts/calibrate_link.py", []),
     "scripts/evaluate.py": ("path", "scripts/evaluate.py", []),
     "scripts/plan.py": ("path", "scripts/plan.py", []),
     "scripts/train.py": ("path", "scripts/train.py", []),

@@ -90,6 +90,12 @@ def test_closed_loop_with_16_uavs_commands_apply_to_the_next_epoch(ros_context, 
         assert len(packet.kept_indices) == round(float(delta[uav_id]) * 225), uav_id
     assert len({p.uav_id for p in packets if p.epoch == 0}) == 16
     assert {len(p.kept_indices) for p in packets if p.epoch == 0} == {round(0.5 * 225)}
+    # What the channel charged each packet reaches the planner's statistics: 112 tokens x
+    # 16 uses each, plus the coded side information, on all 16 packets of epoch 0.
+    epoch_zero = [p for p in packets if p.epoch == 0]
+    assert all(p.channel_uses > 112 * 16 and p.mcs < 255 for p in epoch_zero)
+    assert first.channel_uses == sum(p.channel_uses for p in epoch_zero)
+    assert all(p.airtime_s == pytest.approx(p.channel_uses / 10e6) for p in epoch_zero)
 
 
 @pytest.mark.skipif(not HAVE_PATH_SC, reason="no shipped Path-SC checkpoint")

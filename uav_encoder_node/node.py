@@ -15,6 +15,7 @@ A DeltaCommand always applies from the next epoch on.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -26,7 +27,7 @@ from pathsc_msgs.msg import DeltaCommand, SemanticPacket
 from sensor_msgs.msg import Image
 
 from pathsc.codecs import load_transceiver
-from pathsc.maps import generate_map, load_image_map
+from pathsc.maps import AerialMap, generate_map, load_image_map
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_from_msg
 from pathsc_ros.names import parse_epoch, uav_topic
@@ -59,10 +60,8 @@ class UavEncoderNode(PathScNode):
         grid = TileGrid(config.map_size, config.map_size, self.grid_n)
         self.tile: np.ndarray | None = None
         if config.map_source != "topic":
-            aerial = (
-                generate_map(config.map_size, seed=config.map_seed, preset=config.map_preset)
-                if config.map_source == "synthetic"
-                else load_image_map(config.map_source, size=config.map_size)
+            aerial = _aerial_map(
+                config.map_source, config.map_size, config.map_seed, config.map_preset
             )
             grid = TileGrid(aerial.shape[0], aerial.shape[1], self.grid_n)
             self.tile = grid.split(aerial.image)[self.uav_id]
@@ -163,6 +162,15 @@ class UavEncoderNode(PathScNode):
 
     def diagnostics_values(self) -> dict[str, object]:
         return {"epoch": self.epoch, "delta": self.delta, "packets_sent": self.packets_sent}
+
+
+@functools.lru_cache(maxsize=2)
+def _aerial_map(source: str, size: int, seed: int, preset: str) -> AerialMap:
+    """The map every UAV photographs one tile of, made once per process: 16 UAVs composed
+    in one process would otherwise generate the same 1500-px map 16 times (1.4 s each)."""
+    if source == "synthetic":
+        return generate_map(size, seed=seed, preset=preset)
+    return load_image_map(source, size=size)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -34,7 +34,7 @@ import math
 import os
 from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -440,33 +440,34 @@ def _row(context, variant, pair_index, sent, plan, costs, blocked, reference, de
 
 
 def run_sweep(config: SweepConfig, out: Path, progress: bool = True) -> list[dict]:
-    """All maps, in a process pool, each map's runs cached under ``out/cache``."""
+    """All maps and channels, in a process pool: one task per (map, channel), so that the
+    workers stay busy to the end; each task's runs cached under ``out/cache``."""
     from tqdm import tqdm
 
     cache = out / "cache"
     cache.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     todo = []
-    for spec in config.maps:
-        path = cache / f"{spec.label}-{config.task_key(spec)}.json"
+    tasks = [(s, replace(config, channels=(c,))) for s in config.maps for c in config.channels]
+    for spec, task in tasks:
+        path = cache / f"{spec.label}-{task.channels[0]}-{task.task_key(spec)}.json"
         if path.exists():
             rows += json.loads(path.read_text())
         else:
-            todo.append((spec, path))
+            todo.append((spec, task, path))
     bar = tqdm(
-        total=len(config.maps),
-        initial=len(config.maps) - len(todo),
-        desc="maps",
+        total=len(tasks),
+        initial=len(tasks) - len(todo),
+        desc="maps x channels",
         disable=not progress,
     )
     if todo:
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         with ProcessPoolExecutor(max_workers=max(1, config.workers)) as pool:
-            futures = {pool.submit(evaluate_map, spec, config): (spec, path) for spec, path in todo}
+            futures = {pool.submit(evaluate_map, spec, task): path for spec, task, path in todo}
             for future in as_completed(futures):
-                spec, path = futures[future]
                 result = future.result()
-                path.write_text(json.dumps(result))
+                futures[future].write_text(json.dumps(result))
                 rows += result
                 bar.update(1)
     bar.close()

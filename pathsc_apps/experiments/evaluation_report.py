@@ -122,16 +122,20 @@ def _versus_budget(rows, metric, ylabel, log=True):
                     color=line.get_color(),
                     alpha=0.15,
                 )
-            axis.set_title(f"{CHANNEL_NAMES.get(channel, channel)}, {snr:g} dB", fontsize=9)
-            axis.set_xlabel("channel uses per map (k)")
-            if j == 0:
-                axis.set_ylabel(ylabel)
-            if log:
-                axis.set_yscale("log")
-            axis.grid(alpha=0.3)
+            title = f"{CHANNEL_NAMES.get(channel, channel)}, {snr:g} dB"
+            _label(axis, "channel uses per map (k)", ylabel if j == 0 else "", title, log)
     axes[0][0].legend(fontsize=7)
     figure.tight_layout()
     return figure
+
+
+def _label(axis, xlabel: str, ylabel: str, title: str, log: bool) -> None:
+    axis.set_xlabel(xlabel)
+    axis.set_ylabel(ylabel)
+    axis.set_title(title, fontsize=9)
+    if log:
+        axis.set_yscale("log")
+    axis.grid(alpha=0.3)
 
 
 def budget_wins(summary: dict) -> str:
@@ -168,6 +172,39 @@ def budget_wins(summary: dict) -> str:
             )
         )
     return "\n".join(lines) + "\n"
+
+
+def budget_cells(summary: dict) -> dict[tuple, list[tuple[str, float]]]:
+    """(channel, SNR, budget) -> [(codec, mean weight error)], best first."""
+    cells: dict[tuple, list[tuple[str, float]]] = {}
+    for key, stats in summary.get("budget_sweep", {}).items():
+        codec, channel, snr, budget = key.split("/")
+        cells.setdefault((channel, float(snr), int(budget)), []).append(
+            (codec, stats["weight_error"]["mean"])
+        )
+    return {key: sorted(entries, key=lambda e: e[1]) for key, entries in sorted(cells.items())}
+
+
+def budget_win_lines(summary: dict) -> list[str]:
+    """Per channel and SNR: which codec wins which budgets, and the semantic-vs-digital
+    margin (best semantic codec's mean over the best digital one's, per budget)."""
+    by_condition: dict[tuple, list[tuple[int, list[tuple[str, float]]]]] = {}
+    for (channel, snr, budget), ranked in budget_cells(summary).items():
+        by_condition.setdefault((channel, snr), []).append((budget, ranked))
+    lines = []
+    for (channel, snr), cells in sorted(by_condition.items()):
+        winners: dict[str, list[str]] = {}
+        margins = []
+        for budget, ranked in cells:
+            winners.setdefault(BUDGET_LABELS[ranked[0][0]], []).append(f"{budget / 1e3:g} k")
+            semantic = [e for c, e in ranked if c in ("path_sc", "deit_sc", "mae_sc")]
+            digital = [e for c, e in ranked if c in ("jpeg", "avif")]
+            if semantic and digital and min(digital) > 0:
+                margins.append(f"{budget / 1e3:g} k: {min(semantic) / min(digital):.2g}")
+        won = "; ".join(f"{name} at {', '.join(b)}" for name, b in winners.items())
+        ratio = f" Best semantic / best digital mean: {', '.join(margins)}." if margins else ""
+        lines.append(f"- {CHANNEL_NAMES.get(channel, channel)}, {snr:g} dB: {won}.{ratio}")
+    return lines
 
 
 def budget_win_counts(summary: dict) -> dict[str, int]:
@@ -219,12 +256,7 @@ def _versus_snr(rows, metric, ylabel, codecs, log=True):
                 capsize=3,
                 label=LABELS[codec],
             )
-        axis.set_xlabel("SNR (dB)")
-        axis.set_ylabel(ylabel)
-        axis.set_title(CHANNEL_NAMES.get(channel, channel))
-        if log:
-            axis.set_yscale("log")
-        axis.grid(alpha=0.3)
+        _label(axis, "SNR (dB)", ylabel, CHANNEL_NAMES.get(channel, channel), log)
     axes[0][0].legend(fontsize=8)
     figure.tight_layout()
     return figure
@@ -395,6 +427,8 @@ def results_page(
         + ", ".join(f"{name} {count}" for name, count in sorted(wins.items()))
         + ". The best codec of each cell, and by how much (from `summary.json`, "
         "`budget_sweep`):",
+        "",
+        *budget_win_lines(summary),
         "",
         (out / "budget_wins.md").read_text(),
         budget_figures,

@@ -7,7 +7,9 @@
   fitting one tile to a budget, with its operating points already tabulated and (``_table``)
   from scratch;
 * ``channel_uses``: per codec, one held-out map (synthetic seed 7) sent at 12 dB AWGN, and
-  how long the send took (encode, link, decode: the sweep's cost per map and condition).
+  how long the send took (encode, link, decode: the sweep's cost per map and condition; for
+  the budgeted image codecs it includes tabulating every tile's operating points, which a
+  sweep then reuses across its budgets and SNRs).
 """
 
 from __future__ import annotations

@@ -313,7 +313,8 @@ def main(argv: list[str] | None = None) -> int:
             for stats in watcher.stats[reported:]:
                 print(
                     f"[run_system] epoch {stats.epoch}: {stats.tiles_received} tiles, "
-                    f"{stats.data_volume_bits / 1e3:.1f} kb, path weight "
+                    f"{stats.data_volume_bits / 1e3:.1f} kb, "
+                    f"{stats.channel_uses / 1e3:.1f} k channel uses, path weight "
                     f"{stats.path_weight:.1f}, UGV {stats.ugv_ms:.1f} ms",
                     file=sys.stderr,
                     flush=True,

@@ -55,12 +55,15 @@ def compare(
                 "path_weight_direct": result.plan.path.weight,
                 "data_bits_ros": int(ros.data_volume_bits),
                 "data_bits_direct": int(result.assembled.data_bits),
+                "channel_uses_ros": int(ros.channel_uses),
+                "channel_uses_direct": int(result.assembled.channel_uses),
                 "max_delta_difference": float(np.max(np.abs(ros_delta - result.plan.delta_next))),
             }
         )
     report["equal"] = len(report["epochs"]) == epochs and all(
         abs(e["path_weight_ros"] - e["path_weight_direct"]) <= 1e-6 * e["path_weight_direct"]
         and e["data_bits_ros"] == e["data_bits_direct"]
+        and e["channel_uses_ros"] == e["channel_uses_direct"]
         and e["max_delta_difference"] < 1e-5
         for e in report["epochs"]
     )
