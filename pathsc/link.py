@@ -10,8 +10,8 @@ airtime is channel uses / bandwidth:
 * Digital packets (JPEG, AVIF): the bytes cross the coded link with the packet's MCS (the
   transmitter's choice when it adapted to a budget, else link adaptation's); a failed code
   block loses the packet. ``digital="capacity_bound"`` replaces the real code with an ideal
-  capacity-achieving one (rate log2(1 + SNR) at a back-off; outage when the fade's capacity
-  falls below it): an upper bound to label as such, not a baseline.
+  capacity-achieving one at the rate no code can beat under the same loss target as link
+  adaptation (:func:`capacity_rate`): an upper bound to label as such, not a baseline.
 
 Each packet's noise and fading come from a generator seeded by (seed, epoch, uav_id), so the
 result does not depend on the order in which packets arrive: the ROS system and the direct
@@ -32,12 +32,22 @@ from pathsc.digital.ldpc import CodedLink
 from pathsc.digital.mcs import LinkAdaptation, Mcs, mcs
 
 DIGITAL_LINKS = ("ldpc", "capacity_bound")
-CAPACITY_BACKOFF_DB = 3.0  # the ideal code runs at log2(1 + SNR − 3 dB)
 
 
-def capacity_rate(config: ChannelConfig) -> float:
-    """Bits per complex use of the ideal code at the nominal SNR and the back-off."""
-    return float(np.log2(1 + config.linear_snr * 10 ** (-CAPACITY_BACKOFF_DB / 10)))
+def capacity_rate(config: ChannelConfig, target_loss: float) -> float:
+    """Bits per complex use of the ideal code, for a transmitter that knows the mean SNR γ
+    and not the fade (as link adaptation): AWGN capacity log2(1 + γ); on Rayleigh block
+    fading the outage capacity log2(1 + γ·F⁻¹(ε)) at the loss target ε, where |h|² ~ Exp(1)
+    gives F⁻¹(ε) = −ln(1 − ε); on fast fading the ergodic capacity E[log2(1 + |h|²γ)] =
+    e^(1/γ)·E1(1/γ) / ln 2."""
+    from scipy.special import exp1
+
+    snr = config.linear_snr
+    if config.model == "rayleigh_block":
+        return float(np.log2(1 + snr * -np.log1p(-target_loss)))
+    if config.model == "rayleigh_fast":
+        return float(np.exp(1 / snr) * exp1(1 / snr) / np.log(2))
+    return float(np.log2(1 + snr))
 
 
 @dataclass
@@ -86,14 +96,12 @@ class Uplink:
         )
 
     def _send_ideal(self, packet: Packet, payload: bytes, rng: np.random.Generator) -> Packet:
-        config, rate = self.config, capacity_rate(self.config)
+        config = self.config
+        rate = capacity_rate(config, self.adaptation.target_loss)
         erased = bool(rng.random() < config.erasure_probability)
         gain_sq = float(rng.exponential()) if config.model == "rayleigh_block" else 1.0
-        if config.model == "rayleigh_fast":  # ergodic capacity E[log2(1 + |h|²γ)]
-            capacity = float(np.mean(np.log2(1 + rng.exponential(size=256) * config.linear_snr)))
-        else:
-            capacity = float(np.log2(1 + gain_sq * config.linear_snr))
-        lost = erased or (config.model != "ideal" and capacity < rate)
+        # Only a block fade can fall below the rate: AWGN and ergodic rates always hold.
+        lost = erased or bool(np.log2(1 + gain_sq * config.linear_snr) < rate)
         return packet.with_channel(
             payload=b"" if lost else payload,
             erased=lost,
@@ -110,7 +118,7 @@ class Uplink:
         if header and self.digital == "capacity_bound":
             # At capacity the side information shares the packet's fade: it is lost exactly
             # when the ideal code's rate exceeds the fade's capacity.
-            rate = capacity_rate(self.config)
+            rate = capacity_rate(self.config, self.adaptation.target_loss)
             gain_sq = (
                 float(np.abs(out.gain[0]) ** 2) if self.config.model == "rayleigh_block" else 1.0
             )

@@ -148,12 +148,22 @@ def test_the_capacity_bound_is_all_or_nothing_with_the_outage_of_its_rate():
     packet = Packet("jpeg", 1.0, 8, 8, payload=b"x" * 100, payload_bits=800)
     awgn = Uplink(ChannelConfig("awgn", 10.0), "capacity_bound").send(packet)
     assert awgn.payload == packet.payload and not awgn.erased
-    # Rate log2(1 + γ/2) (3 dB back-off) at 10 dB: 800 bits / log2(6) bits per use.
-    assert awgn.channel_uses == int(np.ceil(800 / np.log2(1 + 10 / 2)))
+    # AWGN capacity at 10 dB: 800 bits / log2(11) bits per use.
+    assert awgn.channel_uses == int(np.ceil(800 / np.log2(11)))
     fading = Uplink(ChannelConfig("rayleigh_block", 10.0), "capacity_bound")
-    outages = [fading.send(packet.with_channel(epoch=e)).erased for e in range(20000)]
-    # Outage when log2(1 + |h|²γ) < log2(1 + γ/2), i.e. |h|² < 1/2: P = 1 − e^(−1/2).
-    assert np.mean(outages) == pytest.approx(1 - np.exp(-0.5), abs=0.015)
+    sent = [fading.send(packet.with_channel(epoch=e)) for e in range(20000)]
+    # The outage capacity at a 10 % loss target: rate log2(1 + γ·(−ln 0.9)), and a packet is
+    # lost exactly when |h|² < −ln 0.9, i.e. 10 % of the time.
+    assert sent[0].channel_uses == int(np.ceil(800 / np.log2(1 + 10 * -np.log(0.9))))
+    assert np.mean([s.erased for s in sent]) == pytest.approx(0.1, abs=0.007)
+    # Fast fading: the ergodic capacity, e^(1/γ)·E1(1/γ)/ln 2, against a Monte Carlo mean.
+    from pathsc.link import capacity_rate
+
+    draws = RNG(3).exponential(size=400_000)
+    ergodic = float(np.mean(np.log2(1 + 10 * draws)))
+    assert capacity_rate(ChannelConfig("rayleigh_fast", 10.0), 0.1) == pytest.approx(
+        ergodic, rel=2e-3
+    )
 
 
 def test_channel_configurations_are_checked():

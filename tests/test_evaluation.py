@@ -156,9 +156,15 @@ def test_one_run_recomputed_directly():
     from pathsc.planning import CostModel, choose_endpoints, shortest_path
     from pathsc.tiling import TileGrid
     from pathsc.traversability import estimate_traversability
-    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig, evaluate_map
+    from pathsc_apps.experiments.evaluation import (
+        MapSpec,
+        SweepConfig,
+        channel_seed,
+        evaluate_map,
+    )
 
     spec = MapSpec("urban", 201)
+    link = ChannelConfig("awgn", 6.0)
     config = SweepConfig(
         maps=(spec,),
         snrs=(6.0,),
@@ -180,7 +186,7 @@ def test_one_run_recomputed_directly():
         TileGrid(1500, 1500),
         image,
         np.ones(16),
-        Uplink(ChannelConfig("awgn", 6.0), "ldpc", 0),
+        Uplink(ChannelConfig("awgn", 6.0), "ldpc", channel_seed(0, spec.label, link)),
     )
     received_costs = model.vertex_costs(estimate_traversability(sent.assembled.image))
     planned = shortest_path(received_costs, start, goal).vertices
@@ -188,3 +194,24 @@ def test_one_run_recomputed_directly():
     assert row["weight_error"] == pytest.approx(expected.weight_error)
     assert row["non_traversable_traversals"] == expected.non_traversable_traversals
     assert row["data_kb"] == pytest.approx(sent.assembled.data_bits / 1e3)
+
+
+def test_each_map_meets_its_own_channel_and_every_codec_on_it_the_same():
+    from pathsc.channels import ChannelConfig
+    from pathsc.codecs.base import Packet
+    from pathsc.link import Uplink
+    from pathsc_apps.experiments.evaluation import channel_seed, default_maps
+
+    link = ChannelConfig("rayleigh_block", 6.0)
+    packet = Packet("jpeg", 1.0, 8, 8, payload=b"x" * 10, payload_bits=80)
+
+    def fades(label: str, snr: float = 6.0) -> list[float]:
+        config = ChannelConfig("rayleigh_block", snr)
+        uplink = Uplink(config, "capacity_bound", channel_seed(0, label, config))
+        return [uplink.send(packet.with_channel(uav_id=k)).fading_gain for k in range(16)]
+
+    labels = [spec.label for spec in default_maps()]
+    assert len({channel_seed(0, label, link) for label in labels}) == len(labels)
+    assert fades(labels[0]) != fades(labels[1])  # maps do not share their 16 fades
+    assert fades(labels[0], 6.0) != fades(labels[0], 12.0)  # nor SNRs
+    assert fades(labels[0]) == fades(labels[0])  # the same map and condition: the same draws

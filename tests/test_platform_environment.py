@@ -56,14 +56,21 @@ def test_profile_sets_a_32_mb_shared_memory_segment():
 
 def test_domain_claims_are_exclusive_across_processes():
     mine = claim_domain_id()
+    # Other test workers and launchers hold domains too: the child scans a range that starts
+    # at ours and must skip it, whatever else is taken.
     code = (
         "from pathsc_ros.environment import claim_domain_id; "
-        f"print(claim_domain_id(first={mine}, last={mine} + 1))"
+        f"print(claim_domain_id(first={mine}, last={mine} + 50))"
     )
     other = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=30, check=True
     )
-    assert int(other.stdout) == mine + 1
+    assert mine < int(other.stdout) <= mine + 50
+    # And a range holding only ours is refused, with the range in the message.
+    only_mine = code.replace(f"last={mine} + 50", f"last={mine}")
+    refused = subprocess.run([sys.executable, "-c", only_mine], capture_output=True, text=True)
+    assert refused.returncode != 0
+    assert f"every ROS domain id in [{mine}, {mine}] is held by another process" in refused.stderr
 
 
 def test_localhost_discovery_and_profile_are_in_force_in_a_ros_process():

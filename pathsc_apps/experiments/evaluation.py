@@ -258,7 +258,8 @@ class MapEvaluation:
     ) -> SentMap:
         codec = codec or self.codecs.get(variant)
         digital = "capacity_bound" if variant == "jpeg_capacity_bound" else "ldpc"
-        uplink = Uplink(link, digital, self.config.seed, self.adaptation)
+        seed = channel_seed(self.config.seed, self.spec.label, link)
+        uplink = Uplink(link, digital, seed, self.adaptation)
         return send_map(codec, self.grid, self.image, delta, uplink, epoch)
 
     def plan(
@@ -376,6 +377,15 @@ class MapEvaluation:
                 for pair in range(self.config.pairs):
                     rows += self.path_sc_rows(context, pair, link, min(ratio, 1.0))
         return rows
+
+
+def channel_seed(base: int, map_label: str, link: ChannelConfig) -> int:
+    """The uplink seed of one map under one channel and SNR: every map draws its own noise and
+    fades (with one seed for all, the 16 UAVs' fades would repeat on every map), while every
+    codec and budget on that map and condition meets the same channel (a paired comparison).
+    """
+    identity = f"{base}/{map_label}/{link.model}/{link.snr_db:g}".encode()
+    return int.from_bytes(hashlib.sha256(identity).digest()[:4], "big")
 
 
 def evaluate_map(spec: MapSpec, config: SweepConfig) -> list[dict]:
