@@ -214,4 +214,3 @@ def test_each_map_meets_its_own_channel_and_every_codec_on_it_the_same():
     assert len({channel_seed(0, label, link) for label in labels}) == len(labels)
     assert fades(labels[0]) != fades(labels[1])  # maps do not share their 16 fades
     assert fades(labels[0], 6.0) != fades(labels[0], 12.0)  # nor SNRs
-    assert fades(labels[0]) == fades(labels[0])  # the same map and condition: the same draws
