@@ -16,6 +16,7 @@ from pathsc.assembly import AssembledMap, EpochAssembler
 from pathsc.codecs import Packet, Transceiver, load_transceiver
 from pathsc.config import SystemConfig
 from pathsc.link import Uplink
+from pathsc.seeds import Identity
 from pathsc.tiling import TileGrid
 from pathsc.ugv import PlanResult, UgvPlanner
 
@@ -104,13 +105,16 @@ def send_map(
     delta: np.ndarray,
     uplink: Uplink,
     epoch: int = 0,
+    key: tuple[Identity, ...] = (),
 ) -> SentMap:
     """Every UAV encodes its tile at its δ, the uplink carries it, the UGV decodes the
-    epoch's tiles as one batch and stitches them: one epoch of the transmission, timed."""
+    epoch's tiles as one batch and stitches them: one epoch of the transmission, timed.
+    ``key`` names the scene (a sweep's map); each capture's random draws are keyed by it,
+    the epoch and the UAV, as the UAV nodes key theirs by epoch and UAV."""
     packets, encode = [], []
     for uav_id, tile in enumerate(grid.split(image)):
         t0 = time.perf_counter()
-        packet = codec.encode(tile, float(delta[uav_id]))
+        packet = codec.encode(tile, float(delta[uav_id]), (*key, epoch, uav_id))
         encode.append((time.perf_counter() - t0) * 1e3)
         row, col = grid.position(uav_id)
         packets.append(

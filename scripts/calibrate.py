@@ -30,7 +30,12 @@ CHANNELS = ("awgn", "rayleigh_block")
 def main() -> int:
     parser = make_parser("scripts/calibrate.py", __doc__)
     parser.add_argument(
-        "--maps", type=int, default=2, help="held-out synthetic maps to measure on (seeds 300+)"
+        "--maps",
+        type=int,
+        choices=range(1, 101),
+        metavar="N",
+        default=2,
+        help="calibration maps to measure on (seeds 300-399, reserved: never evaluated on)",
     )
     parser.add_argument("--table", type=Path, default=SHIPPED_TABLE, help="σ² table to write")
     parser.add_argument(

@@ -2,9 +2,12 @@
 """Reproduce the paper's Figs. 4-6 and Table I, and compare every codec at equal channel-use
 budgets.
 
-Writes runs.csv, summary.json, the figures and table_i.md to --out (default out/eval);
---results-page also writes docs/results.md from this run. An interrupted sweep resumes from
-its cache. --ros also checks that the ROS system gives the direct pipeline's metrics.
+The default sweep: 104 held-out maps (100 synthetic, every real image training did not use)
+x 4 start/goal pairs, every run seeded by its own identity. Writes runs.csv, summary.json
+(per-cell means, medians, 90th percentiles and map-bootstrap CIs; a paired test for every
+claim), the figures and tables to --out (default out/eval); --results-page also writes
+docs/results.md, wholly from summary.json. An interrupted sweep resumes from its cache.
+--ros also checks that the ROS system gives the direct pipeline's metrics.
 """
 
 from __future__ import annotations
@@ -23,7 +26,19 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> int:
     parser = make_parser("scripts/evaluate.py", __doc__)
     parser.add_argument(
-        "--quick", action="store_true", help="2 maps, SNR {0, 12}, one budget: minutes"
+        "--quick",
+        action="store_true",
+        help="2 maps, 2 pairs, 2 epochs, no coded JPEG q30: about 2 minutes (the tests' run)",
+    )
+    parser.add_argument(
+        "--map-folder",
+        type=Path,
+        help="also evaluate on every image file in this folder (evaluation-only maps)",
+    )
+    parser.add_argument(
+        "--landcover-ai",
+        type=Path,
+        help="also evaluate on every 1500 px window of this LandCover.ai checkout",
     )
     parser.add_argument("--out", type=Path, default=Path("out/eval"), help="output folder")
     parser.add_argument(
@@ -45,46 +60,70 @@ def main() -> int:
         default_maps,
         quick_maps,
         run_sweep,
+        user_maps,
     )
-    from pathsc_apps.experiments.evaluation_report import check_goals, results_page, write_outputs
+    from pathsc_apps.experiments.evaluation_report import (
+        claim_sentences,
+        results_page,
+        write_figures,
+        write_outputs,
+    )
 
+    try:
+        extra = user_maps(args.map_folder, args.landcover_ai)
+    except (OSError, ValueError) as error:
+        parser.error(str(error))
     if args.quick:
         config = SweepConfig(
-            maps=quick_maps(),
-            snrs=(0.0, 12.0),
-            pairs=1,
+            maps=quick_maps() + extra,
+            conditions=(("awgn", 0.0), ("awgn", 12.0), ("rayleigh_block", 12.0)),
+            pairs=2,
             epochs=2,
             # JPEG at quality 30 is 1.2 Mbit of LDPC decoding per map: the full run has it.
             codecs=("path_sc", "deit_sc", "mae_sc", "jpeg_capacity_bound"),
-            budgets=(30_000,),
+            jpeg_conditions=(),
+            ablation_conditions=(("awgn", 12.0),),
+            budget_conditions=(("awgn", 0.0), ("awgn", 12.0)),
             workers=args.workers,
             ablations=not args.no_ablations,
         )
     else:
         config = SweepConfig(
-            maps=default_maps(), workers=args.workers, ablations=not args.no_ablations
+            maps=default_maps() + extra, workers=args.workers, ablations=not args.no_ablations
         )
     rows = run_sweep(config, args.out)
-    summary = write_outputs(rows, args.out, "Path-SC evaluation")
+    if not rows:
+        print("no runs: every map was skipped (see skipped.json)", file=sys.stderr)
+        return 1
+    summary = write_outputs(rows, args.out, config.describe())
+    summary["timing"] = json.loads((args.out / "timing.json").read_text())
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
     ros = None
     if args.ros:
         from pathsc_apps.system.ros_check import compare
 
         ros = compare()
         (args.out / "ros_check.json").write_text(json.dumps(ros, indent=1))
+        summary["ros_check"] = ros
+        (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
         print(f"ROS check: {'equal' if ros['equal'] else 'DIFFERENT'}")
-    for line in check_goals(summary):
+    print(
+        f"{summary['claims_supported']} of {summary['claims_tested']} claims supported "
+        f"({summary['maps']} maps, {summary['runs']} runs):"
+    )
+    for line in claim_sentences(summary):
         print(line)
     if args.results_page:
         import shutil
 
         figures = ROOT / "docs" / "results"
         figures.mkdir(parents=True, exist_ok=True)
-        for png in args.out.glob("*.png"):
-            shutil.copy(png, figures / png.name)
+        for stale in figures.glob("*.png"):
+            stale.unlink()
+        write_figures(summary, figures)
         shutil.copy(args.out / "summary.json", figures / "summary.json")
-        page = results_page(summary, args.out, config, ros, ROOT / "docs" / "results_discussion.md")
-        (ROOT / "docs" / "results.md").write_text(page)
+        discussion = ROOT / "docs" / "results_discussion.md"
+        (ROOT / "docs" / "results.md").write_text(results_page(summary, discussion))
     print(f"outputs in {args.out}")
     return 0 if (ros is None or ros["equal"]) else 1
 

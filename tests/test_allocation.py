@@ -242,5 +242,19 @@ def test_comparison_allocators(scene):
     only = path_only_delta(TILES, path, tau.shape, 0.1, 1.0)
     assert set(np.flatnonzero(only == 1.0)) == set(crossed)
     assert np.all(only[np.setdiff1d(np.arange(16), crossed)] == 0.1)
-    np.testing.assert_array_equal(oracle_delta(TILES, path, tau.shape), only)
     assert np.all(uniform_delta(16, 0.37) == 0.37)
+    # At a given mean (the ablations spend what MC-LBC spent): the crossed tiles first.
+    off = np.setdiff1d(np.arange(16), crossed)
+    for mean in (0.2, 0.45, 0.9):
+        spent = path_only_delta(TILES, path, tau.shape, 0.1, 1.0, mean=mean)
+        assert spent.mean() == pytest.approx(mean)
+        assert spent.min() >= 0.1 - 1e-12 and spent.max() <= 1.0 + 1e-12
+        assert spent[crossed].min() >= spent[off].max()
+    # Below the all-on-path spend the off-path tiles stay at δ_min; above it the path is full.
+    small = path_only_delta(TILES, path, tau.shape, 0.1, 1.0, mean=0.2)
+    assert np.all(small[off] == 0.1)
+    large = path_only_delta(TILES, path, tau.shape, 0.1, 1.0, mean=0.9)
+    assert np.all(large[crossed] == 1.0)
+    assert oracle_delta(TILES, path, tau.shape, mean=0.45).mean() == pytest.approx(0.45)
+    with pytest.raises(ValueError, match=r"mean δ 0\.05 outside"):
+        path_only_delta(TILES, path, tau.shape, 0.1, 1.0, mean=0.05)

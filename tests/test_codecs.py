@@ -281,3 +281,16 @@ def test_a_jpeg_larger_than_its_raw_tile_is_malformed(tile):
     packet.validate()
     with pytest.raises(ValueError, match=r"jpeg payload of 430000 bytes for a 421875-byte tile"):
         packet.with_channel(payload=bytes(430_000)).validate()
+
+
+def test_mae_masks_are_keyed_by_the_capture_not_by_what_ran_before(tile):
+    codec = _untrained("mae_sc")
+    first = codec.encode(tile, 1.0, ("map-a", 2, 5)).kept_indices
+    others = [codec.encode(tile, 1.0, ("map-a", 2, uav)).kept_indices for uav in range(4)]
+    again = codec.encode(tile, 1.0, ("map-a", 2, 5)).kept_indices
+    np.testing.assert_array_equal(first, again)  # the same capture after four others
+    assert len({tuple(k) for k in others}) == 4  # each UAV its own mask
+    assert not np.array_equal(first, codec.encode(tile, 1.0, ("map-b", 2, 5)).kept_indices)
+    # Another keep ratio is another draw, not a prefix of this one.
+    narrower = codec.with_mae_keep(0.2).encode(tile, 1.0, ("map-a", 2, 5)).kept_indices
+    assert not set(narrower) <= set(first)

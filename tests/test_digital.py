@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 import math
 
+import cv2
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -231,3 +232,33 @@ def test_the_ldpc_link_matches_sionnas_own_chain_at_two_points():
         assert _binomial_z(ours[snr], theirs[snr], blocks) < 3.0, (snr, ours, theirs)
     # The control: 1 dB apart, the two chains' counts are told apart.
     assert _binomial_z(ours[2.0], theirs[1.0], blocks) > 3.0
+
+
+def test_rate_control_finds_what_an_exhaustive_search_finds(tile):
+    # The oracle: every (scale, quality) point encoded, decoded and scored.
+    from pathsc.codecs.image import QUALITIES, SCALES, decode_image, encode_image, psnr_db
+
+    def exhaustive(payload_bytes: int):
+        best = None
+        for scale in SCALES:
+            size = (max(1, round(tile.shape[0] * scale)), max(1, round(tile.shape[1] * scale)))
+            small = cv2.resize(tile, size[::-1], interpolation=cv2.INTER_AREA)
+            small = tile if scale == 1.0 else small
+            for quality in QUALITIES:
+                payload = encode_image("jpeg", small, quality)
+                decoded = decode_image("jpeg", payload, tile.shape[:2])
+                if len(payload) > payload_bytes or decoded is None:
+                    continue
+                if decoded.shape != tile.shape:
+                    decoded = cv2.resize(decoded, tile.shape[1::-1], interpolation=cv2.INTER_CUBIC)
+                score = (psnr_db(decoded, tile), scale, quality)
+                best = max(best, score) if best else score
+        return best
+
+    for payload_bytes in (1500, 4000, 12000):
+        point = best_fit("jpeg", tile, payload_bytes)
+        expected = exhaustive(payload_bytes)
+        assert point is not None and expected is not None
+        assert (point.scale, point.quality) == expected[1:]
+        assert point.psnr_db == pytest.approx(expected[0])
+    assert best_fit("jpeg", tile, 10) is None  # nothing that small decodes

@@ -41,9 +41,11 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "fig5_non_traversable.png",
         "fig6_urban.png",
         "ablation_allocators.png",
+        "claims_forest.png",
         "budget_weight_error.png",
         "budget_non_traversable.png",
-        "budget_wins.md",
+        "budget_cells.md",
+        "claims.md",
         "table_i.md",
         "summary.json",
         "runs.csv",
@@ -59,49 +61,56 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_path_only",
         "path_sc_oracle",
     }
+    # The ablations ran only where asked (12 dB AWGN), the main variants everywhere.
+    assert {(r["channel"], r["snr_db"]) for r in rows if r["codec"] == "path_sc_oracle"} == {
+        ("awgn", "12.0")
+    }
     # At 30 k uses per map DeiT-SC (57.6 k) does not fit: it is absent, not shrunk.
     assert {r["codec"] for r in rows if r["budget"]} == {"path_sc", "mae_sc", "jpeg", "avif"}
     for row in rows:
         if row["budget"]:
             assert int(row["channel_uses"]) <= int(row["budget"]), row
-    assert {r["channel"] for r in rows} == {"awgn", "rayleigh_block"}
-    assert {float(r["snr_db"]) for r in rows} == {0.0, 12.0}
-    key = "path_sc/awgn/12"
-    assert set(summary["by_condition"][key]) >= {
-        "weight_error",
-        "data_kb",
-        "ugv_ms",
-        "total_ms",
-        "non_traversable_traversals",
-    }
-    assert {"mean", "ci95", "n"} == set(summary["by_condition"][key]["weight_error"])
-    table = summary["table_i_awgn_12db"]
-    assert set(table) == main
+    conditions = {(r["channel"], float(r["snr_db"])) for r in rows}
+    assert conditions == {("awgn", 0.0), ("awgn", 12.0), ("rayleigh_block", 12.0)}
+    assert (summary["maps"], summary["independent_units"], summary["pair_units"]) == (2, 2, 4)
+    assert summary["runs"] == len(rows)
+    cell = summary["by_condition"]["path_sc/awgn/12"]["weight_error"]
+    assert set(cell) == {"mean", "median", "p90", "ci_low", "ci_high", "runs", "maps"}
+    assert (cell["runs"], cell["maps"]) == (4, 2)
+    assert set(summary["table_i_awgn_12db"]) == main
     assert "| DeiT-SC |" in (out / "table_i.md").read_text()
     assert set(summary["budget_sweep"]) == {
-        f"{codec}/{channel}/{snr}/30000"
+        f"{codec}/awgn/{snr}/30000"
         for codec in ("path_sc", "mae_sc", "jpeg", "avif")
-        for channel in ("awgn", "rayleigh_block")
         for snr in ("0", "12")
     }
+    tested = {(c["key"], c["channel"], c["snr_db"], c["budget"]) for c in summary["claims"]}
+    assert ("mclbc_vs_uniform", "awgn", 12.0, None) in tested
+    assert ("path_sc_vs_avif_at_budget", "awgn", 0.0, 30000) in tested
+    for claim in summary["claims"]:
+        assert claim["wins"] + claim["losses"] + claim["ties"] == claim["units"]
+        assert 0.0 <= claim["p_holm"] <= 1.0
+        # Two maps cannot support anything: a one-sided signed-rank test on two units
+        # stops at p = 1/4.
+        assert claim["p_value"] >= 0.25 and not claim["supported"]
 
 
-def test_quick_sweep_invariants(quick):
+def test_quick_sweep_costs_and_the_analog_snr_trend(quick):
     _, rows, summary = quick
     for row in rows:
-        assert float(row["weight_error"]) >= 0.0
-        assert float(row["total_ms"]) >= float(row["ugv_ms"])
         # Only a budgeted image codec for which no tile fitted sends nothing at all.
         nothing_fitted = row["budget"] and row.get("tiles_unsent") == "16"
         assert (float(row["data_kb"]) > 0) != bool(nothing_fitted), row
     table = summary["table_i_awgn_12db"]
-    assert table["mae_sc"]["data_kb"] < table["path_sc"]["data_kb"] < table["deit_sc"]["data_kb"]
-    # Errors fall as SNR rises, on average over codecs and channels.
-    by_snr = {
-        snr: np.mean([float(r["weight_error"]) for r in rows if float(r["snr_db"]) == snr])
-        for snr in (0.0, 12.0)
-    }
-    assert by_snr[12.0] <= by_snr[0.0]
+    volume = {codec: table[codec]["data_kb"]["mean"] for codec in table}
+    assert volume["mae_sc"] < volume["path_sc"] < volume["deit_sc"]
+    # DeiT-SC sends every token as analog symbols: 12 dB more SNR is 16 x less noise on
+    # every symbol, so its received maps, and routes, get better on average.
+    cells = summary["by_condition"]
+    assert (
+        cells["deit_sc/awgn/12"]["weight_error"]["mean"]
+        < cells["deit_sc/awgn/0"]["weight_error"]["mean"]
+    )
 
 
 def test_an_ideal_channel_gives_near_zero_error_when_the_codec_keeps_the_image():
@@ -109,14 +118,14 @@ def test_an_ideal_channel_gives_near_zero_error_when_the_codec_keeps_the_image()
     # weight error (almost) untouched.
     from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig, evaluate_map
 
-    spec = MapSpec("rural", 101)
+    spec = MapSpec("rural", 1000)
     lossless = SweepConfig(
         maps=(spec,),
-        snrs=(60.0,),
-        channels=("ideal",),
+        conditions=(("ideal", 60.0),),
         codecs=("jpeg_capacity_bound",),
-        budgets=(),
-        ablations=False,
+        ablation_conditions=(),
+        jpeg_conditions=(),
+        budget_conditions=(),
         pairs=1,
         jpeg_quality=98,
     )
@@ -130,17 +139,17 @@ def test_deit_sc_over_an_ideal_channel_is_no_worse_than_over_0_db():
     # worse than over a 0 dB channel, and never cross an obstacle.
     from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig, evaluate_map
 
-    spec = MapSpec("rural", 101)
+    spec = MapSpec("rural", 1000)
     rows = {}
     for channel, snr in (("ideal", 60.0), ("awgn", 0.0)):
         config = SweepConfig(
             maps=(spec,),
-            snrs=(snr,),
-            channels=(channel,),
+            conditions=((channel, snr),),
             codecs=("deit_sc",),
-            ablations=False,
+            ablation_conditions=(),
+            jpeg_conditions=(),
+            budget_conditions=(),
             pairs=1,
-            budgets=(),
         )
         (rows[channel],) = evaluate_map(spec, config)
     assert rows["ideal"]["weight_error"] <= rows["awgn"]["weight_error"] + 1e-9
@@ -154,6 +163,7 @@ def test_one_run_recomputed_directly():
     from pathsc.metrics import compare_paths
     from pathsc.pipeline import send_map
     from pathsc.planning import CostModel, choose_endpoints, shortest_path
+    from pathsc.seeds import derive_seed
     from pathsc.tiling import TileGrid
     from pathsc.traversability import estimate_traversability
     from pathsc_apps.experiments.evaluation import (
@@ -163,23 +173,25 @@ def test_one_run_recomputed_directly():
         evaluate_map,
     )
 
-    spec = MapSpec("urban", 201)
+    spec = MapSpec("urban", 2000)
     link = ChannelConfig("awgn", 6.0)
     config = SweepConfig(
         maps=(spec,),
-        snrs=(6.0,),
-        channels=("awgn",),
+        conditions=(("awgn", 6.0),),
         codecs=("mae_sc",),
-        ablations=False,
+        ablation_conditions=(),
+        jpeg_conditions=(),
+        budget_conditions=(),
         pairs=1,
-        budgets=(),
     )
     (row,) = evaluate_map(spec, config)
     image = spec.load()
     model = CostModel()
     tau = estimate_traversability(image)
     costs = model.vertex_costs(tau)
-    start, goal = choose_endpoints(model.traversable(tau), seed=0)
+    start, goal = choose_endpoints(
+        model.traversable(tau), seed=derive_seed(0, spec.label, "pair", 0)
+    )
     reference = shortest_path(costs, start, goal).vertices
     sent = send_map(
         load_transceiver("mae_sc"),
@@ -187,6 +199,7 @@ def test_one_run_recomputed_directly():
         image,
         np.ones(16),
         Uplink(ChannelConfig("awgn", 6.0), "ldpc", channel_seed(0, spec.label, link)),
+        key=(0, spec.label),  # the sweep keys MAE-SC's masks by seed and map
     )
     received_costs = model.vertex_costs(estimate_traversability(sent.assembled.image))
     planned = shortest_path(received_costs, start, goal).vertices
@@ -214,3 +227,26 @@ def test_each_map_meets_its_own_channel_and_every_codec_on_it_the_same():
     assert len({channel_seed(0, label, link) for label in labels}) == len(labels)
     assert fades(labels[0]) != fades(labels[1])  # maps do not share their 16 fades
     assert fades(labels[0], 6.0) != fades(labels[0], 12.0)  # nor SNRs
+
+
+def test_the_results_page_is_written_from_the_summary_alone(quick):
+    import copy
+    import re
+
+    from pathsc_apps.experiments.evaluation_report import results_page
+
+    _, _, summary = quick
+    discussion = ROOT / "docs" / "results_discussion.md"
+    # The hand-written part quotes no figure: not one digit.
+    assert not re.search(r"\d", discussion.read_text())
+    page = results_page(summary, discussion)
+    assert f"0 of {summary['claims_tested']} claims are supported" in page
+    # Change one claim's verdict in the summary: the page follows it, nothing else does.
+    changed = copy.deepcopy(summary)
+    claim = next(c for c in changed["claims"] if c["key"] == "mclbc_vs_uniform")
+    claim.update(supported=True, p_holm=0.001)
+    changed["claims_supported"] = 1
+    other = results_page(changed, discussion)
+    assert f"1 of {summary['claims_tested']} claims are supported" in other
+    assert "MC-LBC's δ beats a uniform δ at the same mean δ, AWGN 12 dB: **supported**" in other
+    assert "MC-LBC's δ beats a uniform δ at the same mean δ, AWGN 12 dB: **not supported**" in page

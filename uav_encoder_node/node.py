@@ -55,7 +55,7 @@ class UavEncoderNode(PathScNode):
         self.grid_n = config.grid_n
         self.delta = config.delta
         self.codec = load_transceiver(
-            config.codec, jpeg_quality=config.jpeg_quality, seed=config.seed * 1000 + self.uav_id
+            config.codec, jpeg_quality=config.jpeg_quality, seed=config.seed
         )
         grid = TileGrid(config.map_size, config.map_size, self.grid_n)
         self.tile: np.ndarray | None = None
@@ -152,7 +152,7 @@ class UavEncoderNode(PathScNode):
             raise RuntimeError("capture() without a tile on a topic-fed UAV")
         if self.pending_delta is not None:
             self.delta, self.pending_delta = self.pending_delta, None
-        packet = self.codec.encode(tile, self.delta)
+        packet = self.codec.encode(tile, self.delta, (epoch, self.uav_id))
         row, col = divmod(self.uav_id, self.grid_n)
         packet = packet.with_channel(uav_id=self.uav_id, epoch=epoch, tile_row=row, tile_col=col)
         self.publisher.publish(packet_to_msg(packet, self.get_clock().now().to_msg()))

@@ -18,12 +18,26 @@ def path_only_delta(
     grid_shape: tuple[int, int],
     delta_min: float = 0.1,
     delta_max: float = 1.0,
+    mean: float | None = None,
 ) -> np.ndarray:
-    """δ_max on the tiles the path crosses, δ_min elsewhere."""
+    """δ_max on the tiles the path crosses, δ_min elsewhere; with ``mean``, the same
+    priority at that mean δ (the comparison with MC-LBC is at equal spend): the crossed tiles
+    get what the mean allows up to δ_max, and only then do the other tiles rise above δ_min.
+    """
     owners = tiles.cell_owners(*grid_shape)
-    crossed = np.unique(owners[path[:, 0], path[:, 1]])
-    delta = np.full(tiles.count, float(delta_min))
-    delta[crossed] = delta_max
+    crossed = np.zeros(tiles.count, bool)
+    crossed[np.unique(owners[path[:, 0], path[:, 1]])] = True
+    delta = np.where(crossed, float(delta_max), float(delta_min))
+    if mean is None:
+        return delta
+    if not delta_min <= mean <= delta_max:
+        raise ValueError(f"mean δ {mean} outside [{delta_min}, {delta_max}]")
+    total, on_path = mean * tiles.count, int(crossed.sum())
+    off_path = tiles.count - on_path
+    if total <= on_path * delta_max + off_path * delta_min:
+        delta[crossed] = (total - off_path * delta_min) / on_path
+    else:
+        delta[~crossed] = (total - on_path * delta_max) / off_path
     return delta
 
 
@@ -33,6 +47,7 @@ def oracle_delta(
     grid_shape: tuple[int, int],
     delta_min: float = 0.1,
     delta_max: float = 1.0,
+    mean: float | None = None,
 ) -> np.ndarray:
     """Path-only with the reference path p* of the ORIGINAL map, which no UGV can know."""
-    return path_only_delta(tiles, true_path, grid_shape, delta_min, delta_max)
+    return path_only_delta(tiles, true_path, grid_shape, delta_min, delta_max, mean)

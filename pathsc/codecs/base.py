@@ -12,6 +12,7 @@ import numpy as np
 
 from pathsc.channels import MODELS
 from pathsc.digital.mcs import MCS_TABLE
+from pathsc.seeds import Identity
 
 MCS_COUNT = len(MCS_TABLE)
 
@@ -111,7 +112,10 @@ class DecodedTile:
 class Transceiver(Protocol):
     name: str
 
-    def encode(self, tile: np.ndarray, delta: float) -> Packet: ...
+    def encode(self, tile: np.ndarray, delta: float, key: tuple[Identity, ...] = ()) -> Packet:
+        """``key`` names the capture (at least epoch and UAV); any random draw of the
+        encoding is seeded by it (:mod:`pathsc.seeds`)."""
+        ...
 
     def check(self, packet: Packet) -> None:
         """Raise ``ValueError`` for a packet this transceiver cannot decode."""

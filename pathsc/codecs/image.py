@@ -119,35 +119,62 @@ def psnr_db(a: np.ndarray, b: np.ndarray) -> float:
     return float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
 
 
-@functools.lru_cache(maxsize=128)
-def _operating_points(codec: str, digest: str, tile_bytes: bytes, shape: tuple) -> tuple:
-    """Every (scale, quality) point of a tile, smallest payload first; cached per tile, since
-    a budget sweep fits the same tile to many budgets."""
-    tile = np.frombuffer(tile_bytes, np.uint8).reshape(shape)
-    height, width = shape[:2]
-    points = []
-    for scale in SCALES:
+@functools.lru_cache(maxsize=64)
+def _encodings_of(digest: str) -> dict[tuple[str, float, int], bytes]:
+    """The payloads of one tile (by content digest) encoded so far: a sweep fits the same tile
+    to several budgets and channels. Keyed by digest, so the cache holds payloads of a few
+    KB each and never the tiles themselves."""
+    return {}
+
+
+def _encoded(codec: str, tile: np.ndarray, digest: str, scale: float, quality: int) -> bytes:
+    """The tile's payload at one operating point."""
+    table = _encodings_of(digest)
+    key = (codec, scale, quality)
+    if key not in table:
+        height, width = tile.shape[:2]
         small = _resized(tile, max(1, round(height * scale)), max(1, round(width * scale)))
-        for quality in QUALITIES:
-            payload = encode_image(codec, small, quality)
-            decoded = decode_image(codec, payload, (height, width))
-            if decoded is None:
-                continue
-            quality_db = psnr_db(_resized(decoded, height, width), tile)
-            points.append(OperatingPoint(scale, quality, payload, quality_db))
-    return tuple(sorted(points, key=lambda p: len(p.payload)))
+        table[key] = encode_image(codec, small, quality)
+    return table[key]
 
 
-def operating_points(codec: str, tile: np.ndarray) -> tuple[OperatingPoint, ...]:
-    tile = np.ascontiguousarray(tile, dtype=np.uint8)
-    data = tile.tobytes()
-    return _operating_points(codec, hashlib.sha1(data).hexdigest(), data, tile.shape)
+def _point(
+    codec: str, tile: np.ndarray, digest: str, scale: float, quality: int
+) -> OperatingPoint | None:
+    """One operating point with the PSNR of its reconstruction (None: undecodable)."""
+    payload = _encoded(codec, tile, digest, scale, quality)
+    decoded = decode_image(codec, payload, tile.shape[:2])
+    if decoded is None:
+        return None
+    reconstruction = _resized(decoded, tile.shape[0], tile.shape[1])
+    return OperatingPoint(scale, quality, payload, psnr_db(reconstruction, tile))
 
 
 def best_fit(codec: str, tile: np.ndarray, payload_bytes: int) -> OperatingPoint | None:
-    """The highest-PSNR operating point whose payload fits ``payload_bytes``."""
-    fitting = [p for p in operating_points(codec, tile) if len(p.payload) <= payload_bytes]
-    return max(fitting, key=lambda p: (p.psnr_db, p.scale, p.quality)) if fitting else None
+    """Rate control: the highest-PSNR operating point whose payload fits ``payload_bytes``.
+
+    At each resolution scale the payload grows with the quality setting, and so does the
+    PSNR, so the best fit at a scale is the highest quality that fits: found by bisection
+    over :data:`QUALITIES` (5 encodes instead of 19), as an encoder's rate control searches
+    its quantiser. The scales' fits are then decoded and the highest PSNR wins.
+    """
+    tile = np.ascontiguousarray(tile, dtype=np.uint8)
+    digest = hashlib.sha256(tile.tobytes() + repr(tile.shape).encode()).hexdigest()
+    fits = []
+    for scale in SCALES:
+        low, high, found = 0, len(QUALITIES) - 1, None
+        while low <= high:
+            middle = (low + high) // 2
+            size = len(_encoded(codec, tile, digest, scale, QUALITIES[middle]))
+            if size <= payload_bytes:
+                found, low = middle, middle + 1
+            else:
+                high = middle - 1
+        if found is not None:
+            point = _point(codec, tile, digest, scale, QUALITIES[found])
+            if point is not None:
+                fits.append(point)
+    return max(fits, key=lambda p: (p.psnr_db, p.scale, p.quality)) if fits else None
 
 
 class ImageTransceiver:
@@ -170,7 +197,9 @@ class ImageTransceiver:
             return OperatingPoint(1.0, self.quality, payload, float("nan"))
         return best_fit(self.name, tile, self.budget.payload_bytes)
 
-    def encode(self, tile: np.ndarray, delta: float = 1.0) -> Packet:
+    def encode(self, tile: np.ndarray, delta: float = 1.0, key: tuple = ()) -> Packet:
+        """``delta`` and ``key`` are unused: an image codec sends the whole tile and draws
+        nothing at random."""
         point = self.choose(tile)
         payload = b"" if point is None else point.payload
         return Packet(

@@ -30,6 +30,7 @@ from pathsc.codecs.base import (
 from pathsc.codecs.checkpoints import load_modules
 from pathsc.codecs.symbols import DEFAULT_BITS, normalise_and_quantise
 from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder
+from pathsc.seeds import Identity, derive_seed
 
 DECODE_CHUNK = 4  # tiles per decoder forward (see SemanticTransceiver.decode_batch)
 MAE_KEEP = 0.3
@@ -58,7 +59,7 @@ class SemanticTransceiver:
         self.decoder = decoder.eval()
         self.config = encoder.config
         self.bits = bits
-        self._mask_seed = np.random.default_rng(seed)
+        self.seed = seed
         self.mae_keep = MAE_KEEP  # MAE-SC's keep ratio (a budget sweep sets others)
         self.metadata: dict = {}
 
@@ -95,12 +96,19 @@ class SemanticTransceiver:
             tile = cv2.resize(tile, (size, size), interpolation=cv2.INTER_AREA)
         return torch.from_numpy(np.ascontiguousarray(tile)).permute(2, 0, 1)[None].float() / 255
 
-    def encode(self, tile: np.ndarray, delta: float) -> Packet:
+    def mask_seed(self, key: tuple[Identity, ...]) -> int:
+        """MAE-SC's mask seed for the tile ``key`` names (e.g. map, epoch, UAV): keyed, not
+        drawn from a stream, so a run's masks do not depend on what ran before it."""
+        return derive_seed(self.seed, "mae-mask", float(self.mae_keep), *key)
+
+    def encode(self, tile: np.ndarray, delta: float, key: tuple[Identity, ...] = ()) -> Packet:
+        """``key``: the identity of this capture (at least epoch and UAV), which seeds
+        every random draw of the encoding."""
         delta = self.effective_delta(delta)
         images = self._to_model(tile)
         with torch.inference_mode():
             if self.name == "mae_sc":
-                seed = int(self._mask_seed.integers(2**31))
+                seed = self.mask_seed(key)
                 index, symbols = self.encoder.forward_infer(images, 1.0, seed, self.mae_keep)
             else:
                 index, symbols = self.encoder.forward_infer(images, delta)

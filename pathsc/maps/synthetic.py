@@ -99,6 +99,8 @@ PRESETS: dict[str, Preset] = {
         paved_share=0.45,
     ),
 }
+# Suburban: a village edge, half way between the two (the evaluation's "mixed" maps).
+PRESETS["mixed"] = PRESETS["rural"].mix(PRESETS["urban"], 0.5)
 
 
 def generate_map(size: int = 1500, seed: int = 0, preset: str | Preset = "rural") -> AerialMap:

@@ -5,8 +5,8 @@ for every channel, SNR and codec the received map, its graph Ĝ, p̂* and the me
 :mod:`pathsc.metrics`, all weights on G.
 
 Variants: ``path_sc`` runs the MC-LBC loop closed over ``epochs`` epochs (epoch 0 at a uniform
-δ) and reports the last epoch; the ablations re-send that epoch's map at ``uniform`` δ (the
-same mean), ``path_only`` (δ_max on the tiles the previous epoch's p̂* crosses) and
+δ) and reports the last epoch; the ablations re-send that epoch's map at the same mean δ:
+``uniform``, ``path_only`` (the tiles the previous epoch's p̂* crosses first) and
 ``oracle`` (the same with p* of the original map); ``deit_sc``, ``mae_sc`` and ``jpeg`` (the
 paper's JPEG at quality 30 over the coded LDPC link at link adaptation's MCS) are sent once
 per map and every pair is planned on that received map; ``jpeg_capacity_bound`` sends the
@@ -30,11 +30,10 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import math
 import os
-from collections.abc import Iterable
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -55,12 +54,29 @@ from pathsc.link import Uplink
 from pathsc.metrics import compare_paths
 from pathsc.pipeline import SentMap, send_map
 from pathsc.planning import CostModel, choose_endpoints, shortest_path
+from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
 from pathsc.ugv import PlannerConfig, PlanResult, UgvPlanner
+from pathsc_apps.experiments.map_sets import EVALUATION_SEEDS, evaluation_real_maps
 
-SNRS = (0, 6, 12, 18)
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
+
 CHANNELS = ("awgn", "rayleigh_block")
+# The default grid (channel, SNR dB), chosen so that 104 maps x 4 pairs fit 90 minutes on two
+# workers (README, "Evaluation"): the main variants on every condition; the ablations, the
+# coded JPEG q30 (1.2 Mbit of LDPC decoding per map) and the equal-budget sweep only where the
+# page's claims are tested.
+CONDITIONS = (
+    ("awgn", 0.0),
+    ("awgn", 6.0),
+    ("awgn", 12.0),
+    ("awgn", 18.0),
+    ("rayleigh_block", 12.0),
+)
+ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
+JPEG_CONDITIONS = (("awgn", 12.0),)
+BUDGET_CONDITIONS = (("awgn", 12.0),)
 VARIANTS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "jpeg_capacity_bound")  # codec and link
 ABLATIONS = ("path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
 VARIANT_CODEC = {
@@ -72,47 +88,49 @@ VARIANT_CODEC = {
     "avif": "avif",
     **{a: "path_sc" for a in ABLATIONS},
 }
-# Complex channel uses per map of the equal-budget sweep: from about MAE-SC's cost (≈ 21 k)
-# through DeiT-SC's (57.6 k) and beyond.
-BUDGETS = (20_000, 30_000, 45_000, 60_000, 90_000)
+# Complex channel uses per map of the equal-budget sweep: about Path-SC's own cost at δ 0.5
+# (≈ 27 k) and DeiT-SC's (57.6 k).
+BUDGETS = (30_000,)
 BUDGET_CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "avif")
-METRICS = (
-    "weight_error",
-    "relative_weight_error",
-    "non_traversable_traversals",
-    "non_traversable_vertices",
-    "exact_match",
-    "mean_deviation_cells",
-    "data_kb",
-    "channel_uses",
-    "ugv_ms",
-    "encode_ms",
-    "decode_ms",
-    "airtime_ms",
-    "end_to_end_ms",
-    "total_ms",
-    "mean_delta",
-    "window_share",
-)
 
 
 @dataclass(frozen=True)
 class MapSpec:
-    """A map of the sweep: synthetic (kind rural/urban, seed) or real (name)."""
+    """A map of the sweep: synthetic (kind rural/urban/mixed, seed), real (a NEON image's
+    name), file (an image file's path) or landcover (a window ``name`` of the LandCover.ai
+    checkout at ``path``)."""
 
     kind: str
     seed: int = 0
     name: str = ""
+    path: str = ""
 
     @property
     def label(self) -> str:
+        if self.kind == "file":
+            return f"file-{Path(self.path).stem}"
         return f"{self.kind}-{self.name or self.seed}"
+
+    @property
+    def synthetic(self) -> bool:
+        return self.kind not in ("real", "file", "landcover")
 
     def load(self) -> np.ndarray:
         if self.kind == "real":
             from pathsc.maps.real import real_map
 
             return real_map(self.name, size=1500).image
+        if self.kind == "file":
+            from pathsc.maps.files import load_image_map
+
+            return load_image_map(self.path, size=1500).image
+        if self.kind == "landcover":
+            from pathsc.maps.files import landcover_ai_maps
+
+            for aerial in landcover_ai_maps(self.path):
+                if aerial.name == self.name:
+                    return aerial.image
+            raise ValueError(f"no window {self.name!r} in the LandCover.ai checkout {self.path}")
         from pathsc.maps import generate_map
 
         return generate_map(1500, seed=self.seed, preset=self.kind).image
@@ -120,18 +138,60 @@ class MapSpec:
 
 @dataclass(frozen=True)
 class SweepConfig:
+    """What a sweep runs: the main variants at every (channel, SNR) of ``conditions``, the
+    ablations, the coded JPEG q30 and the budgets only at their own conditions (a subset)."""
+
     maps: tuple[MapSpec, ...]
-    snrs: tuple[float, ...] = SNRS
-    channels: tuple[str, ...] = CHANNELS
+    conditions: tuple[tuple[str, float], ...] = CONDITIONS
     codecs: tuple[str, ...] = VARIANTS
+    ablation_conditions: tuple[tuple[str, float], ...] = ABLATION_CONDITIONS
+    jpeg_conditions: tuple[tuple[str, float], ...] = JPEG_CONDITIONS
     ablations: bool = True
-    pairs: int = 2
+    pairs: int = 4
     epochs: int = 3
     budgets: tuple[int, ...] = BUDGETS
+    budget_conditions: tuple[tuple[str, float], ...] = BUDGET_CONDITIONS
     budget_codecs: tuple[str, ...] = BUDGET_CODECS
     jpeg_quality: int = JPEG_QUALITY
     seed: int = 0
     workers: int = 2
+
+    def runs_at(self, variant: str, link: ChannelConfig) -> bool:
+        """Whether a main variant or an ablation runs on ``link``."""
+        condition = (link.model, float(link.snr_db))
+        if variant == "jpeg":
+            return condition in self.jpeg_conditions
+        if variant in ABLATIONS:
+            return self.ablations and condition in self.ablation_conditions
+        return True
+
+    def __post_init__(self) -> None:
+        for name in ("ablation_conditions", "jpeg_conditions", "budget_conditions"):
+            extra = set(getattr(self, name)) - set(self.conditions)
+            if extra:
+                raise ValueError(f"{name} {sorted(extra)} are not among the conditions")
+
+    def describe(self) -> dict:
+        """The sweep's design, as the results page states it."""
+        kinds: dict[str, int] = {}
+        for spec in self.maps:
+            kinds[spec.kind] = kinds.get(spec.kind, 0) + 1
+        return {
+            "maps": len(self.maps),
+            "maps_by_kind": kinds,
+            "map_labels": [spec.label for spec in self.maps],
+            "pairs": self.pairs,
+            "epochs": self.epochs,
+            "conditions": [list(c) for c in self.conditions],
+            "ablation_conditions": [list(c) for c in self.ablation_conditions],
+            "jpeg_conditions": [list(c) for c in self.jpeg_conditions],
+            "budgets": list(self.budgets),
+            "budget_conditions": [list(c) for c in self.budget_conditions],
+            "codecs": list(self.codecs),
+            "budget_codecs": list(self.budget_codecs),
+            "ablations": self.ablations,
+            "jpeg_quality": self.jpeg_quality,
+        }
 
     def task_key(self, spec: MapSpec) -> str:
         """Names a map's cached runs: the sweep's settings and the models' files, so that a
@@ -167,16 +227,38 @@ def model_fingerprint() -> str:
 
 
 def default_maps() -> tuple[MapSpec, ...]:
-    """Held-out maps: synthetic seeds below the training base, and the held-out real map."""
+    """The held-out maps (:mod:`pathsc_apps.experiments.map_sets`): 100 synthetic ones,
+    48 rural, 32 urban and 20 mixed, and every real image training did not use."""
     return (
-        *(MapSpec("rural", s) for s in (101, 102, 103, 104)),
-        *(MapSpec("urban", s) for s in (201, 202)),
-        MapSpec("real", name="yell-forest-road"),
+        *(MapSpec(kind, seed) for kind, seeds in EVALUATION_SEEDS.items() for seed in seeds),
+        *(MapSpec("real", name=name) for name in evaluation_real_maps()),
     )
 
 
 def quick_maps() -> tuple[MapSpec, ...]:
-    return (MapSpec("rural", 101), MapSpec("urban", 201))
+    return (
+        MapSpec("rural", EVALUATION_SEEDS["rural"][0]),
+        MapSpec("urban", EVALUATION_SEEDS["urban"][0]),
+    )
+
+
+def user_maps(folder: Path | None = None, landcover: Path | None = None) -> tuple[MapSpec, ...]:
+    """Evaluation maps from the command line: every image file in ``folder`` and every
+    window of a LandCover.ai checkout."""
+    specs: list[MapSpec] = []
+    if folder is not None:
+        images = sorted(p for p in Path(folder).iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        if not images:
+            raise ValueError(f"no image files ({', '.join(IMAGE_SUFFIXES)}) in {folder}")
+        specs += [MapSpec("file", path=str(p)) for p in images]
+    if landcover is not None:
+        from pathsc.maps.files import landcover_ai_maps
+
+        specs += [
+            MapSpec("landcover", name=m.name, path=str(landcover))
+            for m in landcover_ai_maps(landcover)
+        ]
+    return tuple(specs)
 
 
 @dataclass
@@ -210,41 +292,63 @@ class MapEvaluation:
         self.tau = estimate_traversability(self.image, 10)
         traversable = model.traversable(self.tau)
         self.costs, self.blocked = model.vertex_costs(self.tau), ~traversable
+        label = spec.label
         self.pairs = [
-            choose_endpoints(traversable, seed=config.seed + i) for i in range(config.pairs)
+            choose_endpoints(traversable, seed=derive_seed(config.seed, label, "pair", i))
+            for i in range(config.pairs)
         ]
         self.references = [shortest_path(self.costs, s, g).vertices for s, g in self.pairs]
         self.codecs = _Codecs(config.jpeg_quality, config.seed)
         self.adaptation = LinkAdaptation()
+        # Path-SC's epoch 0 (a uniform δ, before any route is known) is the same
+        # transmission for every pair: sent once per link and δ, planned per pair.
+        self._first_epoch: dict[tuple, SentMap] = {}
 
     def rows(self) -> list[dict]:
-        """Every run of the map: all channels, SNRs, codecs, pairs, ablations and budgets."""
+        """Every run of the map: all conditions, codecs, pairs, ablations and budgets."""
         rows: list[dict] = []
-        for channel in self.config.channels:
-            for snr in self.config.snrs:
-                link = ChannelConfig(channel, float(snr))
-                context = dict(
-                    map=self.spec.label,
-                    kind=self.spec.kind,
-                    channel=channel,
-                    snr_db=float(snr),
-                    budget=None,
-                )
-                for variant in self.config.codecs:
-                    if variant != "path_sc":
-                        rows += self.fixed_ratio_rows(context, variant, link)
-                if "path_sc" in self.config.codecs:
-                    for pair in range(self.config.pairs):
-                        rows += self.path_sc_rows(context, pair, link)
+        for channel, snr in self.config.conditions:
+            link = ChannelConfig(channel, float(snr))
+            context = dict(
+                map=self.spec.label,
+                kind=self.spec.kind,
+                channel=channel,
+                snr_db=float(snr),
+                budget=None,
+            )
+            for variant in self.config.codecs:
+                if variant != "path_sc" and self.config.runs_at(variant, link):
+                    rows += self.fixed_ratio_rows(context, variant, link)
+            if "path_sc" in self.config.codecs:
+                for pair in range(self.config.pairs):
+                    rows += self.path_sc_rows(context, pair, link)
+            if (channel, float(snr)) in self.config.budget_conditions:
                 for budget in self.config.budgets:
                     rows += self.budget_rows({**context, "budget": budget}, link, budget)
         return rows
 
-    def planner(self, pair: int, adaptive: bool, mean_delta: float | None = None) -> UgvPlanner:
+    def planner(
+        self,
+        pair: int,
+        adaptive: bool,
+        mean_delta: float | None = None,
+        link: ChannelConfig | None = None,
+    ) -> UgvPlanner:
+        """The UGV of one pair; an adaptive one's MC-LBC sampler is seeded by the run
+        (map, pair, channel, SNR, mean δ), not by a stream shared with other runs."""
         start, goal = self.pairs[pair]
         allocation = AllocationParams(budget=mean_delta)
+        identity = (None, None) if link is None else (link.model, float(link.snr_db))
+        seed = derive_seed(
+            self.config.seed,
+            self.spec.label,
+            "sampler",
+            pair,
+            *identity,
+            "free" if mean_delta is None else float(mean_delta),
+        )
         config = PlannerConfig(
-            start=start, goal=goal, adaptive=adaptive, seed=self.config.seed, allocation=allocation
+            start=start, goal=goal, adaptive=adaptive, seed=seed, allocation=allocation
         )
         return UgvPlanner(self.grid, config)
 
@@ -260,7 +364,8 @@ class MapEvaluation:
         digital = "capacity_bound" if variant == "jpeg_capacity_bound" else "ldpc"
         seed = channel_seed(self.config.seed, self.spec.label, link)
         uplink = Uplink(link, digital, seed, self.adaptation)
-        return send_map(codec, self.grid, self.image, delta, uplink, epoch)
+        key = (self.config.seed, self.spec.label)  # MAE-SC's masks: map, epoch and UAV
+        return send_map(codec, self.grid, self.image, delta, uplink, epoch, key)
 
     def plan(
         self, sent: SentMap, codec: str, link: ChannelConfig, planner: UgvPlanner
@@ -330,22 +435,32 @@ class MapEvaluation:
         """The closed MC-LBC loop over ``epochs`` epochs, its last epoch, and (without a
         budget) the ablations re-sending that epoch's map at other δ of the same mean."""
         epochs = self.config.epochs
-        planner = self.planner(pair, adaptive=True, mean_delta=mean_delta)
-        delta = np.full(self.grid.count, 0.5 if mean_delta is None else mean_delta)
+        planner = self.planner(pair, adaptive=True, mean_delta=mean_delta, link=link)
+        first = 0.5 if mean_delta is None else mean_delta
+        delta = np.full(self.grid.count, first)
         known = None  # p̂* the UGV had when it chose the δ of the last epoch
         for epoch in range(epochs):
-            run = self.send_and_plan("path_sc", delta, epoch, link, planner)
+            if epoch == 0:
+                key = (link, first)
+                if key not in self._first_epoch:
+                    self._first_epoch[key] = self.send("path_sc", delta, 0, link)
+                sent = self._first_epoch[key]
+                run = (sent, self.plan(sent, "path_sc", link, planner))
+            else:
+                run = self.send_and_plan("path_sc", delta, epoch, link, planner)
             if epoch == epochs - 2:
                 known = run[1].path.vertices
             delta_used, delta = delta, run[1].delta_next
         rows = [self.row(context, "path_sc", pair, run, delta_used)]
-        if not self.config.ablations or mean_delta is not None:
+        if mean_delta is not None or not self.config.runs_at(ABLATIONS[0], link):
             return rows
         known = run[1].path.vertices if known is None else known
+        mean = float(np.mean(delta_used))  # every ablation spends what MC-LBC spent
+        shape = self.tau.shape
         ablations = {
-            "path_sc_uniform": uniform_delta(16, float(np.mean(delta_used))),
-            "path_sc_path_only": path_only_delta(self.grid, known, self.tau.shape),
-            "path_sc_oracle": oracle_delta(self.grid, self.references[pair], self.tau.shape),
+            "path_sc_uniform": uniform_delta(16, mean),
+            "path_sc_path_only": path_only_delta(self.grid, known, shape, mean=mean),
+            "path_sc_oracle": oracle_delta(self.grid, self.references[pair], shape, mean=mean),
         }
         for variant, ablation in ablations.items():
             replay = self.send_and_plan(
@@ -380,12 +495,12 @@ class MapEvaluation:
 
 
 def channel_seed(base: int, map_label: str, link: ChannelConfig) -> int:
-    """The uplink seed of one map under one channel and SNR: every map draws its own noise and
-    fades (with one seed for all, the 16 UAVs' fades would repeat on every map), while every
-    codec and budget on that map and condition meets the same channel (a paired comparison).
-    """
-    identity = f"{base}/{map_label}/{link.model}/{link.snr_db:g}".encode()
-    return int.from_bytes(hashlib.sha256(identity).digest()[:4], "big")
+    """The uplink seed of one map under one channel and SNR (the uplink keys each packet's
+    draws further by epoch and UAV): every map draws its own noise and fades (with one seed
+    for all, the 16 UAVs' fades would repeat on every map). The codec, pair and budget are
+    left out on purpose: every codec on a map and condition meets the same fades (common
+    random numbers), so that a paired comparison compares codecs, not channel luck."""
+    return derive_seed(base, map_label, "channel", link.model, float(link.snr_db))
 
 
 def evaluate_map(spec: MapSpec, config: SweepConfig) -> list[dict]:
@@ -450,119 +565,58 @@ def _row(context, variant, pair_index, sent, plan, costs, blocked, reference, de
 
 
 def run_sweep(config: SweepConfig, out: Path, progress: bool = True) -> list[dict]:
-    """All maps and channels, in a process pool: one task per (map, channel), so that the
-    workers stay busy to the end; each task's runs cached under ``out/cache``."""
+    """Every map in a process pool, one task per map (its channels, SNRs, pairs and
+    budgets), each task's runs cached under ``out/cache`` so that an interrupted sweep
+    resumes; the bar shows maps done and the ETA. Writes ``skipped.json`` (maps that could
+    not be evaluated, and why) and ``timing.json`` (this call's wall time)."""
     from tqdm import tqdm
 
+    started = time.monotonic()
     cache = out / "cache"
     cache.mkdir(parents=True, exist_ok=True)
-    rows: list[dict] = []
+    by_map: dict[str, list[dict]] = {}
+    skipped: dict[str, str] = {}
     todo = []
-    tasks = [(s, replace(config, channels=(c,))) for s in config.maps for c in config.channels]
-    for spec, task in tasks:
-        path = cache / f"{spec.label}-{task.channels[0]}-{task.task_key(spec)}.json"
+    for spec in config.maps:
+        path = cache / f"{spec.label}-{config.task_key(spec)}.json"
         if path.exists():
-            rows += json.loads(path.read_text())
+            by_map[spec.label] = json.loads(path.read_text())
         else:
-            todo.append((spec, task, path))
+            todo.append((spec, path))
     bar = tqdm(
-        total=len(tasks),
-        initial=len(tasks) - len(todo),
-        desc="maps x channels",
+        total=len(config.maps),
+        initial=len(config.maps) - len(todo),
+        desc="maps",
+        unit="map",
         disable=not progress,
     )
     if todo:
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         with ProcessPoolExecutor(max_workers=max(1, config.workers)) as pool:
-            futures = {pool.submit(evaluate_map, spec, task): path for spec, task, path in todo}
+            # Real and user images first: their tiles are the slowest to code (large JPEG and
+            # AVIF payloads), and a slow map started last leaves a worker idle at the end.
+            ordered = sorted(todo, key=lambda item: item[0].synthetic)
+            futures = {
+                pool.submit(evaluate_map, spec, config): (spec, path) for spec, path in ordered
+            }
             for future in as_completed(futures):
-                result = future.result()
-                futures[future].write_text(json.dumps(result))
-                rows += result
+                spec, path = futures[future]
+                try:
+                    by_map[spec.label] = future.result()
+                except ValueError as error:  # e.g. no connected start/goal pair on the map
+                    bar.write(f"map {spec.label} skipped: {error}")
+                    skipped[spec.label] = str(error)
+                else:
+                    path.write_text(json.dumps(by_map[spec.label]))
                 bar.update(1)
     bar.close()
-    return rows
-
-
-def mean_ci(values: Iterable[float]) -> dict[str, float]:
-    """Mean and the half-width of a 95 % confidence interval (Student t)."""
-    from scipy import stats
-
-    data = np.asarray([v for v in values if v is not None and math.isfinite(v)], float)
-    if data.size == 0:
-        return {"mean": float("nan"), "ci95": float("nan"), "n": 0}
-    if data.size == 1:
-        return {"mean": float(data[0]), "ci95": 0.0, "n": 1}
-    half = stats.t.ppf(0.975, data.size - 1) * data.std(ddof=1) / np.sqrt(data.size)
-    return {"mean": float(data.mean()), "ci95": float(half), "n": int(data.size)}
-
-
-BUDGET_METRICS = ("weight_error", "non_traversable_traversals", "channel_uses", "data_kb")
-
-
-def is_budget_row(row: dict) -> bool:
-    return row.get("budget") not in (None, "")
-
-
-def summarise_budgets(rows: list[dict]) -> dict:
-    """Per codec, channel, SNR and budget: mean and 95 % CI of the budget sweep's metrics."""
-    groups: dict[tuple, list[dict]] = {}
-    for row in rows:
-        if is_budget_row(row):
-            key = (row["codec"], row["channel"], float(row["snr_db"]), int(row["budget"]))
-            groups.setdefault(key, []).append(row)
-    return {
-        f"{c}/{ch}/{snr:g}/{budget}": {
-            m: mean_ci(float(r[m]) for r in runs) for m in BUDGET_METRICS
-        }
-        for (c, ch, snr, budget), runs in sorted(groups.items())
+    (out / "skipped.json").write_text(json.dumps(skipped, indent=1))
+    timing = {
+        "maps_computed": len(todo),
+        "maps_cached": len(config.maps) - len(todo),
+        "wall_s": time.monotonic() - started,
+        "workers": config.workers,
     }
-
-
-def summarise(rows: list[dict]) -> dict:
-    budget_rows = [r for r in rows if is_budget_row(r)]
-    rows = [r for r in rows if not is_budget_row(r)]
-    groups: dict[tuple, list[dict]] = {}
-    for row in rows:
-        groups.setdefault((row["codec"], row["channel"], row["snr_db"]), []).append(row)
-    summary = {
-        f"{c}/{ch}/{snr:g}": {m: mean_ci(r[m] for r in runs) for m in METRICS}
-        for (c, ch, snr), runs in sorted(groups.items())
-    }
-    table = {}
-    for codec in sorted({r["codec"] for r in rows}):
-        runs = groups.get((codec, "awgn", 12.0), [])
-        if runs:
-            table[codec] = {
-                m: mean_ci(r[m] for r in runs)["mean"]
-                for m in (
-                    "data_kb",
-                    "channel_uses",
-                    "airtime_ms",
-                    "ugv_ms",
-                    "end_to_end_ms",
-                    "total_ms",
-                    "weight_error",
-                    "non_traversable_traversals",
-                )
-            }
-    urban = {}
-    for subset in ("all", "urban"):
-        for channel in {r["channel"] for r in rows}:
-            for codec in sorted({r["codec"] for r in rows}):
-                values = [
-                    r["weight_error"]
-                    for r in rows
-                    if r["codec"] == codec
-                    and r["channel"] == channel
-                    and (subset == "all" or r["kind"] == "urban")
-                ]
-                if values:
-                    urban[f"{subset}/{channel}/{codec}"] = mean_ci(values)
-    return {
-        "runs": len(rows) + len(budget_rows),
-        "by_condition": summary,
-        "table_i_awgn_12db": table,
-        "fig6_weight_error": urban,
-        "budget_sweep": summarise_budgets(budget_rows),
-    }
+    (out / "timing.json").write_text(json.dumps(timing, indent=1))
+    # In the sweep's map order, whichever worker finished first.
+    return [row for spec in config.maps for row in by_map.get(spec.label, [])]

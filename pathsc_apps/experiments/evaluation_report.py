@@ -1,4 +1,10 @@
-"""Figures (Figs. 4-6 and the allocator ablation), Table I and the results page of a sweep."""
+"""What a sweep writes: runs.csv, summary.json, the figures, Table I and the results page.
+
+Everything here reads the summary (:mod:`pathsc_apps.experiments.evaluation_summary`): the
+figures draw its means, medians and map-bootstrap intervals, and every number and every
+sentence that carries a number on the results page is formatted from it, so the page cannot
+drift from the data it describes.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc_apps.experiments.evaluation import (
-    METRICS,
-    SweepConfig,
-    is_budget_row,
-    mean_ci,
-    summarise,
-)
+from pathsc_apps.experiments.evaluation_summary import summarise
 
 LABELS = {
     "path_sc": "Path-SC (MC-LBC)",
@@ -32,9 +32,18 @@ BUDGET_LABELS = {**LABELS, "jpeg": "JPEG (LDPC + QAM)"}  # fitted to the budget,
 BUDGET_CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "avif")
 ABLATION = ("path_sc", "path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
 CHANNEL_NAMES = {"awgn": "AWGN", "rayleigh_block": "Rayleigh (block)"}
+FIGURES = (
+    "fig4_weight_error.png",
+    "fig5_non_traversable.png",
+    "fig6_urban.png",
+    "ablation_allocators.png",
+    "claims_forest.png",
+)
+BUDGET_FIGURES = ("budget_weight_error.png", "budget_non_traversable.png")
 
 
-def write_outputs(rows: list[dict], out: Path, title: str) -> dict:
+def write_outputs(rows: list[dict], out: Path, sweep: dict | None = None) -> dict:
+    """runs.csv, summary.json, the figures and the tables of a sweep; returns the summary."""
     out.mkdir(parents=True, exist_ok=True)
     with (out / "runs.csv").open("w", newline="") as handle:
         # Budgeted digital runs add their operating points: the union of every row's fields.
@@ -42,178 +51,83 @@ def write_outputs(rows: list[dict], out: Path, title: str) -> dict:
         writer = csv.DictWriter(handle, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)
-    summary = summarise(rows)
+    summary = summarise(rows, sweep)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    budget_rows = [r for r in rows if is_budget_row(r)]
-    rows = [r for r in rows if not is_budget_row(r)]
-    figures = {
-        "budget_weight_error.png": _versus_budget(
-            budget_rows, "weight_error", "total weight error"
-        ),
-        "budget_non_traversable.png": _versus_budget(
-            budget_rows, "non_traversable_traversals", "non-traversable traversals", log=False
-        ),
-        "fig4_weight_error.png": _versus_snr(rows, "weight_error", "total weight error", MAIN),
-        "fig5_non_traversable.png": _versus_snr(
-            rows, "non_traversable_traversals", "non-traversable traversals", MAIN, log=False
-        ),
-        "fig6_urban.png": _urban(rows),
-        "ablation_allocators.png": _versus_snr(
-            rows, "weight_error", "total weight error", ABLATION
-        ),
-    }
-    for name, figure in figures.items():
-        if figure is not None:
-            figure.savefig(out / name, dpi=90)
+    write_figures(summary, out)
     (out / "table_i.md").write_text(table_i(summary))
-    (out / "budget_wins.md").write_text(budget_wins(summary))
+    (out / "budget_cells.md").write_text(budget_table(summary))
+    (out / "claims.md").write_text(claims_table(summary))
     return summary
 
 
-def _versus_budget(rows, metric, ylabel, log=True):
-    """One panel per channel (rows) and SNR (columns): the metric against the channel uses
-    each codec really spent per map, mean and 95 % CI band over the runs of each budget."""
-    if not rows:
-        return None
+def write_figures(summary: dict, out: Path) -> None:
+    figures = {
+        "fig4_weight_error.png": _versus_snr(summary, "weight_error", "total weight error", MAIN),
+        "fig5_non_traversable.png": _versus_snr(
+            summary, "non_traversable_traversals", "non-traversable traversals", MAIN, log=False
+        ),
+        "fig6_urban.png": _urban(summary),
+        "ablation_allocators.png": _ablation(summary),
+        "claims_forest.png": _forest(summary),
+        "budget_weight_error.png": _versus_budget(summary, "weight_error", "total weight error"),
+        "budget_non_traversable.png": _versus_budget(
+            summary, "non_traversable_traversals", "non-traversable traversals", log=False
+        ),
+    }
     plt = _plt()
-    channels = sorted({r["channel"] for r in rows})
-    snrs = sorted({float(r["snr_db"]) for r in rows})
-    figure, axes = plt.subplots(
-        len(channels), len(snrs), figsize=(4 * len(snrs), 3.4 * len(channels)), squeeze=False
+    for name, figure in figures.items():
+        if figure is not None:
+            figure.savefig(out / name, dpi=90, bbox_inches="tight")
+            plt.close(figure)
+
+
+# -- reading the summary -----------------------------------------------------------------
+
+
+def _cells(summary: dict, section: str = "by_condition") -> dict[tuple, dict]:
+    """(codec, channel, snr[, budget]) -> the cell's statistics."""
+    cells = {}
+    for key, stats in summary.get(section, {}).items():
+        parts = key.split("/")
+        cells[(parts[0], parts[1], float(parts[2]), *(int(p) for p in parts[3:]))] = stats
+    return cells
+
+
+def _fmt(value: float | None, digits: int = 1) -> str:
+    if value is None:
+        return "-"
+    if abs(value) >= 1e3:
+        return f"{value:,.0f}"
+    return f"{value:.{digits}f}"
+
+
+def _interval(stats: dict, digits: int = 1) -> str:
+    return f"[{_fmt(stats['ci_low'], digits)}, {_fmt(stats['ci_high'], digits)}]"
+
+
+def _condition(channel: str, snr: float) -> str:
+    return f"{CHANNEL_NAMES.get(channel, channel)} {snr:g} dB"
+
+
+def _p_phrase(value: float) -> str:
+    """ "= 0.03" or "< 0.0001", to follow a "p"."""
+    return f"= {value:.2g}" if value >= 1e-4 else "< 0.0001"
+
+
+def _spread(stats: dict) -> str:
+    """A cell's "mean [95 % CI] | median | 90th percentile" columns."""
+    return (
+        f"{_fmt(stats['mean'])} {_interval(stats)} | {_fmt(stats['median'])} | {_fmt(stats['p90'])}"
     )
-    for i, channel in enumerate(channels):
-        for j, snr in enumerate(snrs):
-            axis = axes[i][j]
-            for codec in BUDGET_CODECS:
-                cells = sorted(
-                    {
-                        int(r["budget"])
-                        for r in rows
-                        if r["codec"] == codec
-                        and r["channel"] == channel
-                        and float(r["snr_db"]) == snr
-                    }
-                )
-                if not cells:
-                    continue
-                runs = [
-                    [
-                        r
-                        for r in rows
-                        if r["codec"] == codec
-                        and r["channel"] == channel
-                        and float(r["snr_db"]) == snr
-                        and int(r["budget"]) == b
-                    ]
-                    for b in cells
-                ]
-                uses = [np.mean([float(r["channel_uses"]) for r in cell]) / 1e3 for cell in runs]
-                stats = [mean_ci(float(r[metric]) for r in cell) for cell in runs]
-                means = np.array([st["mean"] for st in stats])
-                half = np.array([st["ci95"] for st in stats])
-                floor = 1e-1 if log else -np.inf
-                (line,) = axis.plot(
-                    uses, np.maximum(means, floor), marker="o", label=BUDGET_LABELS[codec]
-                )
-                axis.fill_between(
-                    uses,
-                    np.maximum(means - half, floor),
-                    np.maximum(means + half, floor),
-                    color=line.get_color(),
-                    alpha=0.15,
-                )
-            title = f"{CHANNEL_NAMES.get(channel, channel)}, {snr:g} dB"
-            _label(axis, "channel uses per map (k)", ylabel if j == 0 else "", title, log)
-    axes[0][0].legend(fontsize=7)
-    figure.tight_layout()
-    return figure
 
 
-def _label(axis, xlabel: str, ylabel: str, title: str, log: bool) -> None:
-    axis.set_xlabel(xlabel)
-    axis.set_ylabel(ylabel)
-    axis.set_title(title, fontsize=9)
-    if log:
-        axis.set_yscale("log")
-    axis.grid(alpha=0.3)
+def _p(value: float | None) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.2g}" if value >= 1e-4 else "< 0.0001"
 
 
-def budget_wins(summary: dict) -> str:
-    """Per channel, SNR and budget: the codecs that fit, best first by mean weight error,
-    with the best one's mean, its margin over the runner-up and both NT traversal means."""
-    cells: dict[tuple, list[tuple[str, dict]]] = {}
-    for key, stats in summary.get("budget_sweep", {}).items():
-        codec, channel, snr, budget = key.split("/")
-        cells.setdefault((channel, float(snr), int(budget)), []).append((codec, stats))
-    lines = [
-        "| Channel | SNR (dB) | Budget (k uses/map) | Best (weight error) | Runner-up | "
-        "Runner-up / best | NT traversals (best, runner-up) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for (channel, snr, budget), entries in sorted(cells.items()):
-        ranked = sorted(entries, key=lambda e: e[1]["weight_error"]["mean"])
-        best = ranked[0]
-        second = ranked[1] if len(ranked) > 1 else None
-        ratio = (
-            second[1]["weight_error"]["mean"] / best[1]["weight_error"]["mean"]
-            if second and best[1]["weight_error"]["mean"] > 0
-            else float("nan")
-        )
-        lines.append(
-            f"| {CHANNEL_NAMES.get(channel, channel)} | {snr:g} | {budget / 1e3:g} | "
-            f"{BUDGET_LABELS[best[0]]} ({best[1]['weight_error']['mean']:.0f}) | "
-            + (
-                f"{BUDGET_LABELS[second[0]]} ({second[1]['weight_error']['mean']:.0f}) | "
-                f"{ratio:.2f} | "
-                f"{best[1]['non_traversable_traversals']['mean']:.2f}, "
-                f"{second[1]['non_traversable_traversals']['mean']:.2f} |"
-                if second
-                else "- | - | - |"
-            )
-        )
-    return "\n".join(lines) + "\n"
-
-
-def budget_cells(summary: dict) -> dict[tuple, list[tuple[str, float]]]:
-    """(channel, SNR, budget) -> [(codec, mean weight error)], best first."""
-    cells: dict[tuple, list[tuple[str, float]]] = {}
-    for key, stats in summary.get("budget_sweep", {}).items():
-        codec, channel, snr, budget = key.split("/")
-        cells.setdefault((channel, float(snr), int(budget)), []).append(
-            (codec, stats["weight_error"]["mean"])
-        )
-    return {key: sorted(entries, key=lambda e: e[1]) for key, entries in sorted(cells.items())}
-
-
-def budget_win_lines(summary: dict) -> list[str]:
-    """Per channel and SNR: which codec wins which budgets, and the semantic-vs-digital
-    margin (best semantic codec's mean over the best digital one's, per budget)."""
-    by_condition: dict[tuple, list[tuple[int, list[tuple[str, float]]]]] = {}
-    for (channel, snr, budget), ranked in budget_cells(summary).items():
-        by_condition.setdefault((channel, snr), []).append((budget, ranked))
-    lines = []
-    for (channel, snr), cells in sorted(by_condition.items()):
-        winners: dict[str, list[str]] = {}
-        margins = []
-        for budget, ranked in cells:
-            winners.setdefault(BUDGET_LABELS[ranked[0][0]], []).append(f"{budget / 1e3:g} k")
-            semantic = [e for c, e in ranked if c in ("path_sc", "deit_sc", "mae_sc")]
-            digital = [e for c, e in ranked if c in ("jpeg", "avif")]
-            if semantic and digital and min(digital) > 0:
-                margins.append(f"{budget / 1e3:g} k: {min(semantic) / min(digital):.2g}")
-        won = "; ".join(f"{name} at {', '.join(b)}" for name, b in winners.items())
-        ratio = f" Best semantic / best digital mean: {', '.join(margins)}." if margins else ""
-        lines.append(f"- {CHANNEL_NAMES.get(channel, channel)}, {snr:g} dB: {won}.{ratio}")
-    return lines
-
-
-def budget_win_counts(summary: dict) -> dict[str, int]:
-    """How many (channel, SNR, budget) cells each codec wins by mean weight error."""
-    counts: dict[str, int] = {}
-    for line in budget_wins(summary).splitlines()[2:]:
-        best = line.split("|")[4].strip()
-        counts[best.rsplit(" (", 1)[0]] = counts.get(best.rsplit(" (", 1)[0], 0) + 1
-    return counts
+# -- figures -----------------------------------------------------------------------------
 
 
 def _plt():
@@ -225,217 +139,406 @@ def _plt():
     return plt
 
 
-def _versus_snr(rows, metric, ylabel, codecs, log=True):
-    plt = _plt()
-    channels = sorted({r["channel"] for r in rows})
-    present = [c for c in codecs if any(r["codec"] == c for r in rows)]
-    if not present:
+def _errorbar(axis, x, stats: list[dict], label: str, log: bool) -> None:
+    """Means (solid, with 95 % CI whiskers) and medians (dotted) of the cells at ``x``."""
+    means = np.array([s["mean"] for s in stats], float)
+    low = np.array([s["ci_low"] for s in stats], float)
+    high = np.array([s["ci_high"] for s in stats], float)
+    floor = 1e-1 if log else -np.inf
+    shown = np.maximum(means, floor)
+    container = axis.errorbar(
+        x,
+        shown,
+        yerr=[shown - np.maximum(low, floor), np.maximum(high, floor) - shown],
+        marker="o",
+        capsize=3,
+        label=label,
+    )
+    medians = np.maximum(np.array([s["median"] for s in stats], float), floor)
+    axis.plot(x, medians, linestyle=":", marker="x", color=container.lines[0].get_color())
+
+
+def _label(axis, xlabel: str, ylabel: str, title: str, log: bool) -> None:
+    axis.set_xlabel(xlabel)
+    axis.set_ylabel(ylabel)
+    axis.set_title(title, fontsize=9)
+    if log:
+        axis.set_yscale("log")
+    axis.grid(alpha=0.3)
+
+
+def _versus_snr(summary: dict, metric: str, ylabel: str, codecs, log: bool = True):
+    """Per channel: the metric against SNR, mean (solid) with its map-bootstrap 95 % band and
+    median (dotted), for every codec with at least two SNRs on that channel."""
+    cells = _cells(summary)
+    snrs_of = {ch: {k[2] for k in cells if k[1] == ch} for ch in {k[1] for k in cells}}
+    channels = sorted(ch for ch, snrs in snrs_of.items() if len(snrs) >= 2)
+    if not channels:
         return None
+    plt = _plt()
     figure, axes = plt.subplots(1, len(channels), figsize=(6 * len(channels), 4.2), squeeze=False)
     for axis, channel in zip(axes[0], channels, strict=True):
-        for codec in present:
-            snrs = sorted({r["snr_db"] for r in rows if r["codec"] == codec})
-            stats = [
-                mean_ci(
-                    r[metric]
-                    for r in rows
-                    if r["codec"] == codec and r["channel"] == channel and r["snr_db"] == s
-                )
-                for s in snrs
-            ]
-            means = np.array([s["mean"] for s in stats])
-            half = np.array([s["ci95"] for s in stats])
-            # Log axis: the lower whisker stops above zero (the 95 % CI of a heavy-tailed mean
-            # can reach below it; summary.json holds the exact intervals).
-            lower = np.minimum(half, 0.9 * means) if log else half
-            axis.errorbar(
-                snrs,
-                np.maximum(means, 1e-2) if log else means,
-                yerr=[lower, half],
-                marker="o",
-                capsize=3,
-                label=LABELS[codec],
-            )
+        for codec in codecs:
+            snrs = sorted(k[2] for k in cells if k[0] == codec and k[1] == channel)
+            if len(snrs) < 2:
+                continue
+            stats = [cells[(codec, channel, s)][metric] for s in snrs]
+            _errorbar(axis, snrs, stats, LABELS[codec], log)
         _label(axis, "SNR (dB)", ylabel, CHANNEL_NAMES.get(channel, channel), log)
-    axes[0][0].legend(fontsize=8)
+        if axis.get_legend_handles_labels()[0]:
+            axis.legend(fontsize=7)
+    figure.suptitle("solid: mean with 95 % map-bootstrap CI; dotted: median", fontsize=8)
     figure.tight_layout()
     return figure
 
 
-def _urban(rows):
+def _bars(axis, names: list[str], stats: list[dict], log: bool = True) -> None:
+    means = np.array([s["mean"] for s in stats], float)
+    low = means - np.array([s["ci_low"] for s in stats], float)
+    high = np.array([s["ci_high"] for s in stats], float) - means
+    positions = np.arange(len(names))
+    floor = 1e-1 if log else 0.0
+    axis.bar(
+        positions,
+        np.maximum(means, floor),
+        yerr=[np.minimum(low, means - floor), high],
+        capsize=3,
+        color="tab:blue",
+        alpha=0.7,
+    )
+    axis.plot(positions, np.maximum([s["median"] for s in stats], floor), "kx", label="median")
+    axis.set_xticks(positions, names, fontsize=7, rotation=20, ha="right")
+    if log:
+        axis.set_yscale("log")
+    axis.grid(alpha=0.3, axis="y")
+
+
+def _ablation(summary: dict):
+    """MC-LBC against the other allocators at the same mean δ, per condition they ran at."""
+    cells = _cells(summary)
+    conditions = sorted({(k[1], k[2]) for k in cells if k[0] == "path_sc_uniform"})
+    if not conditions:
+        return None
     plt = _plt()
-    channels = sorted({r["channel"] for r in rows})
-    present = [c for c in MAIN if any(r["codec"] == c for r in rows)]
-    figure, axis = plt.subplots(figsize=(9, 4.2))
-    width = 0.8 / max(1, 2 * len(channels))
-    positions = np.arange(len(present))
-    slot = 0
-    for channel in channels:
-        for subset in ("all", "urban"):
-            stats = [
-                mean_ci(
-                    r["weight_error"]
-                    for r in rows
-                    if r["codec"] == c
-                    and r["channel"] == channel
-                    and (subset == "all" or r["kind"] == "urban")
-                )
-                for c in present
-            ]
-            means = np.array([s["mean"] for s in stats])
-            half = np.array([s["ci95"] for s in stats])
-            axis.bar(
-                positions + slot * width,
-                np.maximum(means, 1e-2),
-                width,
-                yerr=[np.minimum(half, 0.9 * means), half],
-                capsize=2,
-                label=f"{CHANNEL_NAMES.get(channel, channel)}, "
-                f"{'all maps' if subset == 'all' else 'urban subset'}",
-            )
-            slot += 1
-    axis.set_xticks(positions + width * (slot - 1) / 2, [LABELS[c] for c in present], fontsize=8)
-    axis.set_ylabel("total weight error (mean over SNRs)")
-    axis.set_yscale("log")
-    axis.legend(fontsize=8)
+    figure, axes = plt.subplots(1, len(conditions), figsize=(5 * len(conditions), 4), squeeze=False)
+    for axis, (channel, snr) in zip(axes[0], conditions, strict=True):
+        present = [c for c in ABLATION if (c, channel, snr) in cells]
+        _bars(
+            axis,
+            [LABELS[c] for c in present],
+            [cells[(c, channel, snr)]["weight_error"] for c in present],
+        )
+        axis.set_title(_condition(channel, snr), fontsize=9)
+        axis.set_ylabel("total weight error")
+    axes[0][0].legend(fontsize=7)
     figure.tight_layout()
     return figure
+
+
+def _urban(summary: dict):
+    stats = summary.get("fig6_weight_error", {})
+    if not stats:
+        return None
+    plt = _plt()
+    keys = [k for k in stats if k.split("/")[2] in MAIN]
+    figure, axis = plt.subplots(figsize=(10, 4.2))
+    _bars(
+        axis,
+        [k.replace("rayleigh_block", "Rayleigh").replace("/", " ") for k in keys],
+        [stats[k] for k in keys],
+    )
+    axis.set_ylabel("total weight error (all conditions)")
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    return figure
+
+
+def _forest(summary: dict):
+    """Every tested weight-error claim: the mean paired difference (codec − baseline) over
+    (map, pair) units with its map-bootstrap 95 % CI; left of zero, the codec is better."""
+    claims = [
+        c
+        for c in summary.get("claims", [])
+        if c.get("p_value") is not None and c["metric"] == "weight_error"
+    ]
+    if not claims:
+        return None
+    plt = _plt()
+    figure, axis = plt.subplots(figsize=(9, 0.32 * len(claims) + 1.2))
+    for row, claim in enumerate(claims):
+        colour = "tab:green" if claim["supported"] else "tab:red"
+        mean = claim["mean_difference"]
+        axis.errorbar(
+            [mean],
+            [row],
+            xerr=[[mean - claim["difference_ci_low"]], [claim["difference_ci_high"] - mean]],
+            fmt="o",
+            color=colour,
+            capsize=3,
+        )
+    axis.set_yticks(range(len(claims)), [_claim_label(c) for c in claims], fontsize=7)
+    axis.axvline(0.0, color="black", linewidth=0.8)
+    axis.set_xscale("symlog", linthresh=10.0)
+    axis.invert_yaxis()
+    axis.set_xlabel(f"mean paired difference of {claims[0]['metric']} (codec − baseline)")
+    axis.set_title("green: supported (Holm-adjusted one-sided Wilcoxon); red: not", fontsize=8)
+    axis.grid(alpha=0.3, axis="x")
+    figure.tight_layout()
+    return figure
+
+
+def _claim_label(claim: dict) -> str:
+    where = _condition(claim["channel"], claim["snr_db"])
+    if claim["budget"] is not None:
+        where += f", {claim['budget'] / 1e3:g} k uses"
+    return f"{claim['key']} ({where})"
+
+
+def _versus_budget(summary: dict, metric: str, ylabel: str, log: bool = True):
+    """Per channel and SNR of the budget sweep: each codec's metric against the channel uses
+    it really spent per map, mean with its 95 % map-bootstrap CI and median."""
+    cells = _cells(summary, "budget_sweep")
+    conditions = sorted({(k[1], k[2]) for k in cells})
+    if not conditions:
+        return None
+    plt = _plt()
+    figure, axes = plt.subplots(
+        1, len(conditions), figsize=(5.5 * len(conditions), 4), squeeze=False
+    )
+    for axis, (channel, snr) in zip(axes[0], conditions, strict=True):
+        for codec in BUDGET_CODECS:
+            budgets = sorted(k[3] for k in cells if k[:3] == (codec, channel, snr))
+            if not budgets:
+                continue
+            stats = [cells[(codec, channel, snr, b)] for b in budgets]
+            uses = [s["channel_uses"]["mean"] / 1e3 for s in stats]
+            _errorbar(axis, uses, [s[metric] for s in stats], BUDGET_LABELS[codec], log)
+        _label(axis, "channel uses per map (k)", ylabel, _condition(channel, snr), log)
+        axis.legend(fontsize=7)
+    figure.tight_layout()
+    return figure
+
+
+# -- tables ------------------------------------------------------------------------------
 
 
 def table_i(summary: dict) -> str:
+    """Table I at 12 dB AWGN: costs, timings and the weight error with its spread."""
     rows = summary["table_i_awgn_12db"]
     lines = [
         "| Method | Data volume (kb) | Channel uses (k/map) | Airtime (ms) "
-        "| UGV computation (ms) | End-to-end transmission (ms) "
-        "| Total (ms) | Weight error | NT traversals |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| UGV computation (ms) | End-to-end transmission (ms) | Total (ms) "
+        "| Weight error: mean [95 % CI] | median | 90th pct | NT traversals (mean) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for codec in (*MAIN, *ABLATION[1:]):
         if codec in rows:
             r = rows[codec]
+            error = r["weight_error"]
             lines.append(
-                f"| {LABELS[codec]} | {r['data_kb']:.1f} | {r['channel_uses'] / 1e3:.1f} | "
-                f"{r['airtime_ms']:.2f} | {r['ugv_ms']:.2f} | "
-                f"{r['end_to_end_ms']:.2f} | {r['total_ms']:.2f} | "
-                f"{r['weight_error']:.1f} | {r['non_traversable_traversals']:.2f} |"
+                f"| {LABELS[codec]} | {_fmt(r['data_kb']['mean'])} "
+                f"| {_fmt(r['channel_uses']['mean'] / 1e3)} "
+                f"| {_fmt(r['airtime_ms']['mean'], 2)} | {_fmt(r['ugv_ms']['mean'], 2)} "
+                f"| {_fmt(r['end_to_end_ms']['mean'], 2)} | {_fmt(r['total_ms']['mean'], 2)} "
+                f"| {_spread(error)} | {_fmt(r['non_traversable_traversals']['mean'], 2)} |"
             )
     return "\n".join(lines) + "\n"
 
 
-def check_goals(summary: dict) -> list[str]:
-    """The issue's goals at 12 dB AWGN on the held-out maps, stated as measured."""
-    t = summary["table_i_awgn_12db"]
+def condition_table(summary: dict) -> str:
+    """Every main cell: weight error mean [CI], median, 90th percentile, NT traversals."""
+    lines = [
+        "| Condition | Method | Maps | Runs | Weight error: mean [95 % CI] | median "
+        "| 90th pct | NT traversals: mean [95 % CI] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    cells = _cells(summary)
+    for channel, snr in sorted({(k[1], k[2]) for k in cells}):
+        for codec in (*MAIN, *ABLATION[1:]):
+            stats = cells.get((codec, channel, snr))
+            if stats is None:
+                continue
+            error, nt = stats["weight_error"], stats["non_traversable_traversals"]
+            lines.append(
+                f"| {_condition(channel, snr)} | {LABELS[codec]} | {error['maps']} "
+                f"| {error['runs']} | {_spread(error)} | {_fmt(nt['mean'], 2)} {_interval(nt, 2)} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def budget_table(summary: dict) -> str:
+    """Every budget cell, best codec (by mean weight error) first."""
+    cells = _cells(summary, "budget_sweep")
+    lines = [
+        "| Condition | Budget (k uses/map) | Method | Uses spent (k, mean) "
+        "| Weight error: mean [95 % CI] | median | 90th pct | NT traversals (mean) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for channel, snr, budget in sorted({(k[1], k[2], k[3]) for k in cells}):
+        entries = sorted(
+            ((k[0], v) for k, v in cells.items() if k[1:] == (channel, snr, budget)),
+            key=lambda e: e[1]["weight_error"]["mean"],
+        )
+        for codec, stats in entries:
+            lines.append(
+                f"| {_condition(channel, snr)} | {budget / 1e3:g} | {BUDGET_LABELS[codec]} "
+                f"| {_fmt(stats['channel_uses']['mean'] / 1e3)} | {_spread(stats['weight_error'])} "
+                f"| {_fmt(stats['non_traversable_traversals']['mean'], 2)} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def claims_table(summary: dict) -> str:
+    lines = [
+        "| Claim | Source | Condition | Maps (units) | Codec mean | Baseline mean "
+        "| Ratio of means | Median difference | Mean difference [95 % CI] "
+        "| Wins / losses / ties | p (one-sided) | p (Holm) | Verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for claim in summary.get("claims", []):
+        if claim.get("p_value") is None:
+            continue
+        where = _condition(claim["channel"], claim["snr_db"])
+        if claim["budget"] is not None:
+            where += f", {claim['budget'] / 1e3:g} k uses/map"
+        lines.append(
+            f"| {claim['statement']} | {claim['source']} | {where} "
+            f"| {claim['maps']} ({claim['units']}) | {_fmt(claim['mean_a'])} "
+            f"| {_fmt(claim['mean_b'])} | {claim['ratio_of_means']:.2f} "
+            f"| {_fmt(claim['median_difference'])} | {_fmt(claim['mean_difference'])} "
+            f"[{_fmt(claim['difference_ci_low'])}, {_fmt(claim['difference_ci_high'])}] "
+            f"| {claim['wins']} / {claim['losses']} / {claim['ties']} "
+            f"| {_p(claim['p_value'])} | {_p(claim['p_holm'])} "
+            f"| {'supported' if claim['supported'] else 'not supported'} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+# -- the page ----------------------------------------------------------------------------
+
+
+def claim_sentences(summary: dict) -> list[str]:
+    """One sentence per tested claim: supported or not, and by how much."""
+    sentences = []
+    for claim in summary.get("claims", []):
+        if claim.get("p_value") is None:
+            continue
+        where = _condition(claim["channel"], claim["snr_db"])
+        if claim["budget"] is not None:
+            where += f" at {claim['budget'] / 1e3:g} k channel uses per map"
+        verdict = "**supported**" if claim["supported"] else "**not supported**"
+        if claim["margin"] == 1.0:
+            counted = f"better in {claim['wins']} of {claim['units']} (map, pair) units"
+            counted += f", worse in {claim['losses']}"
+        else:
+            counted = f"within the margin in {claim['wins']} of {claim['units']} (map, pair) "
+            counted += f"units, outside it in {claim['losses']}"
+        sentences.append(
+            f"- {claim['statement']}, {where}: {verdict}. Codec mean "
+            f"{_fmt(claim['mean_a'])} against {_fmt(claim['mean_b'])} "
+            f"(ratio {claim['ratio_of_means']:.2f}, median difference "
+            f"{_fmt(claim['median_difference'])}); {counted}; "
+            f"Holm-adjusted p {_p_phrase(claim['p_holm'])} over {claim['maps']} maps."
+        )
+    return sentences
+
+
+def paper_claim_lines(summary: dict) -> list[str]:
+    """Per claim of the paper: at how many of the conditions it was tested on it holds, and
+    the range of its ratio of means there."""
+    by_key: dict[str, list[dict]] = {}
+    for claim in summary.get("claims", []):
+        if claim["source"] == "paper" and claim.get("p_value") is not None:
+            by_key.setdefault(claim["key"], []).append(claim)
     lines = []
-    if {"path_sc", "deit_sc", "mae_sc"} <= t.keys():
-        volume = t["path_sc"]["data_kb"] / t["deit_sc"]["data_kb"]
-        error = (
-            t["path_sc"]["weight_error"] / t["deit_sc"]["weight_error"]
-            if t["deit_sc"]["weight_error"] > 0
-            else float("inf")
-        )
+    for tests in by_key.values():
+        held = [_condition(c["channel"], c["snr_db"]) for c in tests if c["supported"]]
+        ratios = [c["ratio_of_means"] for c in tests]
+        where = f" ({', '.join(held)})" if held else ""
         lines.append(
-            f"Path-SC data volume / DeiT-SC = {volume:.3f} (goal ≤ 0.50): "
-            f"{'met' if volume <= 0.5 else 'missed'}"
-        )
-        lines.append(
-            f"Path-SC weight error / DeiT-SC = {error:.3f} (goal ≤ 1.10): "
-            f"{'met' if error <= 1.1 else 'missed'}"
-        )
-        lines.append(
-            f"Path-SC weight error {t['path_sc']['weight_error']:.1f} vs MAE-SC "
-            f"{t['mae_sc']['weight_error']:.1f} (goal: below): "
-            f"{'met' if t['path_sc']['weight_error'] < t['mae_sc']['weight_error'] else 'missed'}"
-        )
-        lines.append(
-            f"Path-SC UGV computation {t['path_sc']['ugv_ms']:.1f} ms (goal ≤ 30 ms): "
-            f"{'met' if t['path_sc']['ugv_ms'] <= 30 else 'missed'}"
-        )
-    if {"path_sc", "path_sc_uniform"} <= t.keys():
-        better = t["path_sc"]["weight_error"] < t["path_sc_uniform"]["weight_error"]
-        lines.append(
-            f"MC-LBC weight error {t['path_sc']['weight_error']:.1f} vs uniform δ at "
-            f"the same mean {t['path_sc_uniform']['weight_error']:.1f}: "
-            f"{'better' if better else 'not better'}"
+            f"- {tests[0]['statement']}: supported at {len(held)} of {len(tests)} "
+            f"condition{'s' if len(tests) > 1 else ''}{where}; ratio of means "
+            + (
+                f"{ratios[0]:.2f}."
+                if len(ratios) == 1
+                else f"{min(ratios):.2f} to {max(ratios):.2f}."
+            )
         )
     return lines
 
 
-__all__ = ["METRICS", "check_goals", "table_i", "write_outputs"]
+def _sweep_sentence(summary: dict) -> str:
+    sweep = summary.get("sweep", {})
+    kinds = ", ".join(f"{count} {kind}" for kind, count in sweep.get("maps_by_kind", {}).items())
+    conditions = ", ".join(_condition(c, s) for c, s in sweep.get("conditions", []))
+    detail = ", ".join(_condition(c, s) for c, s in sweep.get("ablation_conditions", []))
+    jpeg = ", ".join(_condition(c, s) for c, s in sweep.get("jpeg_conditions", []))
+    budgets = ", ".join(_condition(c, s) for c, s in sweep.get("budget_conditions", []))
+    amounts = ", ".join(f"{b / 1e3:g} k" for b in sweep.get("budgets", []))
+    return (
+        f"{summary['runs']:,} runs on {summary['maps']} held-out maps ({kinds}), "
+        f"{sweep.get('pairs', '?')} start/goal pairs per map ({summary['pair_units']} "
+        f"(map, pair) units), Path-SC closed over {sweep.get('epochs', '?')} epochs. "
+        f"Main variants at {conditions}; the allocator ablations at {detail or 'none'}; the "
+        f"coded JPEG q30 at {jpeg or 'none'}; the equal-budget sweep ({amounts} channel uses "
+        f"per map) at {budgets or 'none'}."
+    )
 
 
-def results_page(
-    summary: dict, out: Path, config: SweepConfig, ros: dict | None, discussion: Path
-) -> str:
-    """docs/results.md from this run's summary, tables and figures."""
-    t = summary["table_i_awgn_12db"]
-    order_error = sorted(
-        (c for c in ("deit_sc", "path_sc", "mae_sc", "jpeg") if c in t),
-        key=lambda c: t[c]["weight_error"],
-    )
-    order_volume = sorted(
-        (c for c in ("mae_sc", "path_sc", "deit_sc", "jpeg") if c in t),
-        key=lambda c: t[c]["data_kb"],
-    )
-    order_uses = sorted(
-        (c for c in ("mae_sc", "path_sc", "deit_sc", "jpeg") if c in t),
-        key=lambda c: t[c]["channel_uses"],
-    )
-    figures = "\n".join(
-        f"![{name}](results/{name})"
-        for name in (
-            "fig4_weight_error.png",
-            "fig5_non_traversable.png",
-            "fig6_urban.png",
-            "ablation_allocators.png",
-        )
-    )
-    budget_figures = "\n".join(
-        f"![{name}](results/{name})"
-        for name in ("budget_weight_error.png", "budget_non_traversable.png")
-    )
-    wins = budget_win_counts(summary)
-    maps = ", ".join(spec.label for spec in config.maps)
+def results_page(summary: dict, discussion: Path) -> str:
+    """docs/results.md, written from ``summary`` alone (the ROS check's result included),
+    and the hand-written ``discussion``, which quotes no figure."""
+    ros = summary.get("ros_check")
+    supported = [c for c in summary["claims"] if c["supported"]]
+    paper = [c for c in summary["claims"] if c["source"] == "paper" and c["p_value"] is not None]
+    paper_supported = [c for c in paper if c["supported"]]
     lines = [
         "# Results",
         "",
-        "Generated by `scripts/evaluate.py --results-page` from a full default run: "
-        f"{summary['runs']} runs over maps {maps}; SNR {list(config.snrs)} dB, channels "
-        f"{list(config.channels)}, {config.pairs} start/goal pairs per map, Path-SC closed "
-        f"over {config.epochs} epochs. All weights are evaluated on the original map's graph.",
+        "Generated by `scripts/evaluate.py --results-page` from `docs/results/summary.json`; "
+        "every number on this page is formatted from that file. " + _sweep_sentence(summary),
         "",
+        "**Statistics.** The map is the independent unit: a cell's 95 % interval is a "
+        "bootstrap that resamples maps with all their runs; every claim is a one-sided "
+        "Wilcoxon signed-rank test on the per-map mean of the paired differences "
+        "(same map, same pair, same channel draws), Holm-adjusted over all "
+        f"{summary['claims_tested']} claims; a claim is supported when its adjusted p is "
+        f"below {summary['alpha']:g}. Wins and losses count (map, pair) units.",
+        "",
+        "## Which claims hold",
+        "",
+        f"{len(supported)} of {summary['claims_tested']} claims are supported; of the "
+        f"paper's, {len(paper_supported)} of {len(paper)}. The paper's claims:",
+        "",
+        *paper_claim_lines(summary),
+        "",
+        "Every test, condition by condition:",
+        "",
+        *claim_sentences(summary),
+        "",
+        "![claims](results/claims_forest.png)",
+        "",
+        claims_table(summary),
         "## Table I (AWGN, 12 dB)",
         "",
-        (out / "table_i.md").read_text(),
-        "## Goals",
+        table_i(summary),
+        "## Every condition",
         "",
-        *[f"- {line}" for line in check_goals(summary)],
-        "",
-        "## Orderings",
-        "",
-        f"- weight error, measured (low to high): {' < '.join(order_error)}; paper: "
-        "deit_sc ≤ path_sc < mae_sc < jpeg",
-        f"- data volume, measured (low to high): {' < '.join(order_volume)}; paper: "
-        "mae_sc < path_sc < deit_sc < jpeg",
-        f"- channel uses, measured (low to high): {' < '.join(order_uses)}",
-        "",
+        condition_table(summary),
         "## Equal channel-use budgets",
         "",
-        "Every codec fitted to each budget (complex channel uses per map) at each channel and "
-        f"SNR: budgets {list(config.budgets)}; Path-SC by its allocator's mean δ, MAE-SC by its "
-        "keep ratio, DeiT-SC only where its full cost fits, JPEG and AVIF by resolution and "
-        "quality at link adaptation's MCS. Cells won by mean weight error, per codec: "
-        + ", ".join(f"{name} {count}" for name, count in sorted(wins.items()))
-        + ". The best codec of each cell, and by how much (from `summary.json`, "
-        "`budget_sweep`):",
+        "Every codec fitted to the budget (complex channel uses per map): Path-SC by its "
+        "allocator's mean δ, MAE-SC by its keep ratio, DeiT-SC only where its full cost "
+        "fits, JPEG and AVIF by resolution and quality (rate control) at link adaptation's "
+        "MCS. Rows are sorted by mean weight error, an order of presentation and not a "
+        "finding: the tested comparisons are the claims above.",
         "",
-        *budget_win_lines(summary),
-        "",
-        (out / "budget_wins.md").read_text(),
-        budget_figures,
+        budget_table(summary),
+        *(f"![{name}](results/{name})" for name in BUDGET_FIGURES),
         "",
         "## Figures",
         "",
-        figures,
+        *(f"![{name}](results/{name})" for name in FIGURES if name != "claims_forest.png"),
         "",
     ]
     if ros is not None:

@@ -27,7 +27,7 @@ SCHEMES = (3, 7, 10)  # QPSK 1/2, 16QAM 3/4, 64QAM 5/6
 
 def link(repeats: int = 5, seed: int = 7) -> dict:
     from pathsc.codecs import load_transceiver
-    from pathsc.codecs.image import ImageTransceiver, TileBudget, operating_points
+    from pathsc.codecs.image import ImageTransceiver, TileBudget, best_fit
     from pathsc.digital.ldpc import CodedLink
     from pathsc.digital.mcs import LinkAdaptation, mcs, shipped_thresholds
     from pathsc.link import Uplink
@@ -51,8 +51,8 @@ def link(repeats: int = 5, seed: int = 7) -> dict:
     scheme = adaptation.choose(12.0, "awgn")
     budget = TileBudget(3600, scheme)  # DeiT-SC's cost per tile
     start = time.perf_counter()
-    operating_points("avif", tile)
-    table_ms = (time.perf_counter() - start) * 1e3
+    best_fit("avif", tile, budget.payload_bytes)  # rate control with nothing cached yet
+    first_fit_ms = (time.perf_counter() - start) * 1e3
     fitter = ImageTransceiver("avif", budget=budget)
     uses: dict[str, dict] = {}
     link_12db = ChannelConfig("awgn", 12.0)
@@ -82,7 +82,7 @@ def link(repeats: int = 5, seed: int = 7) -> dict:
         "ldpc_encode_decode_ms_per_kbit": per_kbit,
         "mcs_choose_ms": median_ms(lambda: adaptation.choose(12.0, "awgn"), 200),
         "budget_fit_ms": median_ms(lambda: fitter.choose(tile), 50),
-        "budget_fit_ms_table": table_ms,
+        "budget_fit_ms_first": first_fit_ms,
         "map": "1500x1500 synthetic seed 7, 12 dB AWGN, δ 0.5 for Path-SC (epoch 0)",
         "channel_uses": uses,
     }

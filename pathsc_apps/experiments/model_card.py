@@ -13,6 +13,7 @@ from pathsc.codecs.base import CHECKPOINT_DIR
 from pathsc.codecs.checkpoints import read_checkpoint
 from pathsc.maps import generate_map
 from pathsc_apps.experiments.calibration import measure
+from pathsc_apps.experiments.map_sets import calibration_seed
 
 LOG = logging.getLogger(__name__)
 
@@ -22,7 +23,10 @@ CARD_CHANNELS = ("awgn", "rayleigh_block")
 
 def held_out_maps(count: int) -> list[np.ndarray]:
     presets = ("rural", "urban")
-    return [generate_map(1500, seed=300 + i, preset=presets[i % 2]).image for i in range(count)]
+    return [
+        generate_map(1500, seed=calibration_seed(i), preset=presets[i % 2]).image
+        for i in range(count)
+    ]
 
 
 def real_held_out() -> list[np.ndarray]:

@@ -48,12 +48,10 @@ from pathsc.codecs.semantic import MAE_KEEP, architecture
 from pathsc.codecs.symbols import normalise_and_quantise
 from pathsc.codecs.vit import EncoderOutput, ModelConfig, SemanticDecoder, SemanticEncoder
 from pathsc.maps import generate_map
+from pathsc_apps.experiments.map_sets import TRAIN_SEED_BASE, TRAINING_REAL_MAPS
 from pathsc_apps.experiments.train_config import TrainConfig
 
 LOG = logging.getLogger(__name__)
-
-# Map seeds: training draws from here; evaluation and calibration use seeds below 10000.
-TRAIN_SEED_BASE = 10_000
 
 
 class TileSampler:
@@ -72,9 +70,8 @@ class TileSampler:
             try:
                 from pathsc.maps.real import RealMapUnavailableError, real_map
 
-                # Training split of the real imagery; yell-forest-road and the 400 px crops
-                # are held out.
-                self.real = [real_map("yell-grassland", size=None).image]
+                # Training split of the real imagery; every other NEON image is held out.
+                self.real = [real_map(name, size=None).image for name in TRAINING_REAL_MAPS]
             except RealMapUnavailableError as error:
                 LOG.warning("training without real tiles: %s", error)
         self.real_share = real_share if self.real else 0.0

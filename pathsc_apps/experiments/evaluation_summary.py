@@ -1,0 +1,235 @@
+"""A sweep's rows reduced to what the results page states: per-cell statistics with the map
+as the independent unit, and a paired test for every claim the page makes.
+
+Cells are (codec, channel, SNR) for the main variants and (codec, channel, SNR, budget) for
+the equal-budget sweep. Claims are tested where both sides ran, at every such condition;
+the whole family is Holm-adjusted, and a claim is *supported* only when its adjusted
+one-sided p-value is below :data:`~pathsc_apps.experiments.statistics.ALPHA`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from pathsc_apps.experiments.statistics import ALPHA, describe, holm, paired_test
+
+METRICS = (
+    "weight_error",
+    "relative_weight_error",
+    "non_traversable_traversals",
+    "non_traversable_vertices",
+    "exact_match",
+    "mean_deviation_cells",
+    "data_kb",
+    "channel_uses",
+    "ugv_ms",
+    "encode_ms",
+    "decode_ms",
+    "airtime_ms",
+    "end_to_end_ms",
+    "total_ms",
+    "mean_delta",
+    "window_share",
+)
+BUDGET_METRICS = ("weight_error", "non_traversable_traversals", "channel_uses", "data_kb")
+TABLE_I_CONDITION = ("awgn", 12.0)
+SEMANTIC = ("path_sc", "deit_sc", "mae_sc")
+DIGITAL = ("jpeg", "avif")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """``codec``'s ``metric`` is below ``margin`` x ``baseline``'s (lower is better)."""
+
+    key: str
+    statement: str  # what is claimed, in words; the margin is formatted in from the claim
+    codec: str
+    baseline: str
+    metric: str = "weight_error"
+    margin: float = 1.0
+    source: str = "paper"  # "paper": the paper claims it; "ours": this project asks it
+
+
+MAIN_CLAIMS = (
+    Claim(
+        "path_sc_vs_deit_sc",
+        "Path-SC's weight error is at most {margin:g} times DeiT-SC's (non-inferiority)",
+        "path_sc",
+        "deit_sc",
+        margin=1.10,
+    ),
+    Claim(
+        "path_sc_data_vs_deit_sc",
+        "Path-SC sends at most {margin:g} of DeiT-SC's data",
+        "path_sc",
+        "deit_sc",
+        metric="data_kb",
+        margin=0.5,
+    ),
+    Claim("path_sc_vs_mae_sc", "Path-SC's weight error is below MAE-SC's", "path_sc", "mae_sc"),
+    Claim(
+        "path_sc_vs_jpeg",
+        "Path-SC's weight error is below JPEG q30's (coded link)",
+        "path_sc",
+        "jpeg",
+    ),
+    Claim(
+        "mclbc_vs_uniform",
+        "MC-LBC's δ beats a uniform δ at the same mean δ",
+        "path_sc",
+        "path_sc_uniform",
+    ),
+    Claim(
+        "mclbc_vs_path_only",
+        "MC-LBC's δ beats path-only δ at the same mean δ (the last route's tiles first)",
+        "path_sc",
+        "path_sc_path_only",
+        source="ours",
+    ),
+    Claim(
+        "mclbc_vs_oracle",
+        "MC-LBC's δ beats oracle δ at the same mean δ (the true route's tiles first)",
+        "path_sc",
+        "path_sc_oracle",
+        source="ours",
+    ),
+)
+
+
+def budget_claims(codecs: set[str]) -> list[Claim]:
+    """Path-SC against every other codec at the same channel-use budget."""
+    names = {"deit_sc": "DeiT-SC", "mae_sc": "MAE-SC", "jpeg": "JPEG", "avif": "AVIF"}
+    return [
+        Claim(
+            f"path_sc_vs_{other}_at_budget",
+            f"At equal channel uses, Path-SC's weight error is below {names[other]}'s",
+            "path_sc",
+            other,
+            source="ours",
+        )
+        for other in ("deit_sc", "mae_sc", "jpeg", "avif")
+        if other in codecs
+    ]
+
+
+def is_budget_row(row: dict) -> bool:
+    return row.get("budget") not in (None, "")
+
+
+def _number(value: object) -> float | None:
+    if value in (None, ""):
+        return None
+    return float(value)  # type: ignore[arg-type]
+
+
+def _cell_key(row: dict) -> tuple:
+    base = (row["codec"], row["channel"], float(row["snr_db"]))
+    return (*base, int(float(row["budget"]))) if is_budget_row(row) else base
+
+
+def _name(key: tuple) -> str:
+    return "/".join(f"{part:g}" if isinstance(part, float) else str(part) for part in key)
+
+
+def _cells(rows: list[dict], metrics: tuple[str, ...]) -> dict[str, dict]:
+    groups: dict[tuple, list[dict]] = {}
+    for row in rows:
+        groups.setdefault(_cell_key(row), []).append(row)
+    cells = {}
+    for key, runs in sorted(groups.items(), key=lambda item: _name(item[0])):
+        name = _name(key)
+        maps = [r["map"] for r in runs]
+        cells[name] = {
+            metric: describe([_number(r.get(metric)) for r in runs], maps, f"{name}/{metric}")
+            for metric in metrics
+        }
+    return cells
+
+
+def _units(rows: list[dict], metric: str) -> dict[tuple, dict[tuple[str, int], float]]:
+    """cell key -> {(map, pair): value}."""
+    units: dict[tuple, dict[tuple[str, int], float]] = {}
+    for row in rows:
+        value = _number(row.get(metric))
+        if value is not None:
+            units.setdefault(_cell_key(row), {})[(row["map"], int(row["pair"]))] = value
+    return units
+
+
+def tested_claims(main: list[dict], budget: list[dict]) -> list[dict]:
+    """Every claim at every condition where both of its sides ran, Holm-adjusted."""
+    results = []
+    conditions = sorted({(r["channel"], float(r["snr_db"])) for r in main})
+    for claim in MAIN_CLAIMS:
+        units = _units(main, claim.metric)
+        for channel, snr in conditions:
+            a = units.get((claim.codec, channel, snr))
+            b = units.get((claim.baseline, channel, snr))
+            if a and b:
+                results.append(_tested(claim, a, b, channel, snr, None))
+    units = _units(budget, "weight_error")
+    cells = sorted({(r["channel"], float(r["snr_db"]), int(float(r["budget"]))) for r in budget})
+    for claim in budget_claims({r["codec"] for r in budget}):
+        for channel, snr, amount in cells:
+            a = units.get((claim.codec, channel, snr, amount))
+            b = units.get((claim.baseline, channel, snr, amount))
+            if a and b:
+                results.append(_tested(claim, a, b, channel, snr, amount))
+    tested = [r for r in results if r["p_value"] is not None]
+    for result, adjusted in zip(tested, holm([r["p_value"] for r in tested]), strict=True):
+        result["p_holm"] = adjusted
+        result["supported"] = adjusted < ALPHA
+    return results
+
+
+def _tested(claim: Claim, a: dict, b: dict, channel: str, snr: float, budget: int | None) -> dict:
+    name = "/".join(str(p) for p in (claim.key, channel, snr, budget))
+    test = paired_test(a, b, claim.margin, name)
+    return {
+        **asdict(claim),
+        "statement": claim.statement.format(margin=claim.margin),
+        "channel": channel,
+        "snr_db": snr,
+        "budget": budget,
+        **(test.as_dict() if test else {}),
+        "p_value": None if test is None else test.p_value,
+        "p_holm": None,
+        "supported": False,
+    }
+
+
+def summarise(rows: list[dict], sweep: dict | None = None) -> dict:
+    main = [r for r in rows if not is_budget_row(r)]
+    budget = [r for r in rows if is_budget_row(r)]
+    maps = sorted({r["map"] for r in rows})
+    urban: dict[str, dict] = {}
+    for subset in ("all", "urban"):
+        for row in main:
+            if subset == "all" or row["kind"] == "urban":
+                urban.setdefault(f"{subset}/{row['channel']}/{row['codec']}", []).append(row)
+    claims = tested_claims(main, budget)
+    cells = _cells(main, METRICS)
+    table_i = _name(TABLE_I_CONDITION)  # "awgn/12"
+    return {
+        "maps": len(maps),
+        "runs": len(rows),
+        "independent_units": len(maps),
+        "pair_units": len({(r["map"], r["pair"]) for r in rows}),
+        "sweep": sweep or {},
+        "by_condition": cells,
+        # Table I: the by_condition cells of its condition (the same bootstrap, the same CI).
+        "table_i_awgn_12db": {
+            key.split("/")[0]: stats
+            for key, stats in cells.items()
+            if key.split("/", 1)[1] == table_i
+        },
+        "fig6_weight_error": {
+            key: describe([_number(r["weight_error"]) for r in runs], [r["map"] for r in runs], key)
+            for key, runs in sorted(urban.items())
+        },
+        "budget_sweep": _cells(budget, BUDGET_METRICS),
+        "claims": claims,
+        "claims_supported": sum(c["supported"] for c in claims),
+        "claims_tested": sum(c["p_value"] is not None for c in claims),
+        "alpha": ALPHA,
+    }
