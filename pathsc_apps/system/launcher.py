@@ -173,11 +173,12 @@ class ProcessGroup:
                 member.reader.join(timeout=2.0)
 
 
-def shm_files_in_use() -> set[str]:
-    """Shared-memory files some live process still maps or holds open."""
+def shm_files_in_use(ignore_pids: frozenset[int] = frozenset()) -> set[str]:
+    """Shared-memory files some live process (other than ``ignore_pids``) still maps or
+    holds open."""
     used: set[str] = set()
     for proc in Path("/proc").iterdir():
-        if not proc.name.isdigit():
+        if not proc.name.isdigit() or int(proc.name) in ignore_pids:
             continue
         try:
             maps = (proc / "maps").read_text()
@@ -195,8 +196,12 @@ def shm_files_in_use() -> set[str]:
 
 
 def remove_leftover_shm(before: set[Path]) -> list[Path]:
-    """Delete the Fast DDS files that appeared since ``before`` and nobody uses any more."""
-    in_use = shm_files_in_use()
+    """Delete the Fast DDS files that appeared since ``before`` and nobody uses any more.
+
+    Called after this process's own participants are destroyed: a file that only this
+    process still maps is its own participant's, which Fast DDS unlinks only at interpreter
+    exit, if the exit gets that far; unlinking it now is safe (the mapping stays valid)."""
+    in_use = shm_files_in_use(frozenset({os.getpid()}))
     removed = []
     for path in set(SHM.glob("*fastrtps*")) - before:
         if str(path) not in in_use:
