@@ -28,7 +28,7 @@ def main() -> int:
     parser.add_argument(
         "--quick",
         action="store_true",
-        help="2 maps, 2 pairs, 2 epochs, no coded JPEG q30: about 2 minutes (the tests' run)",
+        help="2 maps, 2 pairs, 2 epochs, no coded JPEG q30: under 3 minutes (the tests' run)",
     )
     parser.add_argument(
         "--map-folder",
