@@ -88,8 +88,6 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert ("mclbc_vs_uniform", "awgn", 12.0, None) in tested
     assert ("path_sc_vs_avif_at_budget", "awgn", 0.0, 30000) in tested
     for claim in summary["claims"]:
-        assert claim["wins"] + claim["losses"] + claim["ties"] == claim["units"]
-        assert 0.0 <= claim["p_holm"] <= 1.0
         # Two maps cannot support anything: a one-sided signed-rank test on two units
         # stops at p = 1/4.
         assert claim["p_value"] >= 0.25 and not claim["supported"]

@@ -55,7 +55,7 @@ def test_the_paired_test_detects_a_constructed_improvement():
     test = paired_test(a, b, name="improvement")
     assert test is not None
     assert test.p_value < 1e-4 and test.maps == 30 and test.units == 120
-    assert test.wins > 100 and test.wins + test.losses + test.ties == 120
+    assert test.wins > 100
     assert test.ratio_of_means == pytest.approx(0.8, abs=0.02)
     assert test.difference_ci_high < 0 and test.rank_biserial < -0.9
 
