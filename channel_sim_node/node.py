@@ -2,6 +2,9 @@
 
 Parameters ``snr_db`` and ``erasure_probability`` can be changed at run time; the channel of
 each packet is seeded by (seed, epoch, uav_id) (see :mod:`pathsc.link`).
+
+The channel is a medium, not a participant: it keeps no running epoch (the decoder's window
+judges epochs), but it drops epochs no node could ever admit (``pathsc.epochs.EPOCH_LIMIT``).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from typing import Any
 
 from pathsc_msgs.msg import SemanticPacket
 
+from pathsc.epochs import EPOCH_LIMIT, Admission
 from pathsc.link import Uplink
 from pathsc_ros.names import uav_topic
 from pathsc_ros.node_support import PathScNode, run
@@ -60,6 +64,9 @@ class ChannelSimNode(PathScNode):
         self.heard()
         if msg.uav_id != topic_uav:
             self.drops.drop("uav_id_mismatch", f"uav_id {msg.uav_id} on /uav_{topic_uav}")
+            return
+        if msg.epoch >= EPOCH_LIMIT:
+            self.drops.drop(Admission.OUT_OF_RANGE.value, f"epoch {msg.epoch}")
             return
         try:
             packet = packet_from_msg(msg)

@@ -1,9 +1,17 @@
 """The UGV's epoch assembler: tiles in, whole maps out, never waiting forever.
 
-An epoch's map is complete when all n² tiles arrived, or when ``timeout_s`` passed since its
-first tile (the missing tiles are then unknown). Tiles of an epoch already published, or older
-than the newest epoch by more than ``max_open`` epochs, are stale: dropped and counted, as are
-duplicates. Time comes in as an argument, so the logic is testable without clocks.
+An epoch's map goes out when no UAV is left to wait for (each one's tile arrived, or the UAV
+already sent a newer epoch, so its tile of this one was lost), or when ``timeout_s`` passed
+since its first tile, or when ``max_open`` newer epochs have tiles from at least half the
+fleet; missing tiles are unknown. Tiles of an epoch already published are stale, and
+duplicates are dropped: both counted. Time comes in as an argument, so the logic is testable
+without clocks.
+
+Epochs pass an :class:`pathsc.epochs.EpochWindow` around the last published epoch first: an
+epoch far from it (a forged 2³² − 1, a corrupt +1,000,000) is dropped and counted and opens no
+map, so it can neither overtake the real epochs nor make them stale. The window moves to a new
+region only when half the fleet's UAVs send there (a fleet restarted at 0); the maps still open
+are then published as they are.
 
 A UAV whose tile is missing from a map that had to time out is taken for absent: later maps
 are published as soon as every other UAV's tile is in, instead of waiting ``timeout_s`` each
@@ -24,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from pathsc.codecs.base import DecodedTile
+from pathsc.epochs import Admission, EpochWindow
 from pathsc.tiling import TileGrid
 
 BatchDecoder = Callable[[Sequence[Any]], list[DecodedTile]]
@@ -58,12 +67,16 @@ class EpochAssembler:
         timeout_s: float,
         max_open: int = 3,
         decode: BatchDecoder | None = None,
+        look_ahead: int = EpochWindow.look_ahead,
     ) -> None:
         self.grid = grid
         self.timeout_s = timeout_s
         self.max_open = max_open
         self.decode = decode
+        self.quorum = (grid.count + 1) // 2  # half the fleet: what no single UAV can forge
+        self.window = EpochWindow(look_ahead, quorum=self.quorum, confirmations=self.quorum)
         self._pending: dict[int, _Pending] = {}
+        self._newest_from: dict[int, int] = {}  # each UAV's newest epoch with a tile here
         self._last_published = -1
         self.absent: set[int] = set()  # UAVs missing from the last map that timed out
         self.drops: Counter[str] = Counter()
@@ -84,47 +97,76 @@ class EpochAssembler:
         if not 0 <= uav_id < self.grid.count:
             self.drops["unknown_uav"] += 1
             return self.poll(now)
+        admission = self.window.admit(epoch, source=uav_id)
+        if admission in (Admission.OUT_OF_RANGE, Admission.OUTSIDE_WINDOW):
+            self.drops[admission.value] += 1
+            return self.poll(now)
         self.absent.discard(uav_id)  # it is sending: wait for it again
+        finished = self._move_to(epoch) if admission is Admission.RESYNC else []
         if epoch <= self._last_published:
             self.drops["stale_epoch"] += 1
-            return self.poll(now)
+            return finished + self.poll(now)
         pending = self._pending.setdefault(epoch, _Pending(first_seen=now))
         if uav_id in pending.tiles or uav_id in pending.delta:
             self.drops["duplicate"] += 1
-            return self.poll(now)
+            return finished + self.poll(now)
         if tile is not None:
             pending.tiles[uav_id] = tile
+        self._newest_from[uav_id] = max(epoch, self._newest_from.get(uav_id, -1))
         pending.delta[uav_id] = delta
         pending.bits += bits
         pending.channel_uses += channel_uses
         pending.airtime += airtime_s
-        return self.poll(now)
+        return finished + self.poll(now)
 
     def poll(self, now: float) -> list[AssembledMap]:
-        """Maps that are complete (every UAV, or every UAV not absent) or timed out, oldest
-        first; older epochs are given up."""
+        """Maps that are settled, timed out or overtaken, oldest first; older epochs are
+        given up. A map is settled when no UAV is still to be waited for: each one's tile is
+        in, or it is absent, or it already sent a newer epoch (a UAV's packets arrive in
+        order, so its tile of this epoch was lost, not late)."""
         finished = []
         for epoch in sorted(self._pending):
+            if epoch not in self._pending:  # given up by a map published before it
+                continue
             pending = self._pending[epoch]
-            complete = len(pending.delta) == self.grid.count
-            alive = len(pending.delta) + len(self.absent) == self.grid.count and not (
-                self.absent & pending.delta.keys()
+            waiting = {
+                k
+                for k in range(self.grid.count)
+                if k not in pending.delta
+                and k not in self.absent
+                and self._newest_from.get(k, -1) <= epoch
+            }
+            # Overtaken by epochs that half the fleet has reached, not by one stray tile.
+            newest = max(
+                (e for e, p in self._pending.items() if len(p.delta) >= self.quorum),
+                default=epoch,
             )
-            newest = max(self._pending)
             expired = now - pending.first_seen >= self.timeout_s
             overtaken = newest - epoch >= self.max_open
-            if complete or alive or expired or overtaken:
-                if not (complete or alive):  # it had to time out: who did not send is down
-                    self.absent = set(range(self.grid.count)) - pending.delta.keys()
-                finished.append(self._publish(epoch, complete))
+            if not waiting or expired or overtaken:
+                if waiting:  # it had to time out: who we still waited for is down
+                    self.absent = waiting
+                finished.append(self._publish(epoch, len(pending.delta) == self.grid.count))
+        return finished
+
+    def _move_to(self, epoch: int) -> list[AssembledMap]:
+        """Half the fleet moved to ``epoch`` far from the window: publish the maps still open
+        as they are and start over just before it."""
+        finished = [self._publish(e, complete=False) for e in sorted(self._pending)]
+        self._last_published = epoch - 1
+        self._newest_from.clear()
+        self.window.current = epoch  # publishing the old maps advanced it back there
         return finished
 
     def _publish(self, epoch: int, complete: bool) -> AssembledMap:
         pending = self._pending.pop(epoch)
-        # Everything older than a published epoch is stale from now on.
-        for older in [e for e in self._pending if e < epoch]:
-            self.drops["stale_epoch"] += len(self._pending.pop(older).delta)
+        # Everything older than a published epoch is stale from now on, and an epoch open far
+        # ahead of it (opened before the window had a reference) is outside the window.
+        for other in [e for e in self._pending if e < epoch or e - epoch > self.window.look_ahead]:
+            cause = "stale_epoch" if other < epoch else Admission.OUTSIDE_WINDOW.value
+            self.drops[cause] += len(self._pending.pop(other).delta)
         self._last_published = max(self._last_published, epoch)
+        self.window.advance(epoch)
         if self.decode is not None and pending.tiles:
             uavs = sorted(pending.tiles)
             decoded = self.decode([pending.tiles[k] for k in uavs])

@@ -23,6 +23,7 @@ from pathsc.allocation.mclbc import AllocationParams
 from pathsc.channels import MODELS, ChannelConfig
 from pathsc.codecs.base import CODECS, JPEG_QUALITY
 from pathsc.digital.mcs import LinkAdaptation
+from pathsc.epochs import EpochWindow
 from pathsc.link import DIGITAL_LINKS, Uplink
 from pathsc.maps.synthetic import PRESETS
 from pathsc.planning import CostModel
@@ -103,6 +104,13 @@ class SystemConfig:
         nodes=ALL_NODES,
         low=0.1,
         high=3600.0,
+    )
+    epoch_look_ahead: int = setting(
+        EpochWindow.look_ahead,
+        "epochs a node believes on either side of its running epoch (pathsc.epochs)",
+        nodes=("uav", "decoder", "planner"),
+        low=1,
+        high=1000,
     )
     # -- UAV ---------------------------------------------------------------------------
     uav_id: int = setting(0, "this UAV's index k", nodes=("uav",), low=0, high=255, flag=False)

@@ -3,6 +3,12 @@
 Messages are stored as the CDR bytes rclpy itself serialises, with their type definitions
 embedded (pathsc_msgs included), so bags open in Foxglove (MCAP) and ``ros2 bag`` (sqlite3
 layout) and replay byte for byte.
+
+Integrity: MCAP files get their chunk, data-section and summary CRCs when they are closed
+(:mod:`pathsc_ros.mcap_crc`), and reading checks every chunk, skipping and counting the
+messages of a chunk that fails. sqlite3 has no checksums; there every row is checked against
+its declared type instead. A topic that is not a Path-SC topic, or that carries another type
+than the system's, refuses the bag before any message is read (:class:`BagError`).
 """
 
 from __future__ import annotations
@@ -18,14 +24,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
+from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from pathsc.tiling import TileGrid
 
 if TYPE_CHECKING:
     from rclpy.node import Node
+from pathsc_ros import mcap_crc
 from pathsc_ros.conversions import image_to_msg
-from pathsc_ros.names import epoch_frame_id, uav_topic
+from pathsc_ros.names import camera_frame, uav_topic
 
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 # Types of the topics a Path-SC system publishes, for recording.
@@ -39,8 +47,46 @@ SYSTEM_TOPICS = {
 }
 
 
+IMAGE_TYPE = "sensor_msgs/msg/Image"
+MAX_UAVS = 256  # uav_id's range in the configuration
+
+
 class BagError(RuntimeError):
-    """A bag is missing, corrupt or truncated."""
+    """A bag is missing, corrupt or truncated, or not a Path-SC bag."""
+
+
+@dataclass
+class BagReport:
+    """What reading a bag skipped: every message is either yielded or counted here."""
+
+    corrupt_chunks: int = 0  # MCAP chunks whose CRC failed
+    corrupt_messages: int = 0  # skipped: in a failed chunk, or not a valid message of its type
+    checksummed: bool = True  # False: sqlite3, or an MCAP written without CRCs
+
+
+def expected_type(topic: str) -> str | None:
+    """The type a Path-SC system gives ``topic``, or None when it is not one of its topics."""
+    if topic in SYSTEM_TOPICS:
+        return SYSTEM_TOPICS[topic]
+    parts = topic.split("/")
+    if len(parts) == 3 and parts[0] == "" and parts[1].startswith("uav_") and parts[2] == "image":
+        number = parts[1].removeprefix("uav_")
+        if number.isdigit() and int(number) < MAX_UAVS and topic == uav_topic(int(number), "image"):
+            return IMAGE_TYPE
+    return None
+
+
+def check_interfaces(path: Path, connections: Iterable[tuple[str, str]]) -> None:
+    """Refuse a bag with a topic a Path-SC system does not have or a type it does not use."""
+    for topic, msgtype in connections:
+        expected = expected_type(topic)
+        if expected is None:
+            raise BagError(
+                f"bag {path}: topic {topic} is not a Path-SC topic "
+                f"(tiles go on /uav_<k>/image; system topics: {', '.join(sorted(SYSTEM_TOPICS))})"
+            )
+        if msgtype != expected:
+            raise BagError(f"bag {path}: topic {topic} carries {msgtype}, not {expected}")
 
 
 @lru_cache(maxsize=1)
@@ -99,12 +145,19 @@ def write_tile_bag(
             stamp_ns = int(epoch * period_s * 1e9)
             stamp = Time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9)
             for uav_id, tile in enumerate(grid.split(image)):
-                msg = image_to_msg(tile, epoch_frame_id(epoch), stamp)
+                msg = image_to_msg(tile, camera_frame(uav_id), stamp)
                 writer.write(connections[uav_id], stamp_ns, serialize_message(msg))
                 count += 1
             if progress:
                 progress(epoch)
+    if storage == "mcap":
+        mcap_crc.seal(_mcap_file(path))
     return count
+
+
+def _mcap_file(path: Path) -> Path:
+    """The MCAP file of a bag folder rosbags wrote (it names it after the folder)."""
+    return Path(path) / f"{Path(path).name}.mcap"
 
 
 @dataclass(frozen=True)
@@ -115,21 +168,83 @@ class BagMessage:
     data: bytes
 
 
-def read_bag(path: Path, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-    """The bag's messages in time order; a corrupt or truncated bag raises ``BagError``."""
+def read_bag(
+    path: Path, topics: Iterable[str] | None = None, report: BagReport | None = None
+) -> Iterator[BagMessage]:
+    """The bag's valid messages in time order (within each MCAP chunk, file order), corrupt
+    ones skipped and counted in ``report``. A missing, truncated or foreign bag raises
+    :class:`BagError`."""
     path = Path(path)
+    report = BagReport() if report is None else report
     if not path.exists():
         raise BagError(f"bag {path} not found")
     try:
         with Reader(path) as reader:
-            wanted = set(topics) if topics is not None else None
-            connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
-            for connection, timestamp, data in reader.messages(connections=connections):
-                yield BagMessage(connection.topic, connection.msgtype, timestamp, bytes(data))
+            declared = {c.topic: c.msgtype for c in reader.connections}
+            check_interfaces(path, declared.items())
+            wanted = set(declared) if topics is None else set(topics) & set(declared)
+            mcap = sorted(f for f in path.iterdir() if f.suffix == ".mcap")
+            if mcap:
+                messages = _mcap_messages(path, mcap, declared, wanted, report)
+            else:
+                report.checksummed = False
+                connections = [c for c in reader.connections if c.topic in wanted]
+                messages = (
+                    BagMessage(c.topic, c.msgtype, t, bytes(d))
+                    for c, t, d in reader.messages(connections=connections)
+                )
+            for message in messages:
+                if _valid(message):
+                    yield message
+                else:
+                    report.corrupt_messages += 1
     except BagError:
         raise
-    except (ReaderError, OSError, EOFError, ValueError, KeyError, struct.error) as error:
+    except (
+        ReaderError,
+        mcap_crc.McapError,
+        OSError,
+        EOFError,
+        ValueError,
+        KeyError,
+        struct.error,
+    ) as error:
         raise BagError(f"bag {path} is unreadable or truncated: {error}") from error
+
+
+def _mcap_messages(
+    path: Path,
+    files: list[Path],
+    declared: dict[str, str],
+    wanted: set[str],
+    report: BagReport,
+) -> Iterator[BagMessage]:
+    for file in files:
+        scan = mcap_crc.ScanReport()
+        for message in mcap_crc.scan(file, scan):
+            channel = message.channel
+            if declared.get(channel.topic) != channel.msgtype:
+                raise BagError(
+                    f"bag {path}: the MCAP file gives {channel.topic} the type "
+                    f"{channel.msgtype!r}, metadata.yaml {declared.get(channel.topic)!r}"
+                )
+            if channel.topic in wanted:
+                yield BagMessage(channel.topic, channel.msgtype, message.log_time, message.data)
+        report.corrupt_chunks += len(scan.corrupt_chunks)
+        report.corrupt_messages += scan.corrupt_messages
+        report.checksummed &= scan.unchecked_chunks == 0 and scan.data_section_ok is not None
+
+
+def _valid(message: BagMessage) -> bool:
+    """Whether the bytes are a message of the declared type (and, for an Image, one whose
+    size, step and data agree): what stands in for a checksum where the storage has none."""
+    try:
+        msg = typestore().deserialize_cdr(message.data, message.msgtype)
+    except (SerdeError, ValueError, KeyError, IndexError, struct.error, UnicodeDecodeError):
+        return False
+    if message.msgtype == IMAGE_TYPE:
+        return msg.step * msg.height == len(msg.data) and msg.step >= msg.width
+    return True
 
 
 class Recorder:
@@ -140,6 +255,7 @@ class Recorder:
     ) -> None:
         from pathsc_ros.qos import STREAM
 
+        self.path, self.storage = Path(path), storage
         self.writer = Writer(path, version=9, storage_plugin=STORAGES[storage])
         self.writer.open()
         store = typestore()
@@ -161,3 +277,5 @@ class Recorder:
 
     def close(self) -> None:
         self.writer.close()
+        if self.storage == "mcap":
+            mcap_crc.seal(_mcap_file(self.path))

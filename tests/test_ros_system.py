@@ -169,13 +169,14 @@ def test_a_delta_command_reaches_exactly_its_uav(ros_context, executor):
 def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, executor):
     import array
 
+    from builtin_interfaces.msg import Time
     from pathsc_msgs.msg import ReceivedMap, SemanticPacket
     from sensor_msgs.msg import Image
 
     from channel_sim_node.node import ChannelSimNode
     from pathsc.codecs.image import ImageTransceiver
     from pathsc_ros.conversions import image_to_msg
-    from pathsc_ros.names import epoch_frame_id
+    from pathsc_ros.names import camera_frame
     from pathsc_ros.packets import packet_to_msg
     from pathsc_ros.qos import LATEST, STREAM
     from uav_encoder_node.node import UavEncoderNode
@@ -255,11 +256,15 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     oversized = msg(**link, payload=bytes(good.payload) + bytes(430_000))
     for packet in (nan_snr, endless, bogus, oversized):
         downlink.publish(packet)
-    wrong_encoding = image_to_msg(tiles[1], epoch_frame_id(0))
+
+    def tile_msg(tile, second=1):
+        return image_to_msg(tile, camera_frame(1), Time(sec=second))
+
+    wrong_encoding = tile_msg(tiles[1])
     wrong_encoding.encoding = "16UC1"
     images.publish(wrong_encoding)
-    images.publish(image_to_msg(tiles[1][:100], epoch_frame_id(0)))  # wrong size
-    truncated = image_to_msg(tiles[1], epoch_frame_id(0))
+    images.publish(tile_msg(tiles[1][:100]))  # wrong size
+    truncated = tile_msg(tiles[1])
     truncated.data = array.array("B", bytes(truncated.data[:1000]))
     images.publish(truncated)
     assert spin_until(
@@ -273,7 +278,7 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     assert decoder.drops.counts["unknown_uav"] == 1
     assert uav.drops.counts["bad_image"] == 2 and uav.drops.counts["wrong_tile_size"] == 1
     # The pipeline still works: a good tile for UAV 1, then the rest of epoch 0 directly.
-    images.publish(image_to_msg(tiles[1], epoch_frame_id(0)))
+    images.publish(tile_msg(tiles[1]))
     for k in (0, 2, 3):
         downlink.publish(
             packet_to_msg(
@@ -286,15 +291,21 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     assert maps[0].epoch == 0 and all(maps[0].tile_received)
     # Late and duplicate packets of a published epoch are stale: dropped and counted.
     downlink.publish(packet_to_msg(good.with_channel(uav_id=3, epoch=0, channel_model="awgn")))
-    images.publish(image_to_msg(tiles[1], epoch_frame_id(0)))  # UAV 1 saw epoch 0 already
+    images.publish(tile_msg(tiles[1]))  # the capture of second 1 again
     assert spin_until(
         executor,
         lambda: (
-            decoder.drops.counts["stale_epoch"] >= 1
-            and uav.drops.counts["stale_or_duplicate_tile"] >= 1
+            decoder.drops.counts["stale_epoch"] >= 1 and uav.drops.counts["duplicate_tile"] >= 1
         ),
         timeout_s=20,
     )
+    # A frame id is a frame, never an epoch: the next capture is epoch 1, whatever it says.
+    sent = _collect(observer, SemanticPacket, "/uav_1/packet")
+    forged_frame = tile_msg(tiles[1], second=2)
+    forged_frame.header.frame_id = "pathsc_epoch_99999999999"
+    images.publish(forged_frame)
+    assert spin_until(executor, lambda: sent, timeout_s=20)
+    assert [p.epoch for p in sent] == [1]
 
 
 def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor):
@@ -337,6 +348,66 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     assert revived.epoch > planned_without  # it rejoined the running epoch count
 
 
+def test_forged_epochs_are_dropped_counted_and_planning_goes_on(ros_context, executor):
+    """Each message that used to stall planning for good (issue 16): a packet, a command and a
+    map of epoch 2³² − 1, and of one million ahead, injected into a running system."""
+    from pathsc_msgs.msg import DeltaCommand, PlanStats, ReceivedMap, SemanticPacket
+
+    from pathsc.codecs.image import ImageTransceiver
+    from pathsc.config import SystemConfig
+    from pathsc_ros.packets import packet_to_msg
+    from pathsc_ros.qos import LATCHED, LATEST, STREAM
+    from uav_encoder_node.node import UavEncoderNode
+    from ugv_decoder_node.node import UgvDecoderNode
+    from ugv_planner_node.node import UgvPlannerNode
+
+    observer = _observer(ros_context, executor)
+    stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
+    maps = _collect(observer, ReceivedMap, "/ugv/received_map", LATEST)
+    params = SystemConfig(
+        grid_n=2, map_size=750, codec="jpeg", digital_link="capacity_bound", timeout_s=20.0
+    )
+    nodes = _start(executor, ros_context, params)
+    decoder = next(n for n in nodes if isinstance(n, UgvDecoderNode))
+    planner = next(n for n in nodes if isinstance(n, UgvPlannerNode))
+    uav0 = next(n for n in nodes if isinstance(n, UavEncoderNode) and n.uav_id == 0)
+    uplink = observer.create_publisher(SemanticPacket, "/uav_1/packet", STREAM)
+    downlink = observer.create_publisher(SemanticPacket, "/ugv/rx_packet", STREAM)
+    command = observer.create_publisher(DeltaCommand, "/uav_0/delta", LATCHED)
+    fake_maps = observer.create_publisher(ReceivedMap, "/ugv/received_map", LATEST)
+    assert spin_until(executor, lambda: len(stats) >= 2 and maps, timeout_s=60)
+    tile = TileGrid(750, 750, 2).split(generate_map(750, seed=3).image)[1]
+    packet = ImageTransceiver().encode(tile).with_channel(uav_id=1, channel_model="awgn")
+    before = stats[-1].epoch
+    for epoch, cause in (
+        (2**32 - 1, "epoch_out_of_range"),
+        (before + 10**6, "epoch_outside_window"),
+    ):
+        uplink.publish(packet_to_msg(packet.with_channel(epoch=epoch)))
+        downlink.publish(packet_to_msg(packet.with_channel(epoch=epoch)))
+        command.publish(DeltaCommand(uav_id=0, epoch=epoch, delta=0.3))
+        forged = maps[-1]
+        forged.epoch = epoch
+        fake_maps.publish(forged)
+        # The latched topics keep one sample: let it arrive before the next replaces it.
+        assert spin_until(
+            executor, lambda c=cause: uav0.drops.counts[c] and planner.drops.counts[c], 10
+        )
+    assert spin_until(executor, lambda: len(stats) >= 2 and stats[-1].epoch >= before + 4, 30)
+    after = [s for s in stats if s.epoch > before]
+    # Planning went on epoch by epoch, every map complete: not one epoch was lost.
+    assert [s.epoch for s in after[:4]] == list(range(before + 1, before + 5))
+    assert all(s.tiles_missing == 0 for s in after)
+    assert decoder.drops.counts["epoch_out_of_range"] == 1  # the channel stopped the other
+    assert decoder.drops.counts["epoch_outside_window"] == 2  # in range: the channel passes it
+    assert planner.drops.counts["epoch_out_of_range"] == 1
+    assert planner.drops.counts["epoch_outside_window"] == 1
+    assert uav0.drops.counts["epoch_out_of_range"] == 1
+    assert uav0.drops.counts["epoch_outside_window"] == 1
+    channel = next(n for n in nodes if n.get_name() == "channel_sim")
+    assert channel.drops.counts["epoch_out_of_range"] == 1
+
+
 def _run_system(*flags: str, max_seconds: float = 150) -> list[str]:
     """run_system with JPEG over an ideal code, which never fails on AWGN: every tile of
     every epoch must arrive unless a node is missing."""
@@ -363,7 +434,7 @@ def _launcher_env() -> dict[str, str]:
 def test_run_system_runs_and_cleans_up(exclusive_launcher, mode, banner):
     before = {p.name for p in Path("/dev/shm").glob("*fastrtps*")}
     result = subprocess.run(
-        _run_system(*mode, "--epochs", "3"),
+        _run_system(*mode, "--epochs", "5"),
         capture_output=True,
         text=True,
         timeout=200,
@@ -371,10 +442,13 @@ def test_run_system_runs_and_cleans_up(exclusive_launcher, mode, banner):
     )
     assert result.returncode == 0, result.stderr[-3000:]
     assert banner in result.stderr
-    # Three epochs planned, the last with every UAV's tile (epoch 0 may miss a UAV that is
-    # still loading torch), and no node exited on the way.
+    # Five epochs planned and no node exited on the way. UAV processes that are still loading
+    # torch join at the running epoch: on a loaded machine they trickled in over three epochs
+    # (8, 12, 15 tiles). Once all 16 are in, every later epoch has every tile.
     planned = _epochs(result.stderr.splitlines())
-    assert sorted(planned) == [0, 1, 2] and planned[2] == 16, planned
+    assert sorted(planned) == [0, 1, 2, 3, 4], planned
+    first_complete = min(e for e, tiles in planned.items() if tiles == 16)
+    assert first_complete <= 3 and all(planned[e] == 16 for e in range(first_complete, 5)), planned
     assert "exited with code" not in result.stderr
     leftovers = subprocess.run(
         ["pgrep", "-f", "uav_encoder_node --ros-args"], capture_output=True, text=True
@@ -560,11 +634,43 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
     finally:
         out, err = replay.communicate(timeout=60)
     assert replay.returncode == 0, err
-    assert "published 32 messages" in out
+    assert "published 32 messages" in out and "32 to a matched subscriber, all acknowledged" in out
     assert [s.epoch for s in stats[:2]] == [0, 1] and stats[1].tiles_received == 16
 
-    # A truncated bag is a clear error, not a crash.
+    def replay_again(bag_path, *flags):
+        return subprocess.Popen(
+            [str(ROOT / "scripts" / "replay_bag"), str(bag_path), *flags],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=dict(os.environ),
+        )
+
+    # The same bag again: its tiles are the next captures, epochs 2 and 3, not stale ones.
+    again = replay_again(bag, "--as-fast-as-consumed")
+    try:
+        assert spin_until(executor, lambda: len(stats) >= 4, timeout_s=120)
+    finally:
+        out, err = again.communicate(timeout=60)
+    assert again.returncode == 0, err
+    assert [(s.epoch, s.tiles_received) for s in stats[2:4]] == [(2, 16), (3, 16)]
+
+    # One flipped byte in the first chunk: its tiles are skipped and counted, and a lost tile
+    # is a failed replay.
     (bag_file,) = bag.glob("*.mcap")
+    raw = bytearray(bag_file.read_bytes())
+    raw[raw.index(b"\x06", 8) + 5000] ^= 0x01
+    flipped = tmp_path / "flipped"
+    flipped.mkdir()
+    (flipped / "metadata.yaml").write_text((bag / "metadata.yaml").read_text())
+    (flipped / bag_file.name).write_bytes(raw)
+    damaged = replay_again(flipped, "--rate", "20")
+    out, err = damaged.communicate(timeout=120)
+    assert damaged.returncode == 1, err
+    skipped = int(re.search(r"skipped (\d+) corrupt ones \(1 bad chunks\)", out).group(1))
+    assert 0 < skipped < 32 and f"messages lost: {skipped} corrupt in the bag" in err
+
+    # A truncated bag is a clear error, not a crash.
     broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "metadata.yaml").write_text((bag / "metadata.yaml").read_text())
@@ -663,3 +769,4 @@ def test_a_starved_node_reports_error_and_recovers_when_input_arrives(ros_contex
     )
     # Starved until then, so an OK heartbeat now is the recovery (it starves anew 1.5 s on).
     assert spin_until(executor, lambda: DiagnosticStatus.OK in levels[seen:], timeout_s=5)
+

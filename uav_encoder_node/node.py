@@ -1,8 +1,16 @@
 """One UAV: capture its tile each epoch, encode at its current δ_k, publish the packet.
 
-Tiles come from ``/uav_<k>/image`` (``map_source:=topic``, fed by a tile publisher or a bag;
-the epoch is read from ``header.frame_id`` = ``pathsc_epoch_<t>``) or from a map the node holds
-(``map_source:=synthetic`` or a file path), captured at each epoch.
+Tiles come from ``/uav_<k>/image`` (``map_source:=topic``, fed by a camera driver, a tile
+publisher or a bag) or from a map the node holds (``map_source:=synthetic`` or a file path),
+captured at each epoch. An image is a capture: it becomes the epoch after the UAV's running
+epoch (the newer of its last capture and its last command), so a second bag, or a loop of one,
+carries on where the first ended; an image with the (non-zero) stamp of the last capture is a
+duplicate.
+No epoch is ever read from a message's frame_id.
+
+Command epochs pass an :class:`pathsc.epochs.EpochWindow` around the running epoch: a command
+far from it (2³² − 1, +1,000,000) is dropped and counted, and only two commands in a row from
+elsewhere move the UAV there (a restarted UGV).
 
 Epoch pacing (``pacing``) for a held map:
 * ``event`` (default): epoch t + 1 is captured as soon as the DeltaCommand of epoch t arrives,
@@ -27,10 +35,11 @@ from pathsc_msgs.msg import DeltaCommand, SemanticPacket
 from sensor_msgs.msg import Image
 
 from pathsc.codecs import load_transceiver
+from pathsc.epochs import Admission, EpochWindow
 from pathsc.maps import AerialMap, generate_map, load_image_map
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_from_msg
-from pathsc_ros.names import parse_epoch, uav_topic
+from pathsc_ros.names import uav_topic
 from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_to_msg
 from pathsc_ros.qos import LATCHED, STREAM
@@ -70,6 +79,8 @@ class UavEncoderNode(PathScNode):
         self.epoch = -1  # last epoch captured
         self.pending_delta: float | None = None
         self.command_epoch = -1
+        self.window = EpochWindow(config.epoch_look_ahead)
+        self.last_stamp: tuple[int, int] | None = None  # of the last captured image
         self.started_at = time.monotonic()
         self.captured_at = 0.0
         self.packets_sent = 0
@@ -100,12 +111,24 @@ class UavEncoderNode(PathScNode):
         if not 0.0 < delta <= 1.0:  # 0 is what an empty (default) DeltaCommand carries
             self.drops.drop("delta_out_of_range", f"{delta} outside (0, 1]; δ stays {self.delta}")
             return
+        epoch = int(msg.epoch)
+        admission = self.window.admit(epoch)
+        if admission in (Admission.OUT_OF_RANGE, Admission.OUTSIDE_WINDOW):
+            self.drops.drop(admission.value, f"command of epoch {epoch} at epoch {self.running}")
+            return
+        if admission is Admission.RESYNC:
+            self.get_logger().warning(f"commands moved from epoch {self.running} to {epoch}")
+            self.epoch = self.command_epoch = epoch - 1
+        elif epoch < self.command_epoch:
+            self.drops.drop("stale_command", f"epoch {epoch} after {self.command_epoch}")
+            return
         low, high = self.config.delta_min, self.config.delta_max
         if not low <= delta <= high:
             self.drops.drop("delta_clamped", f"{delta} outside [{low}, {high}]")
             delta = min(high, max(low, delta))
         self.pending_delta = delta
-        self.command_epoch = max(self.command_epoch, int(msg.epoch))
+        self.command_epoch = max(self.command_epoch, epoch)
+        self.window.advance(self.running)
         if self.config.map_source != "topic" and self.config.pacing == "event":
             self.on_tick()  # the command is the event: capture now, not at the next tick
 
@@ -119,12 +142,17 @@ class UavEncoderNode(PathScNode):
         if tile.ndim != 3 or tile.shape[:2] != tuple(self.tile_shape):
             self.drops.drop("wrong_tile_size", f"{tile.shape} instead of {self.tile_shape}")
             return
-        epoch = parse_epoch(msg.header.frame_id)
-        epoch = self.epoch + 1 if epoch is None else epoch
-        if epoch <= self.epoch:
-            self.drops.drop("stale_or_duplicate_tile", f"epoch {epoch} after {self.epoch}")
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if stamp == self.last_stamp and stamp != (0, 0):  # (0, 0): unstamped, not judged
+            self.drops.drop("duplicate_tile", f"stamp {stamp[0]}.{stamp[1]:09d} again")
             return
-        self.capture(epoch, tile)
+        self.last_stamp = stamp
+        self.capture(self.running + 1, tile)
+
+    @property
+    def running(self) -> int:
+        """The UAV's running epoch: its last capture or its last command, the newer."""
+        return max(self.epoch, self.command_epoch)
 
     def on_tick(self) -> None:
         now = time.monotonic()
@@ -142,7 +170,7 @@ class UavEncoderNode(PathScNode):
             self.command_epoch >= self.epoch
             or now - self.captured_at >= self.config.epoch_timeout_s
         ):
-            self.capture(max(self.epoch, self.command_epoch) + 1)
+            self.capture(self.running + 1)
 
     # -- the epoch -----------------------------------------------------------------------
 
@@ -157,6 +185,7 @@ class UavEncoderNode(PathScNode):
         packet = packet.with_channel(uav_id=self.uav_id, epoch=epoch, tile_row=row, tile_col=col)
         self.publisher.publish(packet_to_msg(packet, self.get_clock().now().to_msg()))
         self.epoch = epoch
+        self.window.advance(epoch)
         self.captured_at = time.monotonic()
         self.packets_sent += 1
 

@@ -1,8 +1,9 @@
 """Decode every received packet and publish each epoch's stitched map.
 
 A map goes out when all n² tiles of its epoch arrived, or ``timeout_s`` after its first tile
-with the missing ones marked unknown; late packets of published epochs are dropped and
-counted (:class:`pathsc.assembly.EpochAssembler`).
+with the missing ones marked unknown; late packets of published epochs, and epochs outside the
+window around the last published one, are dropped and counted
+(:class:`pathsc.assembly.EpochAssembler`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ from pathsc.assembly import AssembledMap, EpochAssembler
 from pathsc.codecs import DecodedTile, Packet, Transceiver, load_transceiver
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_to_msg, to_msg_array
-from pathsc_ros.names import epoch_frame_id
 from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_from_msg
 from pathsc_ros.qos import LATEST, STREAM
@@ -33,7 +33,10 @@ class UgvDecoderNode(PathScNode):
         size = self.config.map_size
         self.grid = TileGrid(size, size, self.config.grid_n)
         self.assembler = EpochAssembler(
-            self.grid, timeout_s=self.config.timeout_s, decode=self._decode_batch
+            self.grid,
+            timeout_s=self.config.timeout_s,
+            decode=self._decode_batch,
+            look_ahead=self.config.epoch_look_ahead,
         )
         self.codecs: dict[str, Transceiver] = {}
         self.channel = ("", 0.0)
@@ -110,7 +113,7 @@ class UgvDecoderNode(PathScNode):
     def publish(self, maps: list[AssembledMap]) -> None:
         for assembled in maps:
             stamp = self.get_clock().now().to_msg()
-            image = image_to_msg(assembled.image, epoch_frame_id(assembled.epoch), stamp)
+            image = image_to_msg(assembled.image, "map", stamp)
             msg = ReceivedMap(
                 epoch=assembled.epoch,
                 image=image,

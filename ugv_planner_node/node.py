@@ -3,6 +3,10 @@
 Publishes ``/ugv/traversability`` (nav_msgs/OccupancyGrid: 100·(1 − τ), −1 on unknown tiles),
 ``/ugv/path`` (nav_msgs/Path), ``/uav_<k>/delta`` (latched DeltaCommand) and
 ``/ugv/plan_stats`` (PlanStats). The commands of epoch t apply to epoch t + 1.
+
+Map epochs pass an :class:`pathsc.epochs.EpochWindow` around the last planned epoch: a map far
+from it is dropped and counted, and two maps in a row from elsewhere move the planner there (a
+restarted decoder or fleet).
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from nav_msgs.msg import OccupancyGrid, Path
 from pathsc_msgs.msg import DeltaCommand, PlanStats, ReceivedMap
 
 from pathsc.allocation import LinkState
+from pathsc.epochs import Admission, EpochWindow
 from pathsc.tiling import TileGrid
 from pathsc.ugv import PlanResult, UgvPlanner
 from pathsc_ros.conversions import from_msg_array, image_from_msg, to_msg_array
@@ -34,6 +39,7 @@ class UgvPlannerNode(PathScNode):
         self.grid = TileGrid(size, size, self.config.grid_n)
         self.planner = UgvPlanner(self.grid, self.config.planner_config())
         self.last_epoch = -1
+        self.window = EpochWindow(self.config.epoch_look_ahead)
         self.traversability = self.create_publisher(OccupancyGrid, "/ugv/traversability", LATEST)
         self.path = self.create_publisher(Path, "/ugv/path", LATEST)
         self.stats = self.create_publisher(PlanStats, "/ugv/plan_stats", LATEST)
@@ -58,21 +64,30 @@ class UgvPlannerNode(PathScNode):
         except ValueError as error:
             self.drops.drop("bad_map", str(error))
             return
-        if msg.epoch <= self.last_epoch:
-            self.drops.drop("stale_map", f"epoch {msg.epoch} after {self.last_epoch}")
+        epoch = int(msg.epoch)
+        admission = self.window.admit(epoch)
+        if admission in (Admission.OUT_OF_RANGE, Admission.OUTSIDE_WINDOW):
+            self.drops.drop(admission.value, f"map of epoch {epoch} at epoch {self.last_epoch}")
+            return
+        if admission is Admission.RESYNC:
+            self.get_logger().warning(f"maps moved from epoch {self.last_epoch} to {epoch}")
+            self.last_epoch = epoch - 1
+        if epoch <= self.last_epoch:
+            self.drops.drop("stale_map", f"epoch {epoch} after {self.last_epoch}")
             return
         delta = np.where(received, delta, np.nan)
         adaptive = msg.codec == "path_sc"
         if self.planner.config.adaptive != adaptive:
             self.planner.config = replace(self.planner.config, adaptive=adaptive)
         result = self.planner.plan(
-            int(msg.epoch),
+            epoch,
             image,
             received,
             delta,
             LinkState(msg.codec, float(msg.snr_db), msg.channel_model or "awgn"),
         )
-        self.last_epoch = int(msg.epoch)
+        self.last_epoch = epoch
+        self.window.advance(epoch)
         self.publish(msg, result, received)
 
     def publish(self, msg: ReceivedMap, result: PlanResult, received: np.ndarray) -> None:

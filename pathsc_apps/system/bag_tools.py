@@ -11,7 +11,9 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
@@ -23,6 +25,7 @@ from pathsc_ros.bags import (
     STORAGES,
     SYSTEM_TOPICS,
     BagError,
+    BagReport,
     Recorder,
     message_class,
     read_bag,
@@ -47,10 +50,23 @@ def make(args: argparse.Namespace) -> int:
     return 0
 
 
+@dataclass
+class Delivery:
+    """One topic's replay: what was published, to whom, and what was acknowledged."""
+
+    publisher: Any
+    published: int = 0
+    unmatched: int = 0  # published while no subscriber was matched: lost
+    acknowledged: bool = True
+
+
 def replay(args: argparse.Namespace) -> int:
+    """Publish a bag; rc 0 only when every message was published to a matched subscriber and
+    acknowledged (RELIABLE), 1 when a tile was lost (corrupt in the bag, or undelivered), 2
+    when the bag is unreadable or not a Path-SC bag."""
     import rclpy
     from pathsc_msgs.msg import PlanStats
-    from rclpy.serialization import deserialize_message
+    from rclpy.duration import Duration
 
     from pathsc_ros.qos import LATEST, STREAM
 
@@ -61,24 +77,18 @@ def replay(args: argparse.Namespace) -> int:
     node.create_subscription(
         PlanStats, "/ugv/plan_stats", lambda m: planned.append(m.epoch), LATEST
     )
-    publishers: dict[str, object] = {}
-    sent = bad = 0
+    topics: dict[str, Delivery] = {}
+    report = BagReport()
     try:
         while True:
             start_wall, start_bag, epoch = time.monotonic(), None, -1
-            for message in read_bag(args.bag):
-                if message.topic not in publishers:
+            for message in read_bag(args.bag, report=report):
+                if message.topic not in topics:
                     cls = message_class(message.msgtype)
-                    publishers[message.topic] = (
-                        node.create_publisher(cls, message.topic, STREAM),
-                        cls,
+                    topics[message.topic] = Delivery(
+                        node.create_publisher(cls, message.topic, STREAM)
                     )
-                publisher, cls = publishers[message.topic]
-                try:
-                    deserialize_message(message.data, cls)
-                except Exception:
-                    bad += 1
-                    continue
+                delivery = topics[message.topic]
                 start_bag = message.timestamp_ns if start_bag is None else start_bag
                 if args.as_fast_as_consumed:
                     stamp_epoch = message.timestamp_ns
@@ -89,14 +99,20 @@ def replay(args: argparse.Namespace) -> int:
                     due = start_wall + (message.timestamp_ns - start_bag) / 1e9 / args.rate
                     while time.monotonic() < due:
                         rclpy.spin_once(node, timeout_sec=min(0.05, due - time.monotonic()))
-                _wait_for_subscribers(node, publisher, args.discovery_timeout_s)
-                publisher.publish(message.data)
-                sent += 1
+                _wait_for_subscribers(node, delivery.publisher, args.discovery_timeout_s)
+                delivery.unmatched += delivery.publisher.get_subscription_count() == 0
+                delivery.publisher.publish(message.data)
+                delivery.published += 1
                 rclpy.spin_once(node, timeout_sec=0)
             if not args.loop:
                 break
         _wait_for_plan(node, planned, args.consume_timeout_s if args.as_fast_as_consumed else 0)
+        for delivery in topics.values():
+            delivery.acknowledged = delivery.publisher.wait_for_all_acked(
+                Duration(seconds=args.ack_timeout_s)
+            )
     except BagError as error:
+        sent = sum(d.published for d in topics.values())
         print(f"replay_bag: {error} (published {sent} messages before it)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -104,7 +120,30 @@ def replay(args: argparse.Namespace) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    print(f"published {sent} messages, skipped {bad} corrupt ones")
+    return _replay_summary(topics, report)
+
+
+def _replay_summary(topics: dict[str, Delivery], report: BagReport) -> int:
+    sent = sum(d.published for d in topics.values())
+    unmatched = {t: d.unmatched for t, d in topics.items() if d.unmatched}
+    unacknowledged = sorted(t for t, d in topics.items() if not d.acknowledged)
+    print(
+        f"published {sent} messages on {len(topics)} topics; delivered: "
+        f"{sent - sum(unmatched.values())} to a matched subscriber, "
+        f"{'all' if not unacknowledged else 'not all'} acknowledged; "
+        f"skipped {report.corrupt_messages} corrupt ones ({report.corrupt_chunks} bad chunks)"
+        + ("" if report.checksummed else "; this storage has no checksums")
+    )
+    lost = []
+    if report.corrupt_messages:
+        lost.append(f"{report.corrupt_messages} corrupt in the bag")
+    if unmatched:
+        lost.append(f"published with no subscriber: {unmatched}")
+    if unacknowledged:
+        lost.append(f"not acknowledged on {', '.join(unacknowledged)}")
+    if lost:
+        print(f"replay_bag: messages lost: {'; '.join(lost)}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -200,6 +239,12 @@ def _replay_parser(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=10.0,
         help="wait this long for the system's subscribers before publishing",
+    )
+    parser.add_argument(
+        "--ack-timeout-s",
+        type=float,
+        default=10.0,
+        help="at the end, wait this long for every subscriber to acknowledge (RELIABLE)",
     )
 
 

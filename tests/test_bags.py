@@ -1,0 +1,143 @@
+"""Bag integrity: CRCs an independent reader verifies, corrupt messages skipped and counted,
+foreign topics and types refused (real rosbags files; no ROS graph needed)."""
+
+from __future__ import annotations
+
+import random
+import shutil
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+from pathsc.maps import generate_map
+from pathsc_ros import mcap_crc
+from pathsc_ros.bags import BagError, BagReport, expected_type, read_bag, write_tile_bag
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def tile_bag(tmp_path_factory) -> Path:
+    image = generate_map(600, seed=1).image
+    path = tmp_path_factory.mktemp("bags") / "tiles"
+    assert write_tile_bag(path, [image, image[::-1].copy(), image[:, ::-1].copy()], grid_n=2) == 12
+    return path
+
+
+def _copy(bag: Path, to: Path, edit=None) -> Path:
+    shutil.copytree(bag, to)
+    if edit is not None:
+        (mcap,) = to.glob("*.mcap")
+        mcap.write_bytes(edit(bytearray(mcap.read_bytes())))
+    return to
+
+
+def test_chunk_crcs_are_written_and_an_independent_reader_checks_them(tile_bag, tmp_path):
+    from rosbags.rosbag2 import Reader, ReaderError
+
+    with Reader(tile_bag) as reader:  # rosbags verifies a chunk's CRC whenever it is not 0
+        assert sum(1 for _ in reader.messages()) == 12
+    report = mcap_crc.ScanReport()
+    (mcap,) = tile_bag.glob("*.mcap")
+    assert len(list(mcap_crc.scan(mcap, report))) == 12
+    assert report.chunks >= 2 and report.unchecked_chunks == 0 and report.data_section_ok
+
+    def flip_in_first_chunk(raw: bytearray) -> bytearray:
+        raw[raw.index(b"\x06", 8) + 200] ^= 0x01  # inside the first chunk's records
+        return raw
+
+    flipped = _copy(tile_bag, tmp_path / "flipped", flip_in_first_chunk)
+    with Reader(flipped) as reader, pytest.raises(ReaderError, match="Chunk checksum mismatch"):
+        list(reader.messages())
+
+
+@pytest.mark.parametrize("flips", [1, 200])
+def test_flipped_bytes_skip_and_count_whole_chunks_and_no_altered_tile_gets_through(
+    tile_bag, tmp_path, flips
+):
+    original = {(m.topic, m.timestamp_ns): m.data for m in read_bag(tile_bag)}
+    rng = random.Random(flips)
+
+    def flip(raw: bytearray) -> bytearray:
+        data_end = raw.rindex(b"\x0f\x04\x00\x00\x00\x00\x00\x00\x00")  # DataEnd, length 4
+        for _ in range(flips):
+            raw[rng.randrange(8, data_end)] ^= 0xFF
+        return raw
+
+    report = BagReport()
+    kept = list(read_bag(_copy(tile_bag, tmp_path / "damaged", flip), report=report))
+    assert report.corrupt_chunks >= 1
+    assert len(kept) + report.corrupt_messages == len(original)  # nothing vanishes uncounted
+    assert all(original[(m.topic, m.timestamp_ns)] == m.data for m in kept)
+
+
+def test_an_intact_bag_reports_nothing_skipped(tile_bag):
+    report = BagReport()
+    assert len(list(read_bag(tile_bag, report=report))) == 12
+    assert report == BagReport(corrupt_chunks=0, corrupt_messages=0, checksummed=True)
+
+
+def test_sqlite3_rows_are_checked_against_their_type(tmp_path):
+    path = tmp_path / "tiles"
+    write_tile_bag(path, [generate_map(600, seed=1).image], grid_n=2, storage="sqlite3")
+    (database,) = path.glob("*.db3")
+    with sqlite3.connect(database) as db:
+        db.execute("UPDATE messages SET data = substr(data, 1, 5000) WHERE id = 2")
+    report = BagReport()
+    assert len(list(read_bag(path, report=report))) == 3
+    assert report.corrupt_messages == 1 and not report.checksummed
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        (b"/uav_1/image", b"/uav_1/imagf", "topic /uav_1/imagf is not a Path-SC topic"),
+        (
+            b"sensor_msgs/msg/Image",
+            b"sensor_msgs/msg/Imagf",
+            "topic /uav_0/image carries sensor_msgs/msg/Imagf, not sensor_msgs/msg/Image",
+        ),
+    ],
+)
+def test_a_foreign_topic_or_type_refuses_the_bag_before_any_message(
+    tile_bag, tmp_path, old, new, message
+):
+    bag = _copy(tile_bag, tmp_path / "renamed")
+    metadata = bag / "metadata.yaml"
+    metadata.write_text(metadata.read_text().replace(old.decode(), new.decode()))
+    with pytest.raises(BagError, match=message):
+        next(read_bag(bag))
+
+
+def test_a_type_changed_inside_the_mcap_alone_is_refused(tile_bag, tmp_path):
+    def retype(raw: bytearray) -> bytearray:
+        return bytearray(raw.replace(b"sensor_msgs/msg/Image", b"sensor_msgs/msg/Imagf"))
+
+    bag = _copy(tile_bag, tmp_path / "retyped", retype)
+    mcap_crc.seal(next(bag.glob("*.mcap")))  # checksums that hold: only the type is wrong
+    with pytest.raises(BagError, match="the MCAP file gives /uav_0/image the type"):
+        list(read_bag(bag))
+
+
+@pytest.mark.parametrize(
+    ("topic", "expected"),
+    [
+        ("/uav_3/image", "sensor_msgs/msg/Image"),
+        ("/uav_255/image", "sensor_msgs/msg/Image"),
+        ("/ugv/plan_stats", "pathsc_msgs/msg/PlanStats"),
+        ("/uav_256/image", None),
+        ("/uav_03/image", None),
+        ("/uav_0/imagf", None),
+        ("/uav_/image", None),
+    ],
+)
+def test_path_sc_topics_and_their_types(topic, expected):
+    assert expected_type(topic) == expected
+
+
+def test_a_file_that_is_not_mcap_is_a_clear_error(tmp_path):
+    path = tmp_path / "x.mcap"
+    path.write_bytes(b"not an mcap file at all")
+    with pytest.raises(mcap_crc.McapError, match="not an MCAP file"):
+        list(mcap_crc.scan(path, mcap_crc.ScanReport()))
