@@ -13,7 +13,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import IO
 
-FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
+FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")  # loopback only
+FASTDDS_NETWORK_PROFILE = Path(__file__).with_name("fastdds_profile_network.xml")
 # Scripts use this domain unless ROS_DOMAIN_ID is set; tests pick their own per worker.
 DEFAULT_DOMAIN_ID = 57
 
@@ -22,7 +23,6 @@ DEFAULT_DOMAIN_ID = 57
 _DEFAULTS = {
     "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
     "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
-    "FASTRTPS_DEFAULT_PROFILES_FILE": str(FASTDDS_PROFILE),
     "ROS_DOMAIN_ID": str(DEFAULT_DOMAIN_ID),
 }
 
@@ -37,6 +37,11 @@ def ros_environment(
     env = dict(os.environ if base is None else base)
     for key, value in _DEFAULTS.items():
         env.setdefault(key, value)
+    # The profile follows the discovery range: loopback-bound ports for LOCALHOST.
+    local = env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    env.setdefault(
+        "FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE if local else FASTDDS_NETWORK_PROFILE)
+    )
     if domain_id is not None:
         if not 0 <= domain_id <= 232:
             raise ValueError(f"ROS domain id must be in [0, 232], got {domain_id}")
@@ -96,3 +101,30 @@ def die_with_launcher() -> None:
         raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
     if os.getppid() != int(parent):  # the launcher died before the request took effect
         raise SystemExit(f"the launcher (pid {parent}) is gone")
+
+
+SHM_MODE = 0o600
+
+
+def restrict_shm_files() -> list[Path]:
+    """Make the Fast DDS shared-memory files this process maps readable by its own user only.
+
+    Fast DDS 2.14 creates its segments and port files 0644 whatever the umask (measured with
+    umask 077), and has no setting for it, so any local user could read the tiles and packets
+    passing through them. The nodes all run as one user, which keeps its access. Returns the
+    files changed; files that vanished meanwhile are skipped.
+    """
+    try:
+        maps = Path("/proc/self/maps").read_text()
+    except OSError:  # not Linux
+        return []
+    changed = []
+    for name in {line.split()[-1] for line in maps.splitlines() if "/dev/shm/fastrtps" in line}:
+        path = Path(name)
+        try:
+            if path.stat().st_mode & 0o777 != SHM_MODE:
+                path.chmod(SHM_MODE)
+                changed.append(path)
+        except OSError:
+            continue
+    return changed

@@ -25,7 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from pathsc.config import ConfigError, Setting, SystemConfig, settings
-from pathsc_ros.environment import apply_ros_environment, die_with_launcher
+from pathsc_ros.environment import apply_ros_environment, die_with_launcher, restrict_shm_files
 
 
 class DropCounter:
@@ -62,6 +62,7 @@ class PathScNode(Node):
         self._settings: dict[str, Setting] = {}
         self._writable: set[str] = set()  # run-time settings this node lets change
         self._on_change: dict[str, Callable[[Any], None]] = {}
+        self._ticks = 0
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(1.0, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate)
@@ -129,6 +130,9 @@ class PathScNode(Node):
         return {}
 
     def _publish_diagnostics(self) -> None:
+        self._ticks += 1
+        if self._ticks <= 5:  # the participant's files exist once the first ticks run
+            restrict_shm_files()
         status = DiagnosticStatus(name=self.get_fully_qualified_name(), hardware_id="pathsc")
         status.level = DiagnosticStatus.WARN if self.drops.total else DiagnosticStatus.OK
         status.message = f"{self.drops.total} inputs dropped"

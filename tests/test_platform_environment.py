@@ -11,7 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from pathsc_ros.environment import FASTDDS_PROFILE, claim_domain_id, ros_environment
+from pathsc_ros.environment import (
+    FASTDDS_NETWORK_PROFILE,
+    FASTDDS_PROFILE,
+    claim_domain_id,
+    ros_environment,
+)
 
 PROBE = Path(__file__).parent / "peers" / "dds_probe.py"
 FASTDDS_NS = {"p": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
@@ -43,6 +48,8 @@ def test_defaults_keep_dds_on_loopback_with_the_project_profile():
 def test_user_settings_win_over_defaults_and_domain_override_is_checked():
     env = ros_environment(base={"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}, domain_id=12)
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    # Beyond one host, the profile without the loopback whitelist.
+    assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]) == FASTDDS_NETWORK_PROFILE
     assert env["ROS_DOMAIN_ID"] == "12"
     with pytest.raises(ValueError, match="domain id"):
         ros_environment(base={}, domain_id=233)
@@ -87,3 +94,40 @@ def test_the_probe_sees_the_default_segment_without_the_profile():
     env = {k: v for k, v in os.environ.items() if k != "FASTRTPS_DEFAULT_PROFILES_FILE"}
     report = _probe(env)
     assert max(report["shm_segment_bytes"]) < 32 * 1024 * 1024
+
+
+def _rtps_sockets_off_loopback(report: dict) -> list:
+    """Sockets on the domain's RTPS ports (where peers send: 7400 + 250 * domain + 0..249)
+    bound anywhere but 127.0.0.1."""
+    first = _metatraffic_multicast_port(report["domain_id"])
+    return [
+        (address, port)
+        for address, port in report["udp_sockets"]
+        if first <= port < first + 250 and address != "127.0.0.1"
+    ]
+
+
+def test_every_port_a_participant_listens_on_is_bound_to_loopback():
+    report = _probe(dict(os.environ))
+    assert report["udp_sockets"] and _rtps_sockets_off_loopback(report) == []
+
+
+def test_without_the_whitelist_the_listening_ports_are_bound_beyond_loopback():
+    # Control for the check above: the network profile binds its unicast ports on 0.0.0.0.
+    report = _probe({**os.environ, "FASTRTPS_DEFAULT_PROFILES_FILE": str(FASTDDS_NETWORK_PROFILE)})
+    assert ("0.0.0.0", _metatraffic_multicast_port(report["domain_id"]) + 11) in (
+        _rtps_sockets_off_loopback(report)
+    )
+
+
+def test_the_fast_dds_of_the_jazzy_wheels_has_no_dds_security():
+    """DDS Security (SROS2) needs Fast DDS built with its security plugins, which register as
+    builtin.PKI-DH, builtin.Access-Permissions and builtin.AES-GCM-GMAC. The libfastrtps of the
+    ros-jazzy wheels holds none of those names, and its log text says security is disabled.
+    README, 'Security': what a deployment does instead. When a wheel ships them, this fails:
+    then wire up a keystore."""
+    (library,) = Path(sys.prefix, "lib").glob("libfastrtps.so.*.*.*")
+    binary = library.read_bytes()
+    assert b"Received PID_PERMISSIONS_TOKEN but security is disabled" in binary  # searchable
+    for plugin in (b"builtin.PKI-DH", b"builtin.Access-Permissions", b"builtin.AES-GCM-GMAC"):
+        assert plugin not in binary, plugin

@@ -770,3 +770,18 @@ def test_a_starved_node_reports_error_and_recovers_when_input_arrives(ros_contex
     # Starved until then, so an OK heartbeat now is the recovery (it starves anew 1.5 s on).
     assert spin_until(executor, lambda: DiagnosticStatus.OK in levels[seen:], timeout_s=5)
 
+
+def _mapped_shm_modes() -> dict[str, int]:
+    maps = Path("/proc/self/maps").read_text().splitlines()
+    names = {line.split()[-1] for line in maps if "/dev/shm/fastrtps" in line}
+    return {name: Path(name).stat().st_mode & 0o777 for name in names if Path(name).exists()}
+
+
+def test_shared_memory_is_readable_by_its_own_user_only(ros_context, executor):
+    from channel_sim_node.node import ChannelSimNode
+
+    _observer(ros_context, executor)  # a plain rclpy node: the participant and its files
+    assert 0o644 in _mapped_shm_modes().values()  # what Fast DDS itself creates
+    node = ChannelSimNode(overrides={"grid_n": 1}, context=ros_context)
+    executor.add_node(node)
+    assert spin_until(executor, lambda: set(_mapped_shm_modes().values()) == {0o600}, 5)

@@ -25,15 +25,19 @@ def _socket_inodes() -> set[int]:
     return inodes
 
 
-def _bound_udp_ports(inodes: set[int]) -> list[int]:
-    ports = set()
+def _bound_udp_sockets(inodes: set[int]) -> list[tuple[str, int]]:
+    """(address, port) of every UDP socket this process holds (IPv6 ones as hex)."""
+    sockets = set()
     for table in ("/proc/net/udp", "/proc/net/udp6"):
         lines = Path(table).read_text().splitlines()[1:] if Path(table).exists() else []
         for line in lines:
             fields = line.split()
             if int(fields[9]) in inodes:
-                ports.add(int(fields[1].rsplit(":", 1)[1], 16))
-    return sorted(ports)
+                address, port = fields[1].rsplit(":", 1)
+                if len(address) == 8:  # IPv4, little-endian hex
+                    address = ".".join(str(int(address[i : i + 2], 16)) for i in (6, 4, 2, 0))
+                sockets.add((address, int(port, 16)))
+    return sorted(sockets)
 
 
 def main() -> None:
@@ -48,8 +52,10 @@ def main() -> None:
     segments = [
         Path(p).stat().st_size for p in mapped if Path(p).exists() and "port" not in Path(p).name
     ]
+    sockets = _bound_udp_sockets(_socket_inodes())
     report = {
-        "udp_ports": _bound_udp_ports(_socket_inodes()),
+        "udp_ports": sorted({port for _, port in sockets}),
+        "udp_sockets": sockets,
         "shm_segment_bytes": sorted(segments),
         "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0")),
         "discovery_range": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"),
