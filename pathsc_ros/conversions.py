@@ -90,3 +90,37 @@ def image_from_msg(msg: Image) -> np.ndarray:
     if msg.encoding == "bgr8":
         pixels = pixels[:, :, ::-1]
     return pixels[:, :, 0] if channels == 1 else pixels
+
+
+# OccupancyGrid values as nav2's static layer and RViz's map display read them.
+LETHAL = 100  # nav2's lethal_cost_threshold default: non-traversable
+UNKNOWN = -1  # tiles that did not arrive
+MAX_FREE = 99  # the highest cost of a traversable cell
+
+
+def occupancy_values(tau: np.ndarray, known: np.ndarray, tau_min: float) -> np.ndarray:
+    """τ on the planning grid (row 0 = the image's top, i.e. north) as OccupancyGrid data in
+    REP 103 order: row 0 is the southern edge, x east along a row, y north across rows.
+
+    Mapping: τ < ``tau_min`` (the planner's non-traversable) -> 100 (lethal); τ in
+    [tau_min, 1] -> round(99 · (1 − τ) / (1 − tau_min)), so τ = 1 is 0 and τ = tau_min is 99;
+    cells of tiles that did not arrive (``known`` False) -> −1.
+    """
+    tau = np.asarray(tau, dtype=float)
+    span = max(1.0 - tau_min, 1e-9)
+    cost = np.round(MAX_FREE * np.clip((1.0 - tau) / span, 0.0, 1.0))
+    values = np.where(tau < tau_min, LETHAL, cost).astype(np.int8)
+    values[~np.asarray(known, dtype=bool)] = UNKNOWN
+    return values[::-1]  # north-up image rows -> y-up grid rows
+
+
+def cell_centre(row: int, col: int, rows: int, resolution: float) -> tuple[float, float]:
+    """(x, y) in the map frame of planning cell (row, col), row 0 being the image's top: the
+    grid's origin is the map's south-west corner (REP 103: x east, y north)."""
+    return (col + 0.5) * resolution, (rows - row - 0.5) * resolution
+
+
+def cell_of(x: float, y: float, rows: int, resolution: float) -> tuple[int, int]:
+    """The planning cell (row, col) that map-frame point (x, y) falls in: the inverse of
+    :func:`cell_centre`."""
+    return rows - 1 - int(y // resolution), int(x // resolution)

@@ -25,3 +25,11 @@ LATEST = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+# The traversability grid: latched like nav2's /map (RViz's map display and nav2's static
+# layer subscribe TRANSIENT_LOCAL and get the last grid when they join).
+MAP = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)

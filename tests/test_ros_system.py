@@ -785,3 +785,64 @@ def test_shared_memory_is_readable_by_its_own_user_only(ros_context, executor):
     node = ChannelSimNode(overrides={"grid_n": 1}, context=ros_context)
     executor.add_node(node)
     assert spin_until(executor, lambda: set(_mapped_shm_modes().values()) == {0o600}, 5)
+
+
+def test_the_traversability_grid_reads_as_nav2_and_rviz_would(ros_context, executor):
+    """Values read back as nav2's static layer does (trinary, lethal threshold 100, −1
+    unknown), indexed the way RViz draws them (cell (i, j) at origin + (j, i) · resolution,
+    x east, y north), from a TRANSIENT_LOCAL subscriber that joins after the grid went out."""
+    from nav_msgs.msg import OccupancyGrid, Path
+    from pathsc_msgs.msg import ReceivedMap
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from pathsc.config import SystemConfig
+    from pathsc.traversability import estimate_traversability
+    from pathsc_ros.conversions import image_to_msg, to_msg_array
+    from pathsc_ros.qos import LATEST
+    from ugv_planner_node.node import UgvPlannerNode
+
+    config = SystemConfig(grid_n=2, map_size=750)
+    planner = UgvPlannerNode(overrides=config.node_parameters("planner"), context=ros_context)
+    observer = _observer(ros_context, executor)
+    executor.add_node(planner)
+    image = generate_map(750, seed=6).image
+    maps = observer.create_publisher(ReceivedMap, "/ugv/received_map", LATEST)
+    paths = _collect(observer, Path, "/ugv/path", LATEST)
+    assert spin_until(executor, lambda: maps.get_subscription_count() > 0, timeout_s=20)
+    msg = ReceivedMap(epoch=0, image=image_to_msg(image, "map"), codec="jpeg", snr_db=12.0)
+    msg.tile_received = [True, True, True, False]  # the south-east tile did not arrive
+    msg.delta = to_msg_array(np.ones(4), np.float32)
+    maps.publish(msg)
+    assert spin_until(executor, lambda: paths, timeout_s=20)
+    nav2_map_qos = QoSProfile(
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+    grids = _collect(observer, OccupancyGrid, "/ugv/traversability", nav2_map_qos)
+    assert spin_until(executor, lambda: grids, timeout_s=20)  # latched: it joins late
+    grid = grids[0]
+    rows, cols = grid.info.height, grid.info.width
+    values = np.array(grid.data, dtype=np.int8).reshape(rows, cols)
+    assert grid.header.frame_id == "map" and grid.info.resolution == pytest.approx(
+        config.cell_px * config.metres_per_pixel
+    )
+    lethal, unknown = values >= 100, values == -1
+    tau = estimate_traversability(image, config.cell_px)  # row 0 = the image's top (north)
+    north_up = lethal[::-1]  # grid row 0 is the southern edge (y = 0)
+    expected = tau < config.tau_min
+    known = ~unknown[::-1]
+    assert expected.any() and np.array_equal(north_up[known], expected[known])
+    # The control: read without the REP 103 flip, as the grid used to be written, it differs.
+    assert not np.array_equal(lethal[~unknown], expected[~unknown])
+    # The unknown tile is the south-east one: low y (grid rows near 0), high x.
+    # (75 x 75 cells: the row and column that straddle the tiles' border go either way.)
+    south, east = slice(0, rows // 2), slice(cols // 2 + 1, cols)
+    assert unknown[south, east].all()
+    assert not unknown[rows // 2 + 1 :, :].any() and not unknown[:, : cols // 2].any()
+    assert set(np.unique(values[~unknown & ~lethal])) <= set(range(100))
+    # Every pose of the path lies on a cell that is free in the grid it was planned on.
+    resolution = grid.info.resolution
+    for pose in paths[0].poses:
+        i, j = int(pose.pose.position.y // resolution), int(pose.pose.position.x // resolution)
+        assert values[i, j] < 100

@@ -1,8 +1,10 @@
 """Plan on every received map and send each UAV its δ_k for the next epoch.
 
-Publishes ``/ugv/traversability`` (nav_msgs/OccupancyGrid: 100·(1 − τ), −1 on unknown tiles),
-``/ugv/path`` (nav_msgs/Path), ``/uav_<k>/delta`` (latched DeltaCommand) and
-``/ugv/plan_stats`` (PlanStats). The commands of epoch t apply to epoch t + 1.
+Publishes ``/ugv/traversability`` (nav_msgs/OccupancyGrid as nav2 and RViz read it: 100 where
+τ < τ_min, 0-99 for the rest, −1 on unknown tiles, REP 103 axes, TRANSIENT_LOCAL like nav2's
+``/map``; see :func:`pathsc_ros.conversions.occupancy_values`), ``/ugv/path`` (nav_msgs/Path,
+in the same ``map`` frame), ``/uav_<k>/delta`` (latched DeltaCommand) and ``/ugv/plan_stats``
+(PlanStats). The commands of epoch t apply to epoch t + 1.
 
 Map epochs pass an :class:`pathsc.epochs.EpochWindow` around the last planned epoch: a map far
 from it is dropped and counted, and two maps in a row from elsewhere move the planner there (a
@@ -25,10 +27,18 @@ from pathsc.allocation import LinkState
 from pathsc.epochs import Admission, EpochWindow
 from pathsc.tiling import TileGrid
 from pathsc.ugv import PlanResult, UgvPlanner
-from pathsc_ros.conversions import from_msg_array, image_from_msg, to_msg_array
+from pathsc_ros.conversions import (
+    cell_centre,
+    from_msg_array,
+    image_from_msg,
+    occupancy_values,
+    to_msg_array,
+)
 from pathsc_ros.names import uav_topic
 from pathsc_ros.node_support import PathScNode, run
-from pathsc_ros.qos import LATCHED, LATEST
+from pathsc_ros.qos import LATCHED, LATEST, MAP
+
+MAP_FRAME = "map"  # REP 105: the world-fixed frame, origin at the map's south-west corner
 
 
 class UgvPlannerNode(PathScNode):
@@ -40,7 +50,7 @@ class UgvPlannerNode(PathScNode):
         self.planner = UgvPlanner(self.grid, self.config.planner_config())
         self.last_epoch = -1
         self.window = EpochWindow(self.config.epoch_look_ahead)
-        self.traversability = self.create_publisher(OccupancyGrid, "/ugv/traversability", LATEST)
+        self.traversability = self.create_publisher(OccupancyGrid, "/ugv/traversability", MAP)
         self.path = self.create_publisher(Path, "/ugv/path", LATEST)
         self.stats = self.create_publisher(PlanStats, "/ugv/plan_stats", LATEST)
         self.commands = [
@@ -103,22 +113,23 @@ class UgvPlannerNode(PathScNode):
                 )
             )
         resolution = self.config.cell_px * self.config.metres_per_pixel
+        rows, cols = result.tau.shape
         grid = OccupancyGrid()
-        grid.header.stamp, grid.header.frame_id = stamp, "map"
+        grid.header.stamp, grid.header.frame_id = stamp, MAP_FRAME
+        grid.info.map_load_time = stamp
         grid.info.resolution = resolution
-        grid.info.height, grid.info.width = result.tau.shape
-        occupancy = np.round(100.0 * (1.0 - result.tau)).astype(np.int8)
-        owners = self.grid.cell_owners(*result.tau.shape)
-        occupancy[~received[owners]] = -1
+        grid.info.height, grid.info.width = rows, cols
+        grid.info.origin.orientation.w = 1.0  # origin at the map's south-west corner
+        owners = self.grid.cell_owners(rows, cols)
+        occupancy = occupancy_values(result.tau, received[owners], self.config.tau_min)
         grid.data = to_msg_array(occupancy.ravel(), np.int8)
         self.traversability.publish(grid)
         path = Path()
-        path.header.stamp, path.header.frame_id = stamp, "map"
+        path.header.stamp, path.header.frame_id = stamp, MAP_FRAME
         for row, col in result.path.vertices:
             pose = PoseStamped()
             pose.header = path.header
-            pose.pose.position.x = (col + 0.5) * resolution
-            pose.pose.position.y = (row + 0.5) * resolution
+            pose.pose.position.x, pose.pose.position.y = cell_centre(row, col, rows, resolution)
             pose.pose.orientation.w = 1.0
             path.poses.append(pose)
         self.path.publish(path)

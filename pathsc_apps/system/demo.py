@@ -123,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from pathsc_apps.system.composition import InProcessSystem
     from pathsc_ros.bags import SYSTEM_TOPICS, Recorder
-    from pathsc_ros.conversions import from_msg_array, image_from_msg
+    from pathsc_ros.conversions import cell_of, from_msg_array, image_from_msg
 
     aerial = generate_map(config.map_size, seed=config.map_seed, preset=config.map_preset)
     model, cell = config.planner_config().cost, config.cell_px
@@ -133,11 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     resolution = cell * config.metres_per_pixel  # metres per planner cell
 
     def cells(msg: PathMsg) -> np.ndarray:
+        rows = tau_original.shape[0]
         return np.array(
-            [
-                (int(p.pose.position.y / resolution), int(p.pose.position.x / resolution))
-                for p in msg.poses
-            ]
+            [cell_of(p.pose.position.x, p.pose.position.y, rows, resolution) for p in msg.poses]
         )
 
     started = time.monotonic()
