@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from pathsc.allocation.frontier import FRONTIER_RULES
@@ -32,6 +33,7 @@ from pathsc.ugv import PlannerConfig
 NODE_KINDS = ("uav", "channel", "decoder", "planner")
 ALL_NODES = NODE_KINDS
 PACINGS = ("event", "rate")
+MAP_SOURCES = ("synthetic", "topic")  # or the path of an image file
 
 
 class ConfigError(ValueError):
@@ -272,6 +274,11 @@ class SystemConfig:
             raise ConfigError(f"uav_id {self.uav_id} outside a {self.grid_n}x{self.grid_n} grid")
         if self.delta_min > self.delta_max:
             raise ConfigError(f"delta_min {self.delta_min} above delta_max {self.delta_max}")
+        if self.map_source not in MAP_SOURCES and not Path(self.map_source).is_file():
+            raise ConfigError(
+                f"map_source {self.map_source!r}: no such image file (or use one of "
+                f"{', '.join(MAP_SOURCES)})"
+            )
 
     @property
     def uavs(self) -> int:

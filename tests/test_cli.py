@@ -6,8 +6,10 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,3 +123,78 @@ def test_help_prints_defaults_and_exits_zero():
     assert result.returncode == 0
     assert "--snr-db SNR_DB" in result.stdout and "(default: 12.0)" in result.stdout
     assert "``" not in result.stdout
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--map-source", "/nonexistent/map.png"], "map_source '/nonexistent/map.png': no such"),
+        (["--uav-ids", "0-16"], "--uav-ids: '0-16' is outside the fleet's UAVs 0-15"),
+        (["--uav-ids", "two"], "--uav-ids: 'two' is not a UAV id or a range like 0-7"),
+        (["--role", "drone"], "argument --role: invalid choice: 'drone'"),
+    ],
+)
+def test_run_system_refuses_bad_arguments_in_one_line_before_any_node(flags, message):
+    started = time.monotonic()
+    result = subprocess.run(
+        [str(ROOT / "scripts" / "run_system"), *flags],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2 and message in result.stderr
+    assert "Traceback" not in result.stderr and "[run_system]" not in result.stderr
+    assert time.monotonic() - started < 30  # no node started: torch was never loaded
+
+
+def test_roles_split_the_nodes_between_hosts():
+    from pathsc.config import SystemConfig
+    from pathsc_apps.system.roles import nodes_for_role, parse_uav_ids
+
+    config = SystemConfig()
+    labels = {role: [s.label for s in nodes_for_role(config, role)] for role in ("uav", "ugv")}
+    assert labels["ugv"] == ["ugv_planner", "ugv_decoder", "channel_sim"]
+    assert labels["uav"] == [f"uav_{k}" for k in range(16)]
+    assert len(nodes_for_role(config, "all")) == 19
+    half = nodes_for_role(config, "uav", parse_uav_ids("0-3,8", 16))
+    assert [s.parameters["uav_id"] for s in half] == [0, 1, 2, 3, 8]
+    assert parse_uav_ids("", 4) == frozenset(range(4))
+    with pytest.raises(ValueError, match="role must be one of all, uav, ugv, not 'car'"):
+        nodes_for_role(config, "car")
+
+
+def test_restarts_back_off_exponentially_and_give_up_with_the_reason():
+    from pathsc_apps.system.launcher import ProcessGroup
+    from pathsc_apps.system.roles import NodeSpec
+
+    group = ProcessGroup([NodeSpec("crasher", "x", "/", {})], {}, True, 3, restart_delay_s=0.05)
+    (member,) = group.members
+    member.command = [sys.executable, "-c", "import sys; sys.exit(3)"]
+    group.start()
+    delays = []  # how long after each death the group schedules the restart
+    deadline = time.monotonic() + 30
+    while not group.gave_up and time.monotonic() < deadline:
+        due = member.restart_at
+        group.watch()
+        if member.restart_at is not None and due is None:
+            delays.append(member.restart_at - time.monotonic())
+        time.sleep(0.002)
+    assert group.gave_up == (
+        "giving up: crasher died 4 times in a row (last exit code 3); see its output above"
+    )
+    assert member.restarts == 3 and np.allclose(delays, [0.05, 0.1, 0.2], atol=0.01), delays
+    assert group.all_down()
+
+
+def test_without_restart_a_dead_node_leaves_the_group_down():
+    from pathsc_apps.system.launcher import ProcessGroup
+    from pathsc_apps.system.roles import NodeSpec
+
+    group = ProcessGroup([NodeSpec("crasher", "x", "/", {})], {}, False)
+    group.members[0].command = [sys.executable, "-c", "raise SystemExit(1)"]
+    group.start()
+    deadline = time.monotonic() + 30
+    while not group.all_down() and time.monotonic() < deadline:
+        group.watch()
+        time.sleep(0.01)
+    assert group.failures == ["node crasher exited with code 1"] and not group.gave_up

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import rclpy
@@ -18,23 +17,13 @@ from rclpy.qos import QoSProfile
 
 from channel_sim_node.node import ChannelSimNode
 from pathsc.config import SystemConfig
+from pathsc_apps.system.roles import NodeSpec, system_nodes
 from pathsc_ros.executors import make_executor
 from pathsc_ros.node_support import PathScNode
 from pathsc_ros.qos import LATEST
 from uav_encoder_node.node import UavEncoderNode
 from ugv_decoder_node.node import UgvDecoderNode
 from ugv_planner_node.node import UgvPlannerNode
-
-
-@dataclass(frozen=True)
-class NodeSpec:
-    """One node of a system: its label, Python module, namespace and parameter values."""
-
-    label: str
-    module: str
-    namespace: str
-    parameters: dict[str, Any]
-
 
 NODE_CLASSES: dict[str, type[PathScNode]] = {
     "ugv_planner_node": UgvPlannerNode,
@@ -44,33 +33,20 @@ NODE_CLASSES: dict[str, type[PathScNode]] = {
 }
 
 
-def system_nodes(config: SystemConfig) -> list[NodeSpec]:
-    """Every node of the system, UGV side first, each with its parameters from ``config``."""
-    nodes = [
-        NodeSpec("ugv_planner", "ugv_planner_node", "/", config.node_parameters("planner")),
-        NodeSpec("ugv_decoder", "ugv_decoder_node", "/", config.node_parameters("decoder")),
-        NodeSpec("channel_sim", "channel_sim_node", "/", config.node_parameters("channel")),
-    ]
-    nodes += [
-        NodeSpec(
-            f"uav_{k}", "uav_encoder_node", f"/uav_{k}", config.node_parameters("uav", uav_id=k)
-        )
-        for k in range(config.uavs)
-    ]
-    return nodes
-
-
 def node_factories(
-    config: SystemConfig, context: rclpy.Context | None = None
+    config: SystemConfig,
+    context: rclpy.Context | None = None,
+    specs: list[NodeSpec] | None = None,
 ) -> list[Callable[[], PathScNode]]:
-    """Constructors of every node of the system, for one executor in one process."""
+    """Constructors of the nodes (default: every node of the system), for one executor in one
+    process."""
     extra = {} if context is None else {"context": context}
 
     def factory(spec: NodeSpec) -> Callable[[], PathScNode]:
         kind = NODE_CLASSES[spec.module]
         return lambda: kind(overrides=spec.parameters, namespace=spec.namespace, **extra)
 
-    return [factory(spec) for spec in system_nodes(config)]
+    return [factory(spec) for spec in (system_nodes(config) if specs is None else specs)]
 
 
 class InProcessSystem:

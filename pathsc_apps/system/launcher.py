@@ -27,8 +27,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from pathsc.config import SystemConfig, describe, setting
+from pathsc.config import describe, setting
 from pathsc_apps.cli import add_settings, add_system_arguments, make_parser, system_config
+from pathsc_apps.system.roles import ROLES, NodeSpec, nodes_for_role, parse_uav_ids
 from pathsc_ros.environment import LAUNCHER_PID, claim_domain_id, ros_environment
 from pathsc_ros.executors import EXECUTOR_KINDS, make_executor
 
@@ -50,7 +51,22 @@ class LaunchOptions:
         "(events: rclpy's EventsExecutor); node processes use the classic one",
         choices=EXECUTOR_KINDS,
     )
-    restart: bool = setting(False, "restart nodes that die")
+    role: str = setting(
+        "all",
+        "the nodes this host runs: uav (encoders), ugv (channel, decoder, planner) or all; "
+        "hosts find each other through DDS",
+        choices=ROLES,
+    )
+    uav_ids: str = setting(
+        "", "with --role uav or all: the UAVs this host runs, e.g. 0-7 or 0,2,5 (default: all)"
+    )
+    restart: bool = setting(
+        False,
+        "restart nodes that die, after 0.5 s doubling to 30 s for a node that keeps dying",
+    )
+    restart_limit: int = setting(
+        5, "--restart: give up, stop and exit 1 after this many restarts in a row", low=1, high=1000
+    )
     epochs: int = setting(0, "stop after N planned epochs (0: run until Ctrl-C)", low=0, high=2**31)
     max_seconds: float = setting(0.0, "stop after this long (0: no limit)", low=0.0, high=1e9)
     domain_id: int | None = setting(
@@ -84,10 +100,13 @@ class ManagedProcess:
     command: list[str]
     env: dict[str, str]
     process: subprocess.Popen[str] | None = None
-    restarts: int = 0
+    restarts: int = 0  # in a row: a node that stayed up for HEALTHY_S starts again at 0
+    started_at: float = 0.0
+    restart_at: float | None = None  # when a dead node is due to start again
     reader: threading.Thread | None = field(default=None, repr=False)
 
     def start(self, output_lock: threading.Lock) -> None:
+        self.started_at, self.restart_at = time.monotonic(), None
         self.process = subprocess.Popen(
             self.command,
             env=self.env,
@@ -110,14 +129,30 @@ class ManagedProcess:
     def alive(self) -> bool:
         return self.process is not None and self.process.poll() is None
 
+    @property
+    def failure(self) -> str:
+        """How its death is reported, before the exit code."""
+        return f"node {self.label} exited with code"
+
+
+RESTART_DELAY_S = 0.5  # the first restart; doubled for each restart in a row
+MAX_RESTART_DELAY_S = 30.0
+HEALTHY_S = 60.0  # a node that ran this long before dying starts its back-off again
+
 
 class ProcessGroup:
-    """The node processes of one system: start, watch, restart, stop."""
+    """The node processes of one host: start, watch, restart with back-off, stop."""
 
-    def __init__(self, config: SystemConfig, env: dict[str, str], restart: bool) -> None:
-        from pathsc_apps.system.composition import system_nodes
-
-        self.restart = restart
+    def __init__(
+        self,
+        specs: list[NodeSpec],
+        env: dict[str, str],
+        restart: bool,
+        restart_limit: int = 5,
+        restart_delay_s: float = RESTART_DELAY_S,
+    ) -> None:
+        self.restart, self.restart_limit = restart, restart_limit
+        self.restart_delay_s = restart_delay_s
         self.lock = threading.Lock()
         self.members = [
             ManagedProcess(
@@ -125,36 +160,54 @@ class ProcessGroup:
                 [sys.executable, "-m", spec.module, *_ros_args(spec.namespace, spec.parameters)],
                 env,
             )
-            for spec in system_nodes(config)
+            for spec in specs
         ]
         self.failures: list[str] = []
+        self.gave_up: str | None = None  # why the group stopped restarting
 
     def start(self) -> None:
         for member in self.members:
             member.start(self.lock)
 
+    def _say(self, message: str) -> None:
+        with self.lock:
+            print(f"[run_system] {message}", file=sys.stderr, flush=True)
+
     def watch(self) -> None:
-        """Report nodes that died; restart them when asked to."""
+        """Report nodes that died; restart them when asked to, backing off exponentially,
+        and give up after ``restart_limit`` restarts in a row of one node."""
+        now = time.monotonic()
         for member in self.members:
-            if member.process is not None and not member.alive():
-                code = member.process.returncode
-                message = f"node {member.label} exited with code {code}"
-                if message not in self.failures:
-                    self.failures.append(message)
-                    with self.lock:
-                        print(f"[run_system] {message}", file=sys.stderr, flush=True)
-                if self.restart:
-                    member.restarts += 1
-                    with self.lock:
-                        print(
-                            f"[run_system] restarting {member.label} (restart {member.restarts})",
-                            file=sys.stderr,
-                            flush=True,
-                        )
-                    member.start(self.lock)
-                    self.failures.remove(message)
-                else:
-                    member.process = None
+            if member.restart_at is not None and now >= member.restart_at:
+                member.restarts += 1
+                self._say(f"restarting {member.label} (restart {member.restarts})")
+                member.start(self.lock)
+                # A node that runs again is no failure of the run (the log keeps its death).
+                self.failures = [f for f in self.failures if not f.startswith(member.failure)]
+                continue
+            if member.process is None or member.alive():
+                continue
+            code = member.process.returncode
+            self.failures.append(f"{member.failure} {code}")
+            self._say(self.failures[-1])
+            member.process = None
+            if not self.restart:
+                continue
+            if now - member.started_at >= HEALTHY_S:
+                member.restarts = 0
+            if member.restarts >= self.restart_limit:
+                self.gave_up = (
+                    f"giving up: {member.label} died {member.restarts + 1} times in a row "
+                    f"(last exit code {code}); see its output above"
+                )
+                self._say(self.gave_up)
+                return
+            delay = min(self.restart_delay_s * 2**member.restarts, MAX_RESTART_DELAY_S)
+            member.restart_at = now + delay
+
+    def all_down(self) -> bool:
+        """Every node is dead and none is due to restart: nothing left to run."""
+        return all(m.process is None and m.restart_at is None for m in self.members)
 
     def stop(self, grace_s: float = 10.0) -> None:
         running = [m for m in self.members if m.alive()]
@@ -257,7 +310,12 @@ class EpochWatcher:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    config = system_config(parser, args)
+    config = system_config(parser, args)  # a bad value or a missing map file: one line, rc 2
+    try:
+        uav_ids = parse_uav_ids(args.uav_ids, config.uavs)
+    except ValueError as error:
+        parser.error(f"--uav-ids: {error}")
+    specs = nodes_for_role(config, args.role, uav_ids)
     if args.domain_id is None and "ROS_DOMAIN_ID" not in os.environ:
         args.domain_id = claim_domain_id(first=60, last=99)
     env = child_environment(args.domain_id)
@@ -291,7 +349,8 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"[run_system] {config.uavs} UAVs, codec {config.codec}, {config.channel_model} "
         f"{config.snr_db} dB, domain {env['ROS_DOMAIN_ID']}, "
-        f"{'single process' if args.single_process else 'one process per node'}",
+        f"{'single process' if args.single_process else 'one process per node'}, role "
+        f"{args.role}: {len(specs)} nodes",
         file=sys.stderr,
         flush=True,
     )
@@ -302,11 +361,11 @@ def main(argv: list[str] | None = None) -> int:
             from pathsc_apps.system.composition import node_factories
 
             torch.set_num_threads(1)
-            for factory in node_factories(config, context):
+            for factory in node_factories(config, context, specs):
                 nodes.append(factory())
                 executor.add_node(nodes[-1])
         else:
-            group = ProcessGroup(config, env, args.restart)
+            group = ProcessGroup(specs, env, args.restart, args.restart_limit)
             group.start()
         reported = 0
         last_watch = 0.0
@@ -315,7 +374,15 @@ def main(argv: list[str] | None = None) -> int:
             if group is not None and time.monotonic() - last_watch > 0.5:
                 group.watch()
                 last_watch = time.monotonic()
-            for stats in watcher.stats[reported:]:
+                if group.gave_up or group.all_down():
+                    if not group.gave_up:
+                        print(
+                            "[run_system] every node of this host exited: stopping",
+                            file=sys.stderr,
+                            flush=True,
+                        )
+                    break
+            for stats in watcher.stats:
                 print(
                     f"[run_system] epoch {stats.epoch}: {stats.tiles_received} tiles, "
                     f"{stats.data_volume_bits / 1e3:.1f} kb, "
@@ -324,7 +391,8 @@ def main(argv: list[str] | None = None) -> int:
                     file=sys.stderr,
                     flush=True,
                 )
-            reported = len(watcher.stats)
+            reported += len(watcher.stats)
+            watcher.stats.clear()  # reported: a long run keeps no history
             if args.epochs and reported >= args.epochs:
                 break
             if args.max_seconds and time.monotonic() - started > args.max_seconds:
