@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 import struct
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from functools import lru_cache
@@ -36,6 +37,7 @@ from pathsc_ros.conversions import image_to_msg
 from pathsc_ros.names import camera_frame, uav_topic
 
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+IMAGE_TYPE = "sensor_msgs/msg/Image"
 # Types of the topics a Path-SC system publishes, for recording.
 SYSTEM_TOPICS = {
     "/ugv/rx_packet": "pathsc_msgs/msg/SemanticPacket",
@@ -44,10 +46,16 @@ SYSTEM_TOPICS = {
     "/ugv/traversability": "nav_msgs/msg/OccupancyGrid",
     "/ugv/map": "sensor_msgs/msg/Image",
     "/ugv/received_map": "pathsc_msgs/msg/ReceivedMap",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+# Each UAV's topics, /uav_<k>/<name>.
+UAV_TOPICS = {
+    "image": IMAGE_TYPE,
+    "packet": "pathsc_msgs/msg/SemanticPacket",
+    "delta": "pathsc_msgs/msg/DeltaCommand",
 }
 
 
-IMAGE_TYPE = "sensor_msgs/msg/Image"
 MAX_UAVS = 256  # uav_id's range in the configuration
 
 
@@ -69,10 +77,19 @@ def expected_type(topic: str) -> str | None:
     if topic in SYSTEM_TOPICS:
         return SYSTEM_TOPICS[topic]
     parts = topic.split("/")
-    if len(parts) == 3 and parts[0] == "" and parts[1].startswith("uav_") and parts[2] == "image":
+    if (
+        len(parts) == 3
+        and parts[0] == ""
+        and parts[1].startswith("uav_")
+        and parts[2] in UAV_TOPICS
+    ):
         number = parts[1].removeprefix("uav_")
-        if number.isdigit() and int(number) < MAX_UAVS and topic == uav_topic(int(number), "image"):
-            return IMAGE_TYPE
+        if (
+            number.isdigit()
+            and int(number) < MAX_UAVS
+            and topic == uav_topic(int(number), parts[2])
+        ):
+            return UAV_TOPICS[parts[2]]
     return None
 
 
@@ -83,7 +100,8 @@ def check_interfaces(path: Path, connections: Iterable[tuple[str, str]]) -> None
         if expected is None:
             raise BagError(
                 f"bag {path}: topic {topic} is not a Path-SC topic "
-                f"(tiles go on /uav_<k>/image; system topics: {', '.join(sorted(SYSTEM_TOPICS))})"
+                f"(per UAV: /uav_<k>/{{{','.join(UAV_TOPICS)}}}; system topics: "
+                f"{', '.join(sorted(SYSTEM_TOPICS))})"
             )
         if msgtype != expected:
             raise BagError(f"bag {path}: topic {topic} carries {msgtype}, not {expected}")
@@ -260,6 +278,7 @@ class Recorder:
         self.writer.open()
         store = typestore()
         self.count = 0
+        self.counts: Counter[str] = Counter()  # messages written per topic
         self._connections = {}
         for topic, msgtype in topics.items():
             self._connections[topic] = self.writer.add_connection(topic, msgtype, typestore=store)
@@ -274,6 +293,7 @@ class Recorder:
     def _write(self, topic: str, data: bytes) -> None:
         self.writer.write(self._connections[topic], time.time_ns(), data)
         self.count += 1
+        self.counts[topic] += 1
 
     def close(self) -> None:
         self.writer.close()

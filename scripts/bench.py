@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Benchmarks, JSON out: ``scripts/bench.py SUITE --json OUT``.
 
-Suites: planning, allocation, codec, ugv, system, link. Medians of repeated runs in one process (on
-one core unless a suite says otherwise); these machines are noisy: compare ratios of one run.
+Suites: planning, allocation, codec, ugv, system, link, soak. Medians of repeated runs in one
+process (on one core unless a suite says otherwise); these machines are noisy: compare ratios
+of one run. ``soak --seconds 600`` leaves the ROS system running and records it per minute.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ SUITES = {
     "ugv": ("pathsc_apps.experiments.benchmarks", "ugv"),
     "system": ("pathsc_apps.system.bench_system", "system"),
     "link": ("pathsc_apps.experiments.link_bench", "link"),
+    "soak": ("pathsc_apps.system.soak", "soak"),
 }
 
 
@@ -31,9 +33,15 @@ def main() -> int:
     parser = make_parser("scripts/bench.py", __doc__)
     parser.add_argument("suite", choices=sorted(SUITES), help="which benchmark")
     parser.add_argument("--json", type=Path, help="write the result here (default: stdout)")
+    parser.add_argument(
+        "--seconds", type=float, default=600.0, help="soak: how long the system runs"
+    )
     args = parser.parse_args()
+    if args.seconds <= 0:
+        parser.error(f"--seconds must be positive, not {args.seconds:g}")
     module, function = SUITES[args.suite]
-    result = {"suite": args.suite, **getattr(importlib.import_module(module), function)()}
+    options = {"seconds": args.seconds} if args.suite == "soak" else {}
+    result = {"suite": args.suite, **getattr(importlib.import_module(module), function)(**options)}
     text = json.dumps(result, indent=2)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -124,12 +124,17 @@ def test_a_type_changed_inside_the_mcap_alone_is_refused(tile_bag, tmp_path):
     ("topic", "expected"),
     [
         ("/uav_3/image", "sensor_msgs/msg/Image"),
+        ("/uav_3/delta", "pathsc_msgs/msg/DeltaCommand"),
+        ("/uav_3/packet", "pathsc_msgs/msg/SemanticPacket"),
+        ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
         ("/uav_255/image", "sensor_msgs/msg/Image"),
         ("/ugv/plan_stats", "pathsc_msgs/msg/PlanStats"),
         ("/uav_256/image", None),
         ("/uav_03/image", None),
         ("/uav_0/imagf", None),
         ("/uav_/image", None),
+        ("/uav_3/image/raw", None),
+        ("uav_3/image", None),
     ],
 )
 def test_path_sc_topics_and_their_types(topic, expected):

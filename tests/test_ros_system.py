@@ -734,8 +734,23 @@ def test_the_demo_runs_and_writes_its_picture_and_bag(tmp_path):
     )
     assert result.returncode == 0, result.stderr[-3000:]
     assert (tmp_path / "demo.png").stat().st_size > 10_000
-    assert list((tmp_path / "demo_bag").glob("*.mcap"))
     assert "δ_k per UAV" in result.stdout
+    # The bag holds every planned epoch's PlanStats (the last used to be missing), and the
+    # diagnostics, with checksums that hold.
+    from pathsc_msgs.msg import PlanStats
+    from rclpy.serialization import deserialize_message
+
+    from pathsc_ros.bags import BagReport, read_bag
+
+    report = BagReport()
+    messages = list(read_bag(tmp_path / "demo_bag", report=report))
+    epochs = [
+        deserialize_message(m.data, PlanStats).epoch
+        for m in messages
+        if m.topic == "/ugv/plan_stats"
+    ]
+    assert epochs == [0, 1] and report.checksummed and report.corrupt_messages == 0
+    assert any(m.topic == "/diagnostics" for m in messages)
 
 
 def test_a_starved_node_reports_error_and_recovers_when_input_arrives(ros_context, executor):

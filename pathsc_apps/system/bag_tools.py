@@ -24,9 +24,11 @@ from pathsc_apps.cli import add_settings, make_parser
 from pathsc_ros.bags import (
     STORAGES,
     SYSTEM_TOPICS,
+    UAV_TOPICS,
     BagError,
     BagReport,
     Recorder,
+    expected_type,
     message_class,
     read_bag,
     write_tile_bag,
@@ -171,11 +173,12 @@ def record(args: argparse.Namespace) -> int:
     apply_ros_environment()
     rclpy.init()
     node = rclpy.create_node("bag_record")
-    topics = {t: SYSTEM_TOPICS.get(t, "") for t in args.topics}
+    topics = {t: expected_type(t) or "" for t in args.topics}
     unknown = [t for t, kind in topics.items() if not kind]
     if unknown:
         print(
-            f"record_bag: no known type for {unknown}; known: {sorted(SYSTEM_TOPICS)}",
+            f"record_bag: no known type for {unknown}; known: {sorted(SYSTEM_TOPICS)} and "
+            f"/uav_<k>/{{{','.join(UAV_TOPICS)}}}",
             file=sys.stderr,
         )
         return 2

@@ -154,7 +154,13 @@ def main(argv: list[str] | None = None) -> int:
         bag_path,
         {
             t: SYSTEM_TOPICS[t]
-            for t in ("/ugv/plan_stats", "/ugv/path", "/ugv/traversability", "/ugv/rx_packet")
+            for t in (
+                "/ugv/plan_stats",
+                "/ugv/path",
+                "/ugv/traversability",
+                "/ugv/rx_packet",
+                "/diagnostics",
+            )
         },
     )
     print(
@@ -195,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
         system.spin_until(
             lambda: len(rows) >= args.epochs, timeout_s=170.0, period_s=0.05, on_spin=report
         )
+        # The recorder's subscription may not have run for the last PlanStats yet.
+        system.spin_until(lambda: recorder.counts["/ugv/plan_stats"] >= len(stats), 5.0)
     finally:
         bar.close()
         recorder.close()
