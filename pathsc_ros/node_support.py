@@ -25,6 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from pathsc.config import ConfigError, Setting, SystemConfig, settings
+from pathsc.epochs import Admission, EpochWindow
 from pathsc_ros.environment import apply_ros_environment, die_with_launcher, restrict_shm_files
 
 
@@ -105,6 +106,19 @@ class PathScNode(Node):
         if self._starved:
             self._starved = False
             self.get_logger().info("input arrives again")
+
+    def admit_epoch(
+        self, window: EpochWindow, epoch: int, what: str, running: int
+    ) -> Admission | None:
+        """Judge the epoch of an incoming ``what`` (command, map) through ``window``: one
+        outside it is dropped and counted (None); a confirmed jump is logged (RESYNC)."""
+        admission = window.admit(epoch)
+        if admission in (Admission.OUT_OF_RANGE, Admission.OUTSIDE_WINDOW):
+            self.drops.drop(admission.value, f"{what} of epoch {epoch} at epoch {running}")
+            return None
+        if admission is Admission.RESYNC:
+            self.get_logger().warning(f"{what}s moved from epoch {running} to {epoch}")
+        return admission
 
     def on_change(self, name: str, callback: Callable[[Any], None]) -> None:
         """Call ``callback(value)`` after a run-time change of setting ``name`` (nothing to do

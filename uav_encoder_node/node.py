@@ -112,12 +112,10 @@ class UavEncoderNode(PathScNode):
             self.drops.drop("delta_out_of_range", f"{delta} outside (0, 1]; δ stays {self.delta}")
             return
         epoch = int(msg.epoch)
-        admission = self.window.admit(epoch)
-        if admission in (Admission.OUT_OF_RANGE, Admission.OUTSIDE_WINDOW):
-            self.drops.drop(admission.value, f"command of epoch {epoch} at epoch {self.running}")
+        admission = self.admit_epoch(self.window, epoch, "command", self.running)
+        if admission is None:
             return
         if admission is Admission.RESYNC:
-            self.get_logger().warning(f"commands moved from epoch {self.running} to {epoch}")
             self.epoch = self.command_epoch = epoch - 1
         elif epoch < self.command_epoch:
             self.drops.drop("stale_command", f"epoch {epoch} after {self.command_epoch}")

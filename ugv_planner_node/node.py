@@ -75,12 +75,10 @@ class UgvPlannerNode(PathScNode):
             self.drops.drop("bad_map", str(error))
             return
         epoch = int(msg.epoch)
-        admission = self.window.admit(epoch)
-        if admission in (Admission.OUT_OF_RANGE, Admission.OUTSIDE_WINDOW):
-            self.drops.drop(admission.value, f"map of epoch {epoch} at epoch {self.last_epoch}")
+        admission = self.admit_epoch(self.window, epoch, "map", self.last_epoch)
+        if admission is None:
             return
         if admission is Admission.RESYNC:
-            self.get_logger().warning(f"maps moved from epoch {self.last_epoch} to {epoch}")
             self.last_epoch = epoch - 1
         if epoch <= self.last_epoch:
             self.drops.drop("stale_map", f"epoch {epoch} after {self.last_epoch}")
