@@ -15,6 +15,13 @@ from typing import IO
 
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")  # loopback only
 FASTDDS_NETWORK_PROFILE = Path(__file__).with_name("fastdds_profile_network.xml")
+# Across hosts over a lossy radio: UDP only, 1400-byte fragments, 50 ms heartbeats.
+FASTDDS_DEPLOYMENT_PROFILE = Path(__file__).with_name("fastdds_profile_deployment.xml")
+DDS_PROFILES = {
+    "loopback": FASTDDS_PROFILE,
+    "network": FASTDDS_NETWORK_PROFILE,
+    "deployment": FASTDDS_DEPLOYMENT_PROFILE,
+}
 # Scripts use this domain unless ROS_DOMAIN_ID is set; tests pick their own per worker.
 DEFAULT_DOMAIN_ID = 57
 
@@ -28,13 +35,22 @@ _DEFAULTS = {
 
 
 def ros_environment(
-    base: Mapping[str, str] | None = None, domain_id: int | None = None
+    base: Mapping[str, str] | None = None,
+    domain_id: int | None = None,
+    profile: str | None = None,
 ) -> dict[str, str]:
     """Return ``base`` (default: ``os.environ``) completed with the Path-SC DDS defaults.
 
-    ``domain_id`` overrides any inherited ``ROS_DOMAIN_ID``.
+    ``domain_id`` overrides any inherited ``ROS_DOMAIN_ID``; ``profile`` (a key of
+    :data:`DDS_PROFILES`) overrides the Fast DDS profile.
     """
     env = dict(os.environ if base is None else base)
+    if profile is not None:
+        if profile not in DDS_PROFILES:
+            raise ValueError(
+                f"DDS profile must be one of {', '.join(DDS_PROFILES)}, not {profile!r}"
+            )
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(DDS_PROFILES[profile])
     for key, value in _DEFAULTS.items():
         env.setdefault(key, value)
     # The profile follows the discovery range: loopback-bound ports for LOCALHOST.

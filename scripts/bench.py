@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Benchmarks, JSON out: ``scripts/bench.py SUITE --json OUT``.
 
-Suites: planning, allocation, codec, ugv, system, link, soak. Medians of repeated runs in one
-process (on one core unless a suite says otherwise); these machines are noisy: compare ratios
-of one run. ``soak --seconds 600`` leaves the ROS system running and records it per minute.
+Suites: planning, allocation, codec, ugv, system, link, soak, multihost. Medians of repeated
+runs in one process (on one core unless a suite says otherwise); these machines are noisy:
+compare ratios of one run. ``soak --seconds 600`` leaves the ROS system running and records
+it per minute; ``multihost`` splits it over two network namespaces (root).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ SUITES = {
     "system": ("pathsc_apps.system.bench_system", "system"),
     "link": ("pathsc_apps.experiments.link_bench", "link"),
     "soak": ("pathsc_apps.system.soak", "soak"),
+    "multihost": ("pathsc_apps.system.multihost", "multihost"),
 }
 
 

@@ -30,7 +30,12 @@ from typing import TYPE_CHECKING, Any
 from pathsc.config import describe, setting
 from pathsc_apps.cli import add_settings, add_system_arguments, make_parser, system_config
 from pathsc_apps.system.roles import ROLES, NodeSpec, nodes_for_role, parse_uav_ids
-from pathsc_ros.environment import LAUNCHER_PID, claim_domain_id, ros_environment
+from pathsc_ros.environment import (
+    DDS_PROFILES,
+    LAUNCHER_PID,
+    claim_domain_id,
+    ros_environment,
+)
 from pathsc_ros.executors import EXECUTOR_KINDS, make_executor
 
 if TYPE_CHECKING:
@@ -69,6 +74,13 @@ class LaunchOptions:
     )
     epochs: int = setting(0, "stop after N planned epochs (0: run until Ctrl-C)", low=0, high=2**31)
     max_seconds: float = setting(0.0, "stop after this long (0: no limit)", low=0.0, high=1e9)
+    dds_profile: str = setting(
+        "auto",
+        "Fast DDS profile: deployment (UDP only, 1400-byte fragments, 10 ms heartbeats: for "
+        "lossy links between hosts), network or loopback; auto: loopback under LOCALHOST "
+        "discovery, network otherwise",
+        choices=("auto", *DDS_PROFILES),
+    )
     domain_id: int | None = setting(
         None, "ROS domain (default: ROS_DOMAIN_ID, else a free one is claimed)", low=0, high=232
     )
@@ -281,8 +293,8 @@ def reclaim_stale_shm(min_age_s: float = 10.0) -> list[Path]:
     return removed
 
 
-def child_environment(domain_id: int | None) -> dict[str, str]:
-    env = ros_environment(domain_id=domain_id)
+def child_environment(domain_id: int | None, profile: str | None = None) -> dict[str, str]:
+    env = ros_environment(domain_id=domain_id, profile=profile)
     env.update(
         OMP_NUM_THREADS="1",
         MKL_NUM_THREADS="1",
@@ -318,7 +330,8 @@ def main(argv: list[str] | None = None) -> int:
     specs = nodes_for_role(config, args.role, uav_ids)
     if args.domain_id is None and "ROS_DOMAIN_ID" not in os.environ:
         args.domain_id = claim_domain_id(first=60, last=99)
-    env = child_environment(args.domain_id)
+    profile = None if args.dds_profile == "auto" else args.dds_profile
+    env = child_environment(args.domain_id, profile)
     os.environ.update({k: v for k, v in env.items() if k != LAUNCHER_PID})
     reclaimed = reclaim_stale_shm()
     if reclaimed:

@@ -1,0 +1,67 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  Fast DDS profile for Path-SC ROS across hosts over a lossy radio link (UAVs and UGV on
+  separate machines). Selected with the dds-profile option of scripts/run_system, or
+  through FASTRTPS_DEFAULT_PROFILES_FILE. Each setting and what it is for:
+
+  * UDPv4 only: no shared memory, so two hosts (or two network namespaces, which share
+    /dev/shm) never try to reach each other through a segment only one of them can read.
+  * maxMessageSize 1400: Fast DDS splits every sample into RTPS fragments that fit one
+    Ethernet frame (1500 bytes minus IP and UDP headers, with room for RTPS's own). With the
+    default 64 KB datagrams the IP layer fragments each into ~45 frames, and losing any one of
+    them loses the whole datagram, which only a heartbeat later asks for again: at 2 % loss a
+    421 KB tile almost never arrived whole. With 1400-byte fragments a lost frame is one lost
+    RTPS fragment, which the reader NACKs and the writer resends alone.
+  * heartbeatPeriod 10 ms (default 3 s): a writer announces what it sent every 10 ms, so a
+    reader notices a lost fragment and NACKs it within a few milliseconds. Measured between two
+    network namespaces at 2 % loss each way (JPEG tiles, 25 epochs): 3 s (the shipped
+    profile) gave a 2.1 s median epoch and 21 of 25 maps incomplete; 50 ms gave 151 ms and none
+    incomplete, 1.56x the clean link's 96 ms; 10 ms gave 113 ms, 1.17x. The cost, estimated from the
+    RTPS layout and not measured: a heartbeat is about 100 bytes on the wire, so up to
+    10 KB/s per reliable writer.
+  * nackResponseDelay 5 ms and heartbeatResponseDelay 5 ms: resend and ask soon after a
+    loss is seen (defaults 5 ms / 5 ms in 2.14; stated here because the recovery time rests
+    on them).
+  * Socket buffers of 4 MB: a burst of 16 tiles (or 16 packets) fits in the kernel's queues.
+  The QoS depths that bound memory are the ROS ones (pathsc_ros/qos.py: KEEP_LAST 32 for
+  packets and tiles, 1-2 for commands, maps and results).
+-->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>pathsc_radio_udp</transport_id>
+      <type>UDPv4</type>
+      <maxMessageSize>1400</maxMessageSize>
+      <sendBufferSize>4194304</sendBufferSize>
+      <receiveBufferSize>4194304</receiveBufferSize>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="pathsc_deployment_participant" is_default_profile="true">
+    <rtps>
+      <userTransports>
+        <transport_id>pathsc_radio_udp</transport_id>
+      </userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+    </rtps>
+  </participant>
+  <data_writer profile_name="pathsc_deployment_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>10000000</nanosec>
+      </heartbeatPeriod>
+      <nackResponseDelay>
+        <sec>0</sec>
+        <nanosec>5000000</nanosec>
+      </nackResponseDelay>
+    </times>
+  </data_writer>
+  <data_reader profile_name="pathsc_deployment_reader" is_default_profile="true">
+    <times>
+      <heartbeatResponseDelay>
+        <sec>0</sec>
+        <nanosec>5000000</nanosec>
+      </heartbeatResponseDelay>
+    </times>
+  </data_reader>
+</profiles>

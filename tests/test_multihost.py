@@ -1,0 +1,82 @@
+"""UAVs and UGV on separate hosts: two network namespaces joined by a veth pair, UDP only.
+
+Loss is emulated on each veth end's egress by a classic-BPF random drop (cls_bpf in
+direct-action mode): this kernel has neither netem nor gact (pathsc_apps/system/netns.py).
+The tests skip, saying why, where namespaces cannot be created. Namespaces and processes are
+removed even when a test fails (``veth_pair`` and ``run_split`` clean up in ``finally``).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import pytest
+
+from pathsc_apps.system import netns
+
+pytestmark = pytest.mark.ros
+WHY_NOT = netns.available()
+needs_namespaces = pytest.mark.skipif(WHY_NOT is not None, reason=WHY_NOT or "")
+
+UDP_COUNT = """
+import socket, sys
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind((sys.argv[1], 9999)); s.settimeout(1.5); n = 0
+try:
+    while True:
+        s.recv(2000); n += 1
+except socket.timeout:
+    print(n)
+"""
+UDP_SEND = """
+import socket, sys, time
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+for i in range(5000):
+    s.sendto(b"x" * 100, (sys.argv[1], 9999))
+    if i % 50 == 0:
+        time.sleep(0.001)
+"""
+
+
+def _delivered(loss: float) -> int:
+    with netns.veth_pair(loss=loss) as link:
+        receiver = subprocess.Popen(
+            link.exec(link.b, [sys.executable, "-c", UDP_COUNT, link.address_b]),
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        time.sleep(0.5)
+        subprocess.run(
+            link.exec(link.a, [sys.executable, "-c", UDP_SEND, link.address_b]),
+            check=True,
+            timeout=60,
+        )
+        return int(receiver.communicate(timeout=30)[0])
+
+
+@needs_namespaces
+def test_the_emulated_loss_drops_its_share_and_nothing_without_it():
+    assert _delivered(0.0) == 5000
+    lost = 1 - _delivered(0.02) / 5000
+    assert 0.012 < lost < 0.03, lost  # 2 % ± 4 binomial standard deviations
+
+
+def test_the_drop_program_refuses_a_loss_that_is_not_a_probability():
+    with pytest.raises(ValueError, match=r"loss must be in \(0, 1\), not 1\.5"):
+        netns.random_drop_bytecode(1.5)
+    assert netns.random_drop_bytecode(0.5).split(",")[2] == f"53 1 0 {2**31}"
+
+
+@needs_namespaces
+@pytest.mark.parametrize("loss", [0.0, 0.02], ids=["clean", "two_percent_loss"])
+def test_the_loop_closes_across_two_hosts(exclusive_launcher, loss):
+    from pathsc_apps.system.multihost import run_split
+
+    run = run_split(loss, epochs=20)
+    assert len(run.epochs) >= 20 and run.epochs == list(range(run.epochs[0], run.epochs[-1] + 1))
+    assert run.incomplete_share == 0, run.tiles
+    assert run.bytes_per_epoch > run.payload_bytes_per_epoch  # counted what crossed the link
+    left = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+    assert "pathsc_" not in left
