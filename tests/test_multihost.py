@@ -70,11 +70,17 @@ def test_the_drop_program_refuses_a_loss_that_is_not_a_probability():
 
 
 @needs_namespaces
-@pytest.mark.parametrize("loss", [0.0, 0.02], ids=["clean", "two_percent_loss"])
-def test_the_loop_closes_across_two_hosts(exclusive_launcher, loss):
+@pytest.mark.parametrize(
+    ("loss", "images"),
+    [(0.0, False), (0.02, False), (0.02, True)],
+    ids=["clean", "two_percent_loss", "image_tiles_over_two_percent_loss"],
+)
+def test_the_loop_closes_across_two_hosts(exclusive_launcher, loss, images):
+    """Semantic packets cross the link; with ``images`` the 421 KB tiles do too (replayed
+    from a bag on the UGV host to the UAVs on the other)."""
     from pathsc_apps.system.multihost import run_split
 
-    run = run_split(loss, epochs=20)
+    run = run_split(loss, epochs=20, images=images)
     assert len(run.epochs) >= 20 and run.epochs == list(range(run.epochs[0], run.epochs[-1] + 1))
     assert run.incomplete_share == 0, run.tiles
     assert run.bytes_per_epoch > run.payload_bytes_per_epoch  # counted what crossed the link

@@ -90,8 +90,10 @@ class UavEncoderNode(PathScNode):
         self.create_subscription(
             DeltaCommand, uav_topic(self.uav_id, "delta"), self.on_delta, LATCHED
         )
+        self.waiting_tile: np.ndarray | None = None  # topic-fed: a tile before the channel
         if config.map_source == "topic":
             self.create_subscription(Image, uav_topic(self.uav_id, "image"), self.on_image, STREAM)
+            self.create_timer(0.02, self._send_waiting_tile)
         elif config.pacing == "rate":
             self.create_timer(1.0 / config.rate_hz, lambda: self.capture(self.epoch + 1))
         else:
@@ -145,7 +147,19 @@ class UavEncoderNode(PathScNode):
             self.drops.drop("duplicate_tile", f"stamp {stamp[0]}.{stamp[1]:09d} again")
             return
         self.last_stamp = stamp
+        if self.publisher.get_subscription_count() == 0:
+            # Nobody would receive it (the channel, maybe on another host, is not matched
+            # yet): keep the newest tile until it is, as a held map's epoch 0 waits too.
+            if self.waiting_tile is not None:
+                self.drops.drop("tile_replaced_before_channel", "a newer tile came first")
+            self.waiting_tile = tile
+            return
         self.capture(self.running + 1, tile)
+
+    def _send_waiting_tile(self) -> None:
+        if self.waiting_tile is not None and self.publisher.get_subscription_count() > 0:
+            tile, self.waiting_tile = self.waiting_tile, None
+            self.capture(self.running + 1, tile)
 
     @property
     def running(self) -> int:
