@@ -119,6 +119,10 @@ class EpochAssembler:
         pending.airtime += airtime_s
         return finished + self.poll(now)
 
+    def is_open(self, epoch: int) -> bool:
+        """Whether ``epoch``'s map is still being assembled."""
+        return epoch in self._pending
+
     def poll(self, now: float) -> list[AssembledMap]:
         """Maps that are settled, timed out or overtaken, oldest first; older epochs are
         given up. A map is settled when no UAV is still to be waited for: each one's tile is

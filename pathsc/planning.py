@@ -41,8 +41,8 @@ class CostModel:
     def vertex_costs(self, tau: np.ndarray) -> np.ndarray:
         """c = (κ/τ)² for traversable vertices, the prohibitive cost for the others."""
         tau = np.asarray(tau, dtype=np.float64)
-        if tau.ndim != 2 or not np.all(np.isfinite(tau)) or np.any(tau <= 0):
-            raise ValueError("τ must be a finite 2-D array with every value > 0")
+        if tau.ndim != 2 or not np.all(np.isfinite(tau)) or np.any(tau <= 0) or np.any(tau > 1):
+            raise ValueError("τ must be a finite 2-D array with every value in (0, 1]")
         costs = (self.kappa / tau) ** 2
         blocked = self.blocked_factor * (self.kappa / self.tau_min) ** 2
         return np.where(tau < self.tau_min, blocked, costs)

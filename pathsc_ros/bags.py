@@ -144,8 +144,12 @@ def write_tile_bag(
     storage: str = "mcap",
     period_s: float = 1.0,
     progress: Callable[[int], None] | None = None,
+    start_ns: int | None = None,
 ) -> int:
-    """One sensor_msgs/Image per UAV per epoch on /uav_<k>/image; returns messages written."""
+    """One sensor_msgs/Image per UAV per epoch on /uav_<k>/image; returns messages written.
+
+    Epoch t is captured at ``start_ns`` (default: now, wall time) + t · ``period_s``: the
+    images' header stamps and the bag's log times are that capture time."""
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
 
@@ -153,6 +157,7 @@ def write_tile_bag(
         raise ValueError(f"storage must be one of {sorted(STORAGES)}")
     store = typestore()
     count = 0
+    start = time.time_ns() if start_ns is None else start_ns
     with Writer(path, version=9, storage_plugin=STORAGES[storage]) as writer:
         connections = [
             writer.add_connection(topic, "sensor_msgs/msg/Image", typestore=store)
@@ -160,7 +165,7 @@ def write_tile_bag(
         ]
         for epoch, image in enumerate(epochs):
             grid = TileGrid(image.shape[0], image.shape[1], grid_n)
-            stamp_ns = int(epoch * period_s * 1e9)
+            stamp_ns = start + int(epoch * period_s * 1e9)
             stamp = Time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9)
             for uav_id, tile in enumerate(grid.split(image)):
                 msg = image_to_msg(tile, camera_frame(uav_id), stamp)

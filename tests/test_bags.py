@@ -146,3 +146,21 @@ def test_a_file_that_is_not_mcap_is_a_clear_error(tmp_path):
     path.write_bytes(b"not an mcap file at all")
     with pytest.raises(mcap_crc.McapError, match="not an MCAP file"):
         list(mcap_crc.scan(path, mcap_crc.ScanReport()))
+
+
+def test_tile_bags_are_stamped_with_the_capture_time_in_wall_time(tmp_path):
+    import time
+
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Image
+
+    before = time.time_ns()
+    write_tile_bag(tmp_path / "tiles", [generate_map(600, seed=1).image] * 2, grid_n=2)
+    messages = list(read_bag(tmp_path / "tiles"))
+    stamps = {m.timestamp_ns for m in messages}
+    assert len(stamps) == 2 and before <= min(stamps) <= time.time_ns()  # not 1970
+    assert max(stamps) - min(stamps) == 10**9  # one period apart
+    for message in messages:
+        header = deserialize_message(message.data, Image).header
+        assert header.stamp.sec * 10**9 + header.stamp.nanosec == message.timestamp_ns
+        assert header.frame_id == f"uav_{message.topic.split('_')[1].split('/')[0]}/camera"

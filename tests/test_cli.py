@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -198,3 +200,33 @@ def test_without_restart_a_dead_node_leaves_the_group_down():
         group.watch()
         time.sleep(0.01)
     assert group.failures == ["node crasher exited with code 1"] and not group.gave_up
+
+
+def test_bag_tools_refuse_an_existing_out_in_one_line(tmp_path):
+    for tool in ("make_tile_bag", "record_bag"):
+        result = subprocess.run(
+            [str(ROOT / "scripts" / tool), str(tmp_path)], capture_output=True, text=True
+        )
+        assert result.returncode == 2, tool
+        assert result.stderr == f"{tool}: {tmp_path} exists already; not overwriting it\n"
+
+
+@pytest.mark.ros
+def test_sigterm_stops_a_replay_with_its_summary_and_no_traceback(tmp_path):
+    from pathsc.maps import generate_map
+    from pathsc_ros.bags import write_tile_bag
+
+    write_tile_bag(tmp_path / "tiles", [generate_map(600, seed=1).image], grid_n=2)
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    env["ROS_DOMAIN_ID"] = "231"  # nobody subscribes there: the replay waits for discovery
+    replay = subprocess.Popen(
+        [str(ROOT / "scripts" / "replay_bag"), str(tmp_path / "tiles")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    time.sleep(4)
+    replay.send_signal(signal.SIGTERM)
+    out, err = replay.communicate(timeout=30)
+    assert "Traceback" not in err and "published 0 messages" in out

@@ -43,10 +43,9 @@ def test_non_traversable_vertices_get_the_prohibitive_cost():
     costs = model.vertex_costs(np.array([[0.19, 0.2]]))
     assert costs[0, 0] == pytest.approx(50.0 * (1 / 0.2) ** 2)
     assert costs[0, 1] == pytest.approx(25.0)
-    with pytest.raises(ValueError):
-        model.vertex_costs(np.array([[0.0, 1.0]]))
-    with pytest.raises(ValueError):
-        model.vertex_costs(np.array([[np.nan, 1.0]]))
+    for bad in (0.0, np.nan, 1.5):  # τ is a probability-like score in (0, 1]
+        with pytest.raises(ValueError, match=r"every value in \(0, 1\]"):
+            model.vertex_costs(np.array([[bad, 1.0]]))
 
 
 def _networkx_reference(costs: np.ndarray, start, goal) -> float:

@@ -769,7 +769,12 @@ def test_a_starved_node_reports_error_and_recovers_when_input_arrives(ros_contex
         levels.extend(s.level for s in msg.status if s.name == "/channel_sim")
 
     observer.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
-    channel = ChannelSimNode(overrides={"grid_n": 2, "starvation_s": 1.5}, context=ros_context)
+    # Over the ideal code: the LDPC link's first packet (Sionna warming up) took seconds on a
+    # loaded machine, with no heartbeat meanwhile, and this test is about the heartbeat.
+    channel = ChannelSimNode(
+        overrides={"grid_n": 2, "starvation_s": 1.5, "digital_link": "capacity_bound"},
+        context=ros_context,
+    )
     executor.add_node(channel)
     uplink = observer.create_publisher(SemanticPacket, "/uav_0/packet", STREAM)
     assert spin_until(executor, lambda: DiagnosticStatus.ERROR in levels, timeout_s=10)
@@ -861,3 +866,40 @@ def test_the_traversability_grid_reads_as_nav2_and_rviz_would(ros_context, execu
     for pose in paths[0].poses:
         i, j = int(pose.pose.position.y // resolution), int(pose.pose.position.x // resolution)
         assert values[i, j] < 100
+
+
+def test_the_capture_time_is_the_stamp_of_everything_planned_on_it(ros_context, executor):
+    """Tiles stamped at their capture: the packets, the received map, the grid, the path and
+    the statistics of that epoch carry the same stamp (not the time each node ran)."""
+    from builtin_interfaces.msg import Time
+    from nav_msgs.msg import OccupancyGrid, Path
+    from pathsc_msgs.msg import PlanStats, ReceivedMap, SemanticPacket
+    from sensor_msgs.msg import Image
+
+    from pathsc.config import SystemConfig
+    from pathsc_ros.conversions import image_to_msg
+    from pathsc_ros.names import camera_frame
+    from pathsc_ros.qos import LATEST, MAP, STREAM
+
+    observer = _observer(ros_context, executor)
+    outputs = {
+        "packet": _collect(observer, SemanticPacket, "/ugv/rx_packet"),
+        "map": _collect(observer, ReceivedMap, "/ugv/received_map", LATEST),
+        "grid": _collect(observer, OccupancyGrid, "/ugv/traversability", MAP),
+        "path": _collect(observer, Path, "/ugv/path", LATEST),
+        "stats": _collect(observer, PlanStats, "/ugv/plan_stats", LATEST),
+    }
+    config = SystemConfig(
+        grid_n=2, map_size=750, codec="jpeg", digital_link="capacity_bound", map_source="topic"
+    )
+    _start(executor, ros_context, config)
+    cameras = [observer.create_publisher(Image, f"/uav_{k}/image", STREAM) for k in range(4)]
+    assert spin_until(executor, lambda: all(c.get_subscription_count() for c in cameras), 20)
+    captured = Time(sec=1_700_000_000, nanosec=250_000_000)
+    for k, tile in enumerate(TileGrid(750, 750, 2).split(generate_map(750, seed=8).image)):
+        cameras[k].publish(image_to_msg(tile, camera_frame(k), captured))
+    assert spin_until(executor, lambda: all(outputs.values()), timeout_s=60)
+    for name, received in outputs.items():
+        stamp = received[0].header.stamp
+        assert (stamp.sec, stamp.nanosec) == (1_700_000_000, 250_000_000), name
+    assert outputs["packet"][0].header.frame_id.endswith("/camera")

@@ -31,6 +31,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from pathsc_msgs.msg import DeltaCommand, SemanticPacket
 from sensor_msgs.msg import Image
 
@@ -90,7 +91,8 @@ class UavEncoderNode(PathScNode):
         self.create_subscription(
             DeltaCommand, uav_topic(self.uav_id, "delta"), self.on_delta, LATCHED
         )
-        self.waiting_tile: np.ndarray | None = None  # topic-fed: a tile before the channel
+        # Topic-fed: the newest tile (and its capture stamp) while the channel is not matched.
+        self.waiting_tile: tuple[np.ndarray, Time | None] | None = None
         if config.map_source == "topic":
             self.create_subscription(Image, uav_topic(self.uav_id, "image"), self.on_image, STREAM)
             self.create_timer(0.02, self._send_waiting_tile)
@@ -147,19 +149,20 @@ class UavEncoderNode(PathScNode):
             self.drops.drop("duplicate_tile", f"stamp {stamp[0]}.{stamp[1]:09d} again")
             return
         self.last_stamp = stamp
+        captured = None if stamp == (0, 0) else msg.header.stamp  # the capture time, kept
         if self.publisher.get_subscription_count() == 0:
             # Nobody would receive it (the channel, maybe on another host, is not matched
             # yet): keep the newest tile until it is, as a held map's epoch 0 waits too.
             if self.waiting_tile is not None:
                 self.drops.drop("tile_replaced_before_channel", "a newer tile came first")
-            self.waiting_tile = tile
+            self.waiting_tile = (tile, captured)
             return
-        self.capture(self.running + 1, tile)
+        self.capture(self.running + 1, tile, captured)
 
     def _send_waiting_tile(self) -> None:
         if self.waiting_tile is not None and self.publisher.get_subscription_count() > 0:
-            tile, self.waiting_tile = self.waiting_tile, None
-            self.capture(self.running + 1, tile)
+            (tile, captured), self.waiting_tile = self.waiting_tile, None
+            self.capture(self.running + 1, tile, captured)
 
     @property
     def running(self) -> int:
@@ -186,7 +189,11 @@ class UavEncoderNode(PathScNode):
 
     # -- the epoch -----------------------------------------------------------------------
 
-    def capture(self, epoch: int, tile: np.ndarray | None = None) -> None:
+    def capture(
+        self, epoch: int, tile: np.ndarray | None = None, stamp: Time | None = None
+    ) -> None:
+        """Encode and send epoch ``epoch``'s tile (the held map's, or ``tile`` from a topic),
+        stamped with its capture time: ``stamp`` (an image's), else now."""
         tile = self.tile if tile is None else tile
         if tile is None:  # a topic-fed UAV captures only when a tile arrives
             raise RuntimeError("capture() without a tile on a topic-fed UAV")
@@ -195,7 +202,8 @@ class UavEncoderNode(PathScNode):
         packet = self.codec.encode(tile, self.delta, (epoch, self.uav_id))
         row, col = divmod(self.uav_id, self.grid_n)
         packet = packet.with_channel(uav_id=self.uav_id, epoch=epoch, tile_row=row, tile_col=col)
-        self.publisher.publish(packet_to_msg(packet, self.get_clock().now().to_msg()))
+        stamp = self.get_clock().now().to_msg() if stamp is None else stamp
+        self.publisher.publish(packet_to_msg(packet, stamp))
         self.epoch = epoch
         self.window.advance(epoch)
         self.captured_at = time.monotonic()

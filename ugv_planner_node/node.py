@@ -99,7 +99,8 @@ class UgvPlannerNode(PathScNode):
         self.publish(msg, result, received)
 
     def publish(self, msg: ReceivedMap, result: PlanResult, received: np.ndarray) -> None:
-        stamp = self.get_clock().now().to_msg()
+        # Everything planned on a map carries its capture time, as the map does.
+        stamp = msg.header.stamp
         for uav_id, publisher in enumerate(self.commands):
             publisher.publish(
                 DeltaCommand(

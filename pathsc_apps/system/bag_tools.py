@@ -36,7 +36,17 @@ from pathsc_ros.bags import (
 from pathsc_ros.environment import apply_ros_environment
 
 
+def _refuse_existing(tool: str, out: Path) -> bool:
+    """Say so (one line) when ``out`` exists: bags are never overwritten."""
+    if out.exists():
+        print(f"{tool}: {out} exists already; not overwriting it", file=sys.stderr)
+        return True
+    return False
+
+
 def make(args: argparse.Namespace) -> int:
+    if _refuse_existing("make_tile_bag", args.out):
+        return 2
     if args.map_file:
         base = load_image_map(args.map_file, size=args.map_size).image
     else:
@@ -69,6 +79,7 @@ def replay(args: argparse.Namespace) -> int:
     import rclpy
     from pathsc_msgs.msg import PlanStats
     from rclpy.duration import Duration
+    from rclpy.executors import ExternalShutdownException
 
     from pathsc_ros.qos import LATEST, STREAM
 
@@ -117,7 +128,7 @@ def replay(args: argparse.Namespace) -> int:
         sent = sum(d.published for d in topics.values())
         print(f"replay_bag: {error} (published {sent} messages before it)", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C, SIGTERM: say what went
         pass
     finally:
         node.destroy_node()
@@ -169,6 +180,10 @@ def _wait_for_plan(node, planned: list[int], timeout_s: float) -> None:
 
 def record(args: argparse.Namespace) -> int:
     import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    if _refuse_existing("record_bag", args.out):
+        return 2
 
     apply_ros_environment()
     rclpy.init()
@@ -187,7 +202,7 @@ def record(args: argparse.Namespace) -> int:
     try:
         while time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C, SIGTERM: close the bag
         pass
     finally:
         recorder.close()
