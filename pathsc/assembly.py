@@ -15,7 +15,8 @@ are then published as they are.
 
 A UAV whose tile is missing from a map that had to time out is taken for absent: later maps
 are published as soon as every other UAV's tile is in, instead of waiting ``timeout_s`` each
-epoch for a UAV that is down. Any packet from it, even a stale one, makes it expected again.
+epoch for a UAV that is down. A packet from it for an epoch not yet published makes it
+expected again; a late one for a published map does not.
 
 With a ``decode`` function the assembler takes packets and decodes each map's tiles when the
 map is published, as one batch (one decoder forward for the 16 tiles of an epoch instead of
@@ -101,11 +102,14 @@ class EpochAssembler:
         if admission in (Admission.OUT_OF_RANGE, Admission.OUTSIDE_WINDOW):
             self.drops[admission.value] += 1
             return self.poll(now)
-        self.absent.discard(uav_id)  # it is sending: wait for it again
         finished = self._move_to(epoch) if admission is Admission.RESYNC else []
         if epoch <= self._last_published:
+            # A late tile of a published map is news of the past: it does not make an absent
+            # UAV expected again (a killed UAV's last packet, still queued, used to cost a
+            # second timeout).
             self.drops["stale_epoch"] += 1
             return finished + self.poll(now)
+        self.absent.discard(uav_id)  # it is sending for an open epoch: wait for it again
         pending = self._pending.setdefault(epoch, _Pending(first_seen=now))
         if uav_id in pending.tiles or uav_id in pending.delta:
             self.drops["duplicate"] += 1

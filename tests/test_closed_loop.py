@@ -179,6 +179,8 @@ def test_an_absent_uav_costs_one_timeout_not_one_per_epoch():
     assert first.received.tolist() == [True, True, True, False] and assembler.absent == {3}
     (second,) = send(1, (0, 1, 2), now=2.1)  # no waiting: published with the third tile
     assert second.epoch == 1 and not second.complete
+    assert send(0, (3,), now=2.15) == []  # its late tile of a published map: still absent
+    assert assembler.absent == {3} and assembler.drops["stale_epoch"] == 1
     assert send(2, (0, 1), now=2.2) == []  # a UAV that is not absent is still waited for
     (third,) = send(2, (3, 2), now=2.3)  # UAV 3 is back: expected again
     assert third.complete and assembler.absent == set()
