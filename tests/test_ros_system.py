@@ -316,7 +316,14 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     from uav_encoder_node.node import UavEncoderNode
 
     observer = _observer(ros_context, executor)
-    stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
+    stats: list = []
+    arrivals: list[float] = []  # when each PlanStats came (its stamp is the capture time)
+
+    def on_stats(msg) -> None:
+        stats.append(msg)
+        arrivals.append(time.monotonic())
+
+    observer.create_subscription(PlanStats, "/ugv/plan_stats", on_stats, LATEST)
     params = SystemConfig(
         codec="jpeg", timeout_s=4.0, digital_link="capacity_bound", epoch_timeout_s=6.0
     )
@@ -332,8 +339,8 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     assert spin_until(executor, lambda: len(stats) >= first_without + 4, timeout_s=30)
     later = stats[first_without : first_without + 4]
     assert all(s.tiles_missing == 1 for s in later)
-    stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in later]
-    assert max(np.diff(stamps)) < 2.0, np.diff(stamps)  # not one 4 s timeout per epoch
+    gaps = np.diff(arrivals[first_without : first_without + 4])
+    assert len(gaps) == 3 and max(gaps) < 2.0, gaps  # not one 4 s timeout per epoch
     planned_without = stats[-1].epoch
     assert stats[-1].tiles_received == 15 and stats[-1].path_length > 0
     revived = UavEncoderNode(
