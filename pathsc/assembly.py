@@ -49,6 +49,7 @@ class AssembledMap:
     channel_uses: int  # complex channel uses of every packet that arrived
     airtime_s: float
     complete: bool
+    stamp_ns: int = 0  # the newest capture time among its tiles (0: none given)
 
 
 @dataclass
@@ -59,6 +60,7 @@ class _Pending:
     bits: int = 0
     channel_uses: int = 0
     airtime: float = 0.0
+    stamp_ns: int = 0
 
 
 class EpochAssembler:
@@ -92,9 +94,11 @@ class EpochAssembler:
         channel_uses: int,
         airtime_s: float,
         now: float,
+        stamp_ns: int = 0,
     ) -> list[AssembledMap]:
         """Add one tile: a decoded (H, W, 3) array, None when it arrived but could not be
-        decoded, or (with ``decode``) the packet itself. Returns the finished maps."""
+        decoded, or (with ``decode``) the packet itself, captured at ``stamp_ns``. Returns the
+        finished maps."""
         if not 0 <= uav_id < self.grid.count:
             self.drops["unknown_uav"] += 1
             return self.poll(now)
@@ -121,11 +125,8 @@ class EpochAssembler:
         pending.bits += bits
         pending.channel_uses += channel_uses
         pending.airtime += airtime_s
+        pending.stamp_ns = max(pending.stamp_ns, stamp_ns)
         return finished + self.poll(now)
-
-    def is_open(self, epoch: int) -> bool:
-        """Whether ``epoch``'s map is still being assembled."""
-        return epoch in self._pending
 
     def poll(self, now: float) -> list[AssembledMap]:
         """Maps that are settled, timed out or overtaken, oldest first; older epochs are
@@ -192,4 +193,5 @@ class EpochAssembler:
             pending.channel_uses,
             pending.airtime,
             complete and bool(received.all()),
+            pending.stamp_ns,
         )

@@ -43,8 +43,6 @@ class UgvDecoderNode(PathScNode):
         self.channel = ("", 0.0)
         self.codec_name = ""
         self.maps_published = 0
-        # The newest capture stamp among each open epoch's packets: the map's own stamp.
-        self.capture_stamps: dict[int, tuple[int, int]] = {}
         self.map_publisher = self.create_publisher(ReceivedMap, "/ugv/received_map", LATEST)
         self.image_publisher = self.create_publisher(Image, "/ugv/map", LATEST)
         self.create_subscription(SemanticPacket, "/ugv/rx_packet", self.on_packet, STREAM)
@@ -100,8 +98,7 @@ class UgvDecoderNode(PathScNode):
             return
         self.codec_name = packet.codec
         self.channel = (packet.channel_model, packet.snr_db)
-        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        self.capture_stamps[packet.epoch] = max(stamp, self.capture_stamps.get(packet.epoch, stamp))
+        stamp_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         self._assemble(
             lambda now: self.assembler.add(
                 packet.epoch,
@@ -112,18 +109,18 @@ class UgvDecoderNode(PathScNode):
                 packet.channel_uses,
                 packet.airtime_s,
                 now,
+                stamp_ns,
             )
         )
-        if not self.assembler.is_open(packet.epoch):  # dropped, or published just now
-            self.capture_stamps.pop(packet.epoch, None)
 
     def publish(self, maps: list[AssembledMap]) -> None:
         for assembled in maps:
             # Stamped with the epoch's capture time (the newest of its packets), not now.
-            sec, nanosec = self.capture_stamps.pop(assembled.epoch, (0, 0))
-            for given_up in [e for e in self.capture_stamps if e < assembled.epoch]:
-                del self.capture_stamps[given_up]
-            stamp = Time(sec=sec, nanosec=nanosec) if sec or nanosec else self._now()
+            if assembled.stamp_ns:
+                sec, nanosec = divmod(assembled.stamp_ns, 10**9)
+                stamp = Time(sec=sec, nanosec=nanosec)
+            else:
+                stamp = self.get_clock().now().to_msg()
             image = image_to_msg(assembled.image, "map", stamp)
             msg = ReceivedMap(
                 epoch=assembled.epoch,
@@ -144,9 +141,6 @@ class UgvDecoderNode(PathScNode):
             if self.image_publisher.get_subscription_count() > 0:
                 self.image_publisher.publish(image)
             self.maps_published += 1
-
-    def _now(self) -> Time:
-        return self.get_clock().now().to_msg()
 
     def diagnostics_values(self) -> dict[str, object]:
         absent = sorted(self.assembler.absent)

@@ -42,6 +42,14 @@ def growth_mb_per_min(samples: list[tuple[float, float]]) -> float | None:
     return float(np.polyfit(minutes, mb, 1)[0])
 
 
+def _drops(nodes: list) -> Counter[str]:
+    """Every node's dropped inputs, by cause."""
+    drops = Counter[str]()
+    for node in nodes:
+        drops.update(node.drops.counts)
+    return drops
+
+
 def soak(seconds: float = 600.0) -> dict:
     from pathsc_msgs.msg import PlanStats
 
@@ -59,9 +67,7 @@ def soak(seconds: float = 600.0) -> dict:
         next_sample = start
         while (now := time.monotonic()) < start + seconds:
             if now >= next_sample:
-                drops = Counter[str]()
-                for node in system.nodes:
-                    drops.update(node.drops.counts)
+                drops = _drops(system.nodes)
                 minutes.append(
                     {
                         "minute": round((now - start) / 60, 2),
@@ -74,9 +80,7 @@ def soak(seconds: float = 600.0) -> dict:
                 print(f"[soak] {minutes[-1]}", file=sys.stderr, flush=True)
                 next_sample += 60.0
             system.executor.spin_once(timeout_sec=0.02)
-        drops = Counter[str]()
-        for node in system.nodes:
-            drops.update(node.drops.counts)
+        drops = _drops(system.nodes)
         epochs = [epoch for epoch, _ in stats]
         missing = sum(m for _, m in stats)
         final_rss = rss_mb()
