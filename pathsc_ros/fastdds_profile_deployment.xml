@@ -13,10 +13,10 @@
     421 KB tile almost never arrived whole. With 1400-byte fragments a lost frame is one lost
     RTPS fragment, which the reader NACKs and the writer resends alone.
   * heartbeatPeriod 10 ms (default 3 s): a writer announces what it sent every 10 ms, so a
-    reader notices a lost fragment and NACKs it within a few milliseconds. Measured between two
-    network namespaces at 2 % loss each way (JPEG tiles, 25 epochs): 3 s (the shipped
-    profile) gave a 2.1 s median epoch and 21 of 25 maps incomplete; 50 ms gave 151 ms and none
-    incomplete, 1.56x the clean link's 96 ms; 10 ms gave 113 ms, 1.17x. The cost, estimated from the
+    reader notices a lost fragment and NACKs it within a few milliseconds. In one-off runs
+    between two network namespaces at 2 % loss each way (25 epochs each), 50 ms heartbeats
+    took about 1.5x the clean link's epoch and 10 ms about 1.2x; docs/bench/multihost.json
+    holds the measured figures of this profile and of the 3 s default. The cost, estimated from the
     RTPS layout and not measured: a heartbeat is about 100 bytes on the wire, so up to
     10 KB/s per reliable writer.
   * nackResponseDelay 5 ms and heartbeatResponseDelay 5 ms: resend and ask soon after a
