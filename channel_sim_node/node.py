@@ -18,7 +18,7 @@ from pathsc_msgs.msg import SemanticPacket
 
 from pathsc.epochs import EPOCH_LIMIT, Admission
 from pathsc.link import Uplink
-from pathsc_ros.names import uav_topic
+from pathsc_ros.names import UGV_RX_PACKET, uav_topic
 from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_from_msg, packet_to_msg
 from pathsc_ros.qos import STREAM
@@ -34,7 +34,7 @@ class ChannelSimNode(PathScNode):
         if self.uplink.digital == "ldpc":
             self.uplink.coded.prepare()  # before subscribing: no packet waits for Sionna
         self.forwarded = 0
-        self.publisher = self.create_publisher(SemanticPacket, "/ugv/rx_packet", STREAM)
+        self.publisher = self.create_publisher(SemanticPacket, UGV_RX_PACKET, STREAM)
         for uav_id in range(self.config.uavs):
             self.create_subscription(
                 SemanticPacket,

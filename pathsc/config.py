@@ -14,6 +14,7 @@ ROS-free (only data and checks), so the algorithms and the applications share it
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -99,6 +100,11 @@ class SystemConfig:
         nodes=ALL_NODES,
         low=0,
         high=2**31 - 1,
+    )
+    namespace: str = setting(
+        "",
+        "ROS namespace of the whole system, e.g. fleet_a: every node and topic lives under "
+        "it, so systems share a domain without cross-talk (default: the root)",
     )
     starvation_s: float = setting(
         10.0,
@@ -270,6 +276,8 @@ class SystemConfig:
             value = getattr(self, item.name)
             if (problem := item.check(value)) is not None:
                 raise ConfigError(f"{item.name}={value!r}: {problem}")
+        if (problem := namespace_problem(self.namespace)) is not None:
+            raise ConfigError(f"namespace {self.namespace!r}: {problem}")
         if self.uav_id >= self.grid_n**2:
             raise ConfigError(f"uav_id {self.uav_id} outside a {self.grid_n}x{self.grid_n} grid")
         if self.delta_min > self.delta_max:
@@ -322,6 +330,22 @@ class SystemConfig:
             endpoint_seed=self.seed,
             seed=self.seed,
         )
+
+
+_NAME_TOKEN = re.compile(r"[A-Za-z](?:_?[A-Za-z0-9])*_?")
+
+
+def namespace_problem(namespace: str) -> str | None:
+    """Why ``namespace`` is not a usable ROS namespace for a system, or None (``""``, ``/``,
+    ``fleet_a`` and ``/site/fleet_a`` are)."""
+    stripped = namespace.strip("/")
+    for token in stripped.split("/") if stripped else []:
+        if not _NAME_TOKEN.fullmatch(token):
+            return (
+                f"{token!r} is not a ROS name token (letters, digits and single underscores, "
+                "starting with a letter)"
+            )
+    return None
 
 
 def _cell(value: tuple[int, int]) -> tuple[int, int] | None:

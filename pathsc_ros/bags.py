@@ -34,25 +34,40 @@ if TYPE_CHECKING:
     from rclpy.node import Node
 from pathsc_ros import mcap_crc
 from pathsc_ros.conversions import image_to_msg
-from pathsc_ros.names import camera_frame, uav_topic
+from pathsc_ros.names import (
+    DIAGNOSTICS,
+    UAV_DELTA,
+    UAV_IMAGE,
+    UAV_PACKET,
+    UGV_MAP,
+    UGV_PATH,
+    UGV_PLAN_STATS,
+    UGV_RECEIVED_MAP,
+    UGV_RX_PACKET,
+    UGV_TRAVERSABILITY,
+    camera_frame,
+    system_topic,
+    uav_topic,
+)
 
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 IMAGE_TYPE = "sensor_msgs/msg/Image"
-# Types of the topics a Path-SC system publishes, for recording.
+# Types of the topics a Path-SC system publishes, named as a bag stores them: relative to
+# the system namespace, with a leading slash (pathsc_ros.names).
 SYSTEM_TOPICS = {
-    "/ugv/rx_packet": "pathsc_msgs/msg/SemanticPacket",
-    "/ugv/plan_stats": "pathsc_msgs/msg/PlanStats",
-    "/ugv/path": "nav_msgs/msg/Path",
-    "/ugv/traversability": "nav_msgs/msg/OccupancyGrid",
-    "/ugv/map": "sensor_msgs/msg/Image",
-    "/ugv/received_map": "pathsc_msgs/msg/ReceivedMap",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    f"/{UGV_RX_PACKET}": "pathsc_msgs/msg/SemanticPacket",
+    f"/{UGV_PLAN_STATS}": "pathsc_msgs/msg/PlanStats",
+    f"/{UGV_PATH}": "nav_msgs/msg/Path",
+    f"/{UGV_TRAVERSABILITY}": "nav_msgs/msg/OccupancyGrid",
+    f"/{UGV_MAP}": "sensor_msgs/msg/Image",
+    f"/{UGV_RECEIVED_MAP}": "pathsc_msgs/msg/ReceivedMap",
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 # Each UAV's topics, /uav_<k>/<name>.
 UAV_TOPICS = {
-    "image": IMAGE_TYPE,
-    "packet": "pathsc_msgs/msg/SemanticPacket",
-    "delta": "pathsc_msgs/msg/DeltaCommand",
+    UAV_IMAGE: IMAGE_TYPE,
+    UAV_PACKET: "pathsc_msgs/msg/SemanticPacket",
+    UAV_DELTA: "pathsc_msgs/msg/DeltaCommand",
 }
 
 
@@ -87,10 +102,15 @@ def expected_type(topic: str) -> str | None:
         if (
             number.isdigit()
             and int(number) < MAX_UAVS
-            and topic == uav_topic(int(number), parts[2])
+            and topic == uav_bag_topic(int(number), parts[2])
         ):
             return UAV_TOPICS[parts[2]]
     return None
+
+
+def uav_bag_topic(uav_id: int, name: str) -> str:
+    """UAV k's topic as a bag stores it: ``/uav_<k>/<name>``."""
+    return f"/{uav_topic(uav_id, name)}"
 
 
 def check_interfaces(path: Path, connections: Iterable[tuple[str, str]]) -> None:
@@ -134,7 +154,7 @@ def message_class(msgtype: str):
 
 
 def for_each_uav(grid_n: int) -> list[str]:
-    return [uav_topic(k, "image") for k in range(grid_n * grid_n)]
+    return [uav_bag_topic(k, UAV_IMAGE) for k in range(grid_n * grid_n)]
 
 
 def write_tile_bag(
@@ -271,10 +291,18 @@ def _valid(message: BagMessage) -> bool:
 
 
 class Recorder:
-    """Subscribe to topics as raw CDR and write them, definitions embedded, to a bag."""
+    """Subscribe to topics as raw CDR and write them, definitions embedded, to a bag.
+
+    ``topics`` are named as the bag stores them, relative to the system (``/ugv/path``); the
+    recorder subscribes to them in the system ``namespace``."""
 
     def __init__(
-        self, node: Node, path: Path, topics: dict[str, str], storage: str = "mcap"
+        self,
+        node: Node,
+        path: Path,
+        topics: dict[str, str],
+        storage: str = "mcap",
+        namespace: str = "",
     ) -> None:
         from pathsc_ros.qos import STREAM
 
@@ -289,7 +317,7 @@ class Recorder:
             self._connections[topic] = self.writer.add_connection(topic, msgtype, typestore=store)
             node.create_subscription(
                 message_class(msgtype),
-                topic,
+                system_topic(namespace, topic),  # the bag keeps the system-relative name
                 functools.partial(self._write, topic),
                 STREAM,
                 raw=True,

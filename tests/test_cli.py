@@ -134,6 +134,7 @@ def test_help_prints_defaults_and_exits_zero():
         (["--uav-ids", "0-16"], "--uav-ids: '0-16' is outside the fleet's UAVs 0-15"),
         (["--uav-ids", "two"], "--uav-ids: 'two' is not a UAV id or a range like 0-7"),
         (["--role", "drone"], "argument --role: invalid choice: 'drone'"),
+        (["--namespace", "fleet a"], "namespace 'fleet a': 'fleet a' is not a ROS name token"),
     ],
 )
 def test_run_system_refuses_bad_arguments_in_one_line_before_any_node(flags, message):
@@ -163,6 +164,19 @@ def test_roles_split_the_nodes_between_hosts():
     assert parse_uav_ids("", 4) == frozenset(range(4))
     with pytest.raises(ValueError, match="role must be one of all, uav, ugv, not 'car'"):
         nodes_for_role(config, "car")
+    fleet = {s.label: s.namespace for s in nodes_for_role(config.replace(namespace="fleet_a"))}
+    assert fleet["ugv_planner"] == "/fleet_a" and fleet["uav_7"] == "/fleet_a/uav_7"
+    assert {s.namespace for s in nodes_for_role(config)} >= {"/", "/uav_0"}
+
+
+def test_bag_topics_map_into_a_system_namespace():
+    from pathsc_ros.names import resolve, system_topic
+
+    assert system_topic("fleet_a", "/ugv/path") == "/fleet_a/ugv/path"
+    assert system_topic("/site/fleet_a", "/uav_3/image") == "/site/fleet_a/uav_3/image"
+    assert system_topic("", "/ugv/path") == "/ugv/path"
+    assert system_topic("fleet_a", "/diagnostics") == "/diagnostics"  # global by convention
+    assert resolve("/", "ugv/plan_stats") == "/ugv/plan_stats"
 
 
 def test_restarts_back_off_exponentially_and_give_up_with_the_reason():

@@ -31,7 +31,8 @@ def _node(kind: str, context: object):
         "planner": (UgvPlannerNode, small),
     }
     cls, overrides = classes[kind]
-    return cls(overrides=overrides, context=context)
+    namespace = "/uav_0" if kind == "uav" else "/"  # UAV k lives in <system>/uav_<k>
+    return cls(overrides=overrides, namespace=namespace, context=context)
 
 
 @pytest.mark.ros

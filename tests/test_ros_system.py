@@ -910,3 +910,70 @@ def test_the_capture_time_is_the_stamp_of_everything_planned_on_it(ros_context, 
         stamp = received[0].header.stamp
         assert (stamp.sec, stamp.nanosec) == (1_700_000_000, 250_000_000), name
     assert outputs["packet"][0].header.frame_id.endswith("/camera")
+
+
+def test_two_systems_in_namespaces_share_a_domain_without_cross_talk(ros_context, executor):
+    """fleet_a and fleet_b on one domain: each plans on its own four tiles only, nothing of
+    either lives at the root, and every node (UAVs included) serves its parameters, ranges
+    declared."""
+    from pathsc_msgs.msg import PlanStats
+    from rcl_interfaces.srv import DescribeParameters
+
+    from pathsc.config import SystemConfig
+    from pathsc_ros.qos import LATEST
+
+    observer = _observer(ros_context, executor)
+    fleets = {"fleet_a": 1, "fleet_b": 2}
+    stats = {
+        name: _collect(observer, PlanStats, f"/{name}/ugv/plan_stats", LATEST) for name in fleets
+    }
+    nodes = []
+    for name, seed in fleets.items():
+        config = SystemConfig(
+            namespace=name,
+            grid_n=2,
+            map_size=750,
+            codec="jpeg",
+            digital_link="capacity_bound",
+            seed=seed,
+            map_seed=seed,
+            timeout_s=20.0,
+        )
+        nodes += _start(executor, ros_context, config)
+    assert spin_until(executor, lambda: all(len(s) >= 3 for s in stats.values()), timeout_s=120)
+    for name, planned in stats.items():
+        assert [s.epoch for s in planned[:3]] == [0, 1, 2], name
+        # Cross-talk would bring the other fleet's packets: 8 tiles, or drops for duplicates.
+        assert all(s.tiles_received == 4 and s.tiles_missing == 0 for s in planned[:3]), name
+    assert stats["fleet_a"][0].path_weight != stats["fleet_b"][0].path_weight  # two maps
+    assert {n.get_fully_qualified_name(): n.drops.total for n in nodes if n.drops.total} == {}
+
+    topics = {name for name, _ in observer.get_topic_names_and_types()}
+    at_root = sorted(t for t in topics if t.startswith(("/ugv", "/uav_")))
+    assert at_root == []
+    for name in fleets:
+        assert f"/{name}/uav_3/packet" in topics and f"/{name}/ugv/traversability" in topics
+        # One UAV and one channel per fleet on each UAV's packet topic.
+        assert observer.count_publishers(f"/{name}/uav_3/packet") == 1
+        assert observer.count_subscribers(f"/{name}/uav_3/packet") == 1
+
+    client = observer.create_client(
+        DescribeParameters, "/fleet_b/uav_3/uav_encoder/describe_parameters"
+    )
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(DescribeParameters.Request(names=["delta", "map_seed"]))
+    assert spin_until(executor, future.done, timeout_s=10.0)
+    delta, map_seed = future.result().descriptors
+    assert (delta.floating_point_range[0].from_value, delta.floating_point_range[0].to_value) == (
+        0.0,
+        1.0,
+    )
+    assert map_seed.integer_range[0].to_value == 2**31 - 1 and map_seed.read_only
+
+
+def test_a_uav_outside_its_namespace_is_refused_with_the_namespace_it_needs(ros_context):
+    from pathsc.config import ConfigError
+    from uav_encoder_node.node import UavEncoderNode
+
+    with pytest.raises(ConfigError, match=r"runs in namespace <system>/uav_3, not '/fleet_a'"):
+        UavEncoderNode(overrides={"uav_id": 3}, namespace="/fleet_a", context=ros_context)

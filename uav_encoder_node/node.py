@@ -36,11 +36,12 @@ from pathsc_msgs.msg import DeltaCommand, SemanticPacket
 from sensor_msgs.msg import Image
 
 from pathsc.codecs import load_transceiver
+from pathsc.config import ConfigError
 from pathsc.epochs import Admission, EpochWindow
 from pathsc.maps import AerialMap, generate_map, load_image_map
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_from_msg
-from pathsc_ros.names import uav_topic
+from pathsc_ros.names import UAV_DELTA, UAV_IMAGE, UAV_PACKET
 from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_to_msg
 from pathsc_ros.qos import LATCHED, STREAM
@@ -53,15 +54,19 @@ class UavEncoderNode(PathScNode):
         overrides: Mapping[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
-        # Every parameter is read-only: no parameter services, which keeps 16 UAVs on one
-        # executor from multiplying the entities each spin has to wait on.
-        kwargs.setdefault("start_parameter_services", False)
         super().__init__("uav_encoder", **kwargs)
         if uav_id is not None:
             overrides = {**(overrides or {}), "uav_id": uav_id}
         config = self.declare_settings("uav", overrides)
         self.config = config
         self.uav_id = config.uav_id
+        if self.get_namespace().rsplit("/", 1)[-1] != f"uav_{self.uav_id}":
+            # Its topics are relative (packet, delta, image): only <system>/uav_<k> puts them
+            # where the channel and the planner look (pathsc_ros.names).
+            raise ConfigError(
+                f"UAV {self.uav_id} runs in namespace <system>/uav_{self.uav_id}, not "
+                f"{self.get_namespace()!r} (-r __ns:=/uav_{self.uav_id})"
+            )
         self.grid_n = config.grid_n
         self.delta = config.delta
         self.codec = load_transceiver(
@@ -85,16 +90,12 @@ class UavEncoderNode(PathScNode):
         self.started_at = time.monotonic()
         self.captured_at = 0.0
         self.packets_sent = 0
-        self.publisher = self.create_publisher(
-            SemanticPacket, uav_topic(self.uav_id, "packet"), STREAM
-        )
-        self.create_subscription(
-            DeltaCommand, uav_topic(self.uav_id, "delta"), self.on_delta, LATCHED
-        )
+        self.publisher = self.create_publisher(SemanticPacket, UAV_PACKET, STREAM)
+        self.create_subscription(DeltaCommand, UAV_DELTA, self.on_delta, LATCHED)
         # Topic-fed: the newest tile (and its capture stamp) while the channel is not matched.
         self.waiting_tile: tuple[np.ndarray, Time | None] | None = None
         if config.map_source == "topic":
-            self.create_subscription(Image, uav_topic(self.uav_id, "image"), self.on_image, STREAM)
+            self.create_subscription(Image, UAV_IMAGE, self.on_image, STREAM)
             self.create_timer(0.02, self._send_waiting_tile)
         elif config.pacing == "rate":
             self.create_timer(1.0 / config.rate_hz, lambda: self.capture(self.epoch + 1))

@@ -22,6 +22,7 @@ from pathsc.assembly import AssembledMap, EpochAssembler
 from pathsc.codecs import DecodedTile, Packet, Transceiver, load_transceiver
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_to_msg, to_msg_array
+from pathsc_ros.names import UGV_MAP, UGV_RECEIVED_MAP, UGV_RX_PACKET
 from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_from_msg
 from pathsc_ros.qos import LATEST, STREAM
@@ -43,9 +44,9 @@ class UgvDecoderNode(PathScNode):
         self.channel = ("", 0.0)
         self.codec_name = ""
         self.maps_published = 0
-        self.map_publisher = self.create_publisher(ReceivedMap, "/ugv/received_map", LATEST)
-        self.image_publisher = self.create_publisher(Image, "/ugv/map", LATEST)
-        self.create_subscription(SemanticPacket, "/ugv/rx_packet", self.on_packet, STREAM)
+        self.map_publisher = self.create_publisher(ReceivedMap, UGV_RECEIVED_MAP, LATEST)
+        self.image_publisher = self.create_publisher(Image, UGV_MAP, LATEST)
+        self.create_subscription(SemanticPacket, UGV_RX_PACKET, self.on_packet, STREAM)
         self.create_timer(0.05, lambda: self._assemble(lambda now: self.assembler.poll(now)))
 
     def _codec(self, name: str) -> Transceiver:

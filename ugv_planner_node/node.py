@@ -34,7 +34,13 @@ from pathsc_ros.conversions import (
     occupancy_values,
     to_msg_array,
 )
-from pathsc_ros.names import uav_topic
+from pathsc_ros.names import (
+    UGV_PATH,
+    UGV_PLAN_STATS,
+    UGV_RECEIVED_MAP,
+    UGV_TRAVERSABILITY,
+    uav_topic,
+)
 from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.qos import LATCHED, LATEST, MAP
 
@@ -50,14 +56,14 @@ class UgvPlannerNode(PathScNode):
         self.planner = UgvPlanner(self.grid, self.config.planner_config())
         self.last_epoch = -1
         self.window = EpochWindow(self.config.epoch_look_ahead)
-        self.traversability = self.create_publisher(OccupancyGrid, "/ugv/traversability", MAP)
-        self.path = self.create_publisher(Path, "/ugv/path", LATEST)
-        self.stats = self.create_publisher(PlanStats, "/ugv/plan_stats", LATEST)
+        self.traversability = self.create_publisher(OccupancyGrid, UGV_TRAVERSABILITY, MAP)
+        self.path = self.create_publisher(Path, UGV_PATH, LATEST)
+        self.stats = self.create_publisher(PlanStats, UGV_PLAN_STATS, LATEST)
         self.commands = [
             self.create_publisher(DeltaCommand, uav_topic(k, "delta"), LATCHED)
             for k in range(self.grid.count)
         ]
-        self.create_subscription(ReceivedMap, "/ugv/received_map", self.on_map, LATEST)
+        self.create_subscription(ReceivedMap, UGV_RECEIVED_MAP, self.on_map, LATEST)
 
     def on_map(self, msg: ReceivedMap) -> None:
         self.heard()

@@ -17,7 +17,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from pathsc.config import settings
+from pathsc.config import namespace_problem, settings
 from pathsc.maps import generate_map, load_image_map
 from pathsc.maps.changes import CHANGE_KINDS, SceneChanges
 from pathsc_apps.cli import add_settings, make_parser
@@ -34,6 +34,7 @@ from pathsc_ros.bags import (
     write_tile_bag,
 )
 from pathsc_ros.environment import apply_ros_environment
+from pathsc_ros.names import UGV_PATH, UGV_PLAN_STATS, resolve, system_topic
 
 
 def _refuse_existing(tool: str, out: Path) -> bool:
@@ -88,7 +89,10 @@ def replay(args: argparse.Namespace) -> int:
     node = rclpy.create_node("bag_replay")
     planned: list[int] = []
     node.create_subscription(
-        PlanStats, "/ugv/plan_stats", lambda m: planned.append(m.epoch), LATEST
+        PlanStats,
+        resolve(args.namespace, UGV_PLAN_STATS),
+        lambda m: planned.append(m.epoch),
+        LATEST,
     )
     topics: dict[str, Delivery] = {}
     report = BagReport()
@@ -99,7 +103,9 @@ def replay(args: argparse.Namespace) -> int:
                 if message.topic not in topics:
                     cls = message_class(message.msgtype)
                     topics[message.topic] = Delivery(
-                        node.create_publisher(cls, message.topic, STREAM)
+                        node.create_publisher(
+                            cls, system_topic(args.namespace, message.topic), STREAM
+                        )
                     )
                 delivery = topics[message.topic]
                 start_bag = message.timestamp_ns if start_bag is None else start_bag
@@ -197,7 +203,7 @@ def record(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    recorder = Recorder(node, args.out, topics, args.storage)
+    recorder = Recorder(node, args.out, topics, args.storage, args.namespace)
     deadline = time.monotonic() + args.seconds if args.seconds else float("inf")
     try:
         while time.monotonic() < deadline:
@@ -237,8 +243,14 @@ def _make_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--storage", default="mcap", choices=sorted(STORAGES), help="format")
 
 
+def _add_namespace(parser: argparse.ArgumentParser) -> None:
+    """The system's --namespace: the bag's topics (/ugv/path) live under it (/fleet_a/ugv/path)."""
+    add_settings(parser, (s for s in settings() if s.name == "namespace"))
+
+
 def _replay_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", type=Path, help="bag folder to publish")
+    _add_namespace(parser)
     parser.add_argument("--rate", type=float, default=1.0, help="x recorded timing")
     parser.add_argument(
         "--as-fast-as-consumed",
@@ -268,8 +280,12 @@ def _replay_parser(parser: argparse.ArgumentParser) -> None:
 
 def _record_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("out", type=Path, help="bag folder to create")
+    _add_namespace(parser)
     parser.add_argument(
-        "--topics", nargs="+", default=["/ugv/plan_stats", "/ugv/path"], help="topics to record"
+        "--topics",
+        nargs="+",
+        default=[f"/{UGV_PLAN_STATS}", f"/{UGV_PATH}"],
+        help="topics to record, named relative to the system namespace",
     )
     parser.add_argument(
         "--seconds", type=float, default=0.0, help="stop after this long (0: Ctrl-C)"
@@ -299,7 +315,10 @@ def main(argv: list[str] | None = None) -> int:
     summary, build, run = TOOLS[argv[0]]
     parser = make_parser(f"scripts/{argv[0]}", summary)
     build(parser)
-    return run(parser.parse_args(argv[1:]))
+    args = parser.parse_args(argv[1:])
+    if (problem := namespace_problem(getattr(args, "namespace", ""))) is not None:
+        parser.error(f"--namespace {args.namespace!r}: {problem}")
+    return run(args)
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from pathsc.maps import generate_map
 from pathsc.pipeline import DirectPipeline
 from pathsc_apps.experiments.timing import limit_to_one_core
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
+from pathsc_ros.names import UGV_PLAN_STATS
 
 ROOT = Path(__file__).resolve().parents[1]
 SINGLE_PROCESS_EXECUTOR = "events"
@@ -54,9 +55,7 @@ def single_process_and_direct(rounds: int, epochs: int, warmup: int) -> tuple[fl
     with InProcessSystem(
         SystemConfig(timeout_s=60.0), "bench_observer", SINGLE_PROCESS_EXECUTOR
     ) as system:
-        stamps = system.collect(
-            PlanStats, "/ugv/plan_stats", transform=lambda _: time.perf_counter()
-        )
+        stamps = system.collect(PlanStats, UGV_PLAN_STATS, transform=lambda _: time.perf_counter())
         system.spin_until(lambda: len(stamps) >= warmup, timeout_s=300, period_s=0.01)
         for _ in range(rounds):
             first = len(stamps)

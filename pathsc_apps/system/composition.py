@@ -19,6 +19,7 @@ from channel_sim_node.node import ChannelSimNode
 from pathsc.config import SystemConfig
 from pathsc_apps.system.roles import NodeSpec, system_nodes
 from pathsc_ros.executors import make_executor
+from pathsc_ros.names import system_namespace
 from pathsc_ros.node_support import PathScNode
 from pathsc_ros.qos import LATEST
 from uav_encoder_node.node import UavEncoderNode
@@ -55,7 +56,7 @@ class InProcessSystem:
     The runner behind ``--single-process``, the demo, the ROS check and the system benchmark::
 
         with InProcessSystem(params) as system:
-            stats = system.collect(PlanStats, "/ugv/plan_stats")
+            stats = system.collect(PlanStats, UGV_PLAN_STATS)
             system.spin_until(lambda: len(stats) >= 3, timeout_s=120)
     """
 
@@ -67,7 +68,9 @@ class InProcessSystem:
         rclpy.init(context=self.context)
         self.executor = make_executor(self.context, executor)
         self.nodes: list[PathScNode] = []
-        self.observer = rclpy.create_node(observer_name, context=self.context)
+        self.observer = rclpy.create_node(  # in the system namespace: relative names are its own
+            observer_name, namespace=system_namespace(config.namespace), context=self.context
+        )
         self.executor.add_node(self.observer)
         for factory in node_factories(config, self.context):
             self.nodes.append(factory())

@@ -124,6 +124,14 @@ def main(argv: list[str] | None = None) -> int:
     from pathsc_apps.system.composition import InProcessSystem
     from pathsc_ros.bags import SYSTEM_TOPICS, Recorder
     from pathsc_ros.conversions import cell_of, from_msg_array, image_from_msg
+    from pathsc_ros.names import (
+        DIAGNOSTICS,
+        UGV_MAP,
+        UGV_PATH,
+        UGV_PLAN_STATS,
+        UGV_RX_PACKET,
+        UGV_TRAVERSABILITY,
+    )
 
     aerial = generate_map(config.map_size, seed=config.map_seed, preset=config.map_preset)
     model, cell = config.planner_config().cost, config.cell_px
@@ -141,9 +149,9 @@ def main(argv: list[str] | None = None) -> int:
     started = time.monotonic()
     print("starting 19 nodes ...", flush=True)
     system = InProcessSystem(config, "demo_observer")
-    stats = system.collect(PlanStats, "/ugv/plan_stats")
-    paths = system.collect(PathMsg, "/ugv/path", transform=cells)
-    maps = system.collect(Image, "/ugv/map", transform=image_from_msg)
+    stats = system.collect(PlanStats, UGV_PLAN_STATS)
+    paths = system.collect(PathMsg, UGV_PATH, transform=cells)
+    maps = system.collect(Image, UGV_MAP, transform=image_from_msg)
     bag_path = args.out / "demo_bag"
     if bag_path.exists():
         import shutil
@@ -155,13 +163,14 @@ def main(argv: list[str] | None = None) -> int:
         {
             t: SYSTEM_TOPICS[t]
             for t in (
-                "/ugv/plan_stats",
-                "/ugv/path",
-                "/ugv/traversability",
-                "/ugv/rx_packet",
-                "/diagnostics",
+                f"/{UGV_PLAN_STATS}",
+                f"/{UGV_PATH}",
+                f"/{UGV_TRAVERSABILITY}",
+                f"/{UGV_RX_PACKET}",
+                DIAGNOSTICS,
             )
         },
+        namespace=config.namespace,
     )
     print(
         f"{len(system.nodes)} nodes up in {time.monotonic() - started:.1f} s; codec "
@@ -202,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
             lambda: len(rows) >= args.epochs, timeout_s=170.0, period_s=0.05, on_spin=report
         )
         # The recorder's subscription may not have run for the last PlanStats yet.
-        system.spin_until(lambda: recorder.counts["/ugv/plan_stats"] >= len(stats), 5.0)
+        system.spin_until(lambda: recorder.counts[f"/{UGV_PLAN_STATS}"] >= len(stats), 5.0)
     finally:
         bar.close()
         recorder.close()

@@ -306,17 +306,20 @@ def child_environment(domain_id: int | None, profile: str | None = None) -> dict
 
 
 class EpochWatcher:
-    """A small node in the launcher that follows /ugv/plan_stats (progress and --epochs)."""
+    """A small node in the launcher that follows ugv/plan_stats (progress and --epochs)."""
 
-    def __init__(self, context: Context) -> None:
+    def __init__(self, context: Context, namespace: str) -> None:
         import rclpy
         from pathsc_msgs.msg import PlanStats
 
+        from pathsc_ros.names import UGV_PLAN_STATS, system_namespace
         from pathsc_ros.qos import LATEST
 
-        self.node = rclpy.create_node("run_system_watcher", context=context)
+        self.node = rclpy.create_node(
+            "run_system_watcher", namespace=system_namespace(namespace), context=context
+        )
         self.stats: list[PlanStats] = []
-        self.node.create_subscription(PlanStats, "/ugv/plan_stats", self.stats.append, LATEST)
+        self.node.create_subscription(PlanStats, UGV_PLAN_STATS, self.stats.append, LATEST)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -351,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
         signal_handler_options=rclpy.SignalHandlerOptions.NO,
     )
     executor = make_executor(context, args.executor)
-    watcher = EpochWatcher(context)
+    watcher = EpochWatcher(context, config.namespace)
     executor.add_node(watcher.node)
     group = None
     nodes = []

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from pathsc.config import SystemConfig
+from pathsc_ros.names import system_namespace, uav_namespace
 
 
 @dataclass(frozen=True)
@@ -62,15 +63,20 @@ def nodes_for_role(
 
 
 def system_nodes(config: SystemConfig) -> list[NodeSpec]:
-    """Every node of the system, UGV side first, each with its parameters from ``config``."""
+    """Every node of the system, UGV side first, each with its namespace (under
+    ``config.namespace``, see :mod:`pathsc_ros.names`) and its parameters from ``config``."""
+    root = system_namespace(config.namespace)
     nodes = [
-        NodeSpec("ugv_planner", "ugv_planner_node", "/", config.node_parameters("planner")),
-        NodeSpec("ugv_decoder", "ugv_decoder_node", "/", config.node_parameters("decoder")),
-        NodeSpec("channel_sim", "channel_sim_node", "/", config.node_parameters("channel")),
+        NodeSpec("ugv_planner", "ugv_planner_node", root, config.node_parameters("planner")),
+        NodeSpec("ugv_decoder", "ugv_decoder_node", root, config.node_parameters("decoder")),
+        NodeSpec("channel_sim", "channel_sim_node", root, config.node_parameters("channel")),
     ]
     nodes += [
         NodeSpec(
-            f"uav_{k}", "uav_encoder_node", f"/uav_{k}", config.node_parameters("uav", uav_id=k)
+            f"uav_{k}",
+            "uav_encoder_node",
+            uav_namespace(config.namespace, k),
+            config.node_parameters("uav", uav_id=k),
         )
         for k in range(config.uavs)
     ]

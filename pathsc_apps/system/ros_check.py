@@ -14,6 +14,7 @@ from pathsc.maps import generate_map
 from pathsc.pipeline import DirectPipeline
 from pathsc_apps.system.composition import InProcessSystem
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
+from pathsc_ros.names import UGV_PLAN_STATS
 
 
 def compare(
@@ -39,7 +40,7 @@ def compare(
         timeout_s=60.0,
     )
     with InProcessSystem(config, "ros_check") as system:
-        stats = system.collect(PlanStats, "/ugv/plan_stats")
+        stats = system.collect(PlanStats, UGV_PLAN_STATS)
         system.spin_until(lambda: len(stats) >= epochs, timeout_s=timeout_s)
 
     image = generate_map(config.map_size, seed=map_seed, preset=config.map_preset).image

@@ -20,6 +20,7 @@ import numpy as np
 
 from pathsc.config import SystemConfig
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
+from pathsc_ros.names import UGV_PLAN_STATS
 
 WARMUP_MINUTES = 3
 GOAL_RSS_MB_PER_MIN = 0.5
@@ -61,7 +62,7 @@ def soak(seconds: float = 600.0) -> dict:
     with InProcessSystem(config, "soak_observer") as system:
         # (epoch, tiles missing) only: keeping the messages would grow this process itself.
         stats = system.collect(
-            PlanStats, "/ugv/plan_stats", transform=lambda m: (m.epoch, m.tiles_missing)
+            PlanStats, UGV_PLAN_STATS, transform=lambda m: (m.epoch, m.tiles_missing)
         )
         start = time.monotonic()
         next_sample = start
