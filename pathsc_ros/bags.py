@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from rosbags.interfaces import ConnectionExtRosbag2
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -32,7 +33,9 @@ from pathsc.tiling import TileGrid
 
 if TYPE_CHECKING:
     from rclpy.node import Node
+    from rclpy.qos import QoSProfile
 from pathsc_ros import mcap_crc
+from pathsc_ros.bag_format import finish, offered_qos, to_bag_qos
 from pathsc_ros.conversions import image_to_msg
 from pathsc_ros.names import (
     DIAGNOSTICS,
@@ -180,7 +183,12 @@ def write_tile_bag(
     start = time.time_ns() if start_ns is None else start_ns
     with Writer(path, version=9, storage_plugin=STORAGES[storage]) as writer:
         connections = [
-            writer.add_connection(topic, "sensor_msgs/msg/Image", typestore=store)
+            writer.add_connection(
+                topic,
+                IMAGE_TYPE,
+                typestore=store,
+                offered_qos_profiles=[to_bag_qos(offered_qos(topic))],
+            )
             for topic in for_each_uav(grid_n)
         ]
         for epoch, image in enumerate(epochs):
@@ -193,8 +201,7 @@ def write_tile_bag(
                 count += 1
             if progress:
                 progress(epoch)
-    if storage == "mcap":
-        mcap_crc.seal(_mcap_file(path))
+    finish(path, _mcap_file(path) if storage == "mcap" else None)
     return count
 
 
@@ -209,6 +216,24 @@ class BagMessage:
     msgtype: str
     timestamp_ns: int
     data: bytes
+
+
+def offered_profiles(path: Path) -> dict[str, QoSProfile]:
+    """Per topic, the QoS profile its publishers offered when the bag was recorded (the
+    first one stored), for publishing it again; topics stored without one are left out."""
+    from pathsc_ros.bag_format import from_bag_qos
+
+    if not Path(path).exists():
+        raise BagError(f"bag {path} not found")
+    try:
+        with Reader(Path(path)) as reader:
+            return {
+                c.topic: from_bag_qos(c.ext.offered_qos_profiles[0])
+                for c in reader.connections
+                if isinstance(c.ext, ConnectionExtRosbag2) and c.ext.offered_qos_profiles
+            }
+    except (ReaderError, OSError, ValueError, KeyError) as error:
+        raise BagError(f"bag {path} is unreadable or truncated: {error}") from error
 
 
 def read_bag(
@@ -304,8 +329,6 @@ class Recorder:
         storage: str = "mcap",
         namespace: str = "",
     ) -> None:
-        from pathsc_ros.qos import STREAM
-
         self.path, self.storage = Path(path), storage
         self.writer = Writer(path, version=9, storage_plugin=STORAGES[storage])
         self.writer.open()
@@ -313,14 +336,21 @@ class Recorder:
         self.count = 0
         self.counts: Counter[str] = Counter()  # messages written per topic
         self._connections = {}
+        self._node = node
+        self._subscriptions: list = []
         for topic, msgtype in topics.items():
-            self._connections[topic] = self.writer.add_connection(topic, msgtype, typestore=store)
-            node.create_subscription(
-                message_class(msgtype),
-                system_topic(namespace, topic),  # the bag keeps the system-relative name
-                functools.partial(self._write, topic),
-                STREAM,
-                raw=True,
+            profile = offered_qos(topic)  # latched topics are latched for the recorder too
+            self._connections[topic] = self.writer.add_connection(
+                topic, msgtype, typestore=store, offered_qos_profiles=[to_bag_qos(profile)]
+            )
+            self._subscriptions.append(
+                node.create_subscription(
+                    message_class(msgtype),
+                    system_topic(namespace, topic),  # the bag keeps the system-relative name
+                    functools.partial(self._write, topic),
+                    profile,
+                    raw=True,
+                )
             )
 
     def _write(self, topic: str, data: bytes) -> None:
@@ -329,6 +359,7 @@ class Recorder:
         self.counts[topic] += 1
 
     def close(self) -> None:
+        for subscription in self._subscriptions:  # nothing may arrive for a closed bag
+            self._node.destroy_subscription(subscription)
         self.writer.close()
-        if self.storage == "mcap":
-            mcap_crc.seal(_mcap_file(self.path))
+        finish(self.path, _mcap_file(self.path) if self.storage == "mcap" else None)

@@ -1,8 +1,8 @@
-"""MCAP checksums: written after rosbags closes a file, verified chunk by chunk on read.
+"""MCAP checksums, verified chunk by chunk on read.
 
 rosbags (0.11) writes every CRC field of an MCAP file as 0, which the format reads as "not
-computed", so a flipped byte in a recorded tile replays as a good tile. :func:`seal` fills in
-the three checksums the format defines (https://mcap.dev/spec):
+computed"; our bags are rewritten with every checksum by :func:`pathsc_ros.bag_format.finish`.
+The three checksums the format defines (https://mcap.dev/spec):
 
 * each Chunk's ``uncompressed_crc``: CRC-32 of the chunk's records after decompression;
 * DataEnd's ``data_section_crc``: CRC-32 of every byte from the file's start (magic and header
@@ -13,7 +13,7 @@ the three checksums the format defines (https://mcap.dev/spec):
 :func:`scan` walks a file's records and yields the messages of every chunk whose CRC holds,
 reporting the chunks that fail (and the messages their index says they held) instead of
 raising, so a replay skips what is corrupt and counts it. Only the byte layout of records is
-handled here; rosbags still owns the rosbag2 metadata and the sqlite3 storage.
+handled here; rosbags owns the rosbag2 metadata and the sqlite3 storage.
 """
 
 from __future__ import annotations
@@ -135,24 +135,6 @@ def _layout(data: memoryview) -> tuple[int, int]:
         if record.opcode == _DATA_END:
             return record.start, footer
     raise McapError("no DataEnd record: the file was not closed")
-
-
-def seal(path: Path) -> None:
-    """Write the chunk, data-section and summary CRCs of an MCAP file rosbags wrote."""
-    raw = bytearray(Path(path).read_bytes())
-    data = memoryview(raw)
-    data_end, footer = _layout(data)
-    for record in _records(data, 8, data_end):
-        if record.opcode == _CHUNK:
-            crc_at, _, records = _chunk_records(record.body)
-            struct.pack_into("<I", raw, record.start + _RECORD.size + crc_at, zlib.crc32(records))
-    struct.pack_into("<I", raw, data_end + _RECORD.size, zlib.crc32(data[:data_end]))
-    summary_start = _FOOTER_BODY.unpack_from(data, footer + _RECORD.size)[0]
-    if summary_start:
-        covered = data[summary_start : footer + _RECORD.size + 16]
-        struct.pack_into("<I", raw, footer + _RECORD.size + 16, zlib.crc32(covered))
-    del data
-    Path(path).write_bytes(raw)
 
 
 def scan(path: Path, report: ScanReport) -> Iterator[Message]:

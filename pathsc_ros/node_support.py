@@ -28,6 +28,7 @@ from pathsc.config import ConfigError, Setting, SystemConfig, settings
 from pathsc.epochs import Admission, EpochWindow
 from pathsc_ros.environment import apply_ros_environment, die_with_launcher, restrict_shm_files
 from pathsc_ros.names import DIAGNOSTICS
+from pathsc_ros.qos import DIAGNOSTICS_QOS
 
 
 class DropCounter:
@@ -65,7 +66,7 @@ class PathScNode(Node):
         self._writable: set[str] = set()  # run-time settings this node lets change
         self._on_change: dict[str, Callable[[Any], None]] = {}
         self._ticks = 0
-        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate)
 

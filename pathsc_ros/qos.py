@@ -25,6 +25,8 @@ LATEST = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+# /diagnostics: rclpy's default profile, as ROS's diagnostic tools publish it.
+DIAGNOSTICS_QOS = QoSProfile(depth=10)
 # The traversability grid: latched like nav2's /map (RViz's map display and nav2's static
 # layer subscribe TRANSIENT_LOCAL and get the last grid when they join).
 MAP = QoSProfile(

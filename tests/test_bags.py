@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from pathsc.maps import generate_map
-from pathsc_ros import mcap_crc
+from pathsc_ros import bag_format, mcap_crc
 from pathsc_ros.bags import BagError, BagReport, expected_type, read_bag, write_tile_bag
 
 pytestmark = pytest.mark.ros
@@ -50,6 +50,73 @@ def test_chunk_crcs_are_written_and_an_independent_reader_checks_them(tile_bag, 
     flipped = _copy(tile_bag, tmp_path / "flipped", flip_in_first_chunk)
     with Reader(flipped) as reader, pytest.raises(ReaderError, match="Chunk checksum mismatch"):
         list(reader.messages())
+
+
+# What rosbag2 Jazzy's writer puts in a bag: the keys of convert<BagMetadata>::encode and
+# convert<TopicMetadata>::encode (rosbag2_storage/include/rosbag2_storage/yaml.hpp), the
+# channel metadata and the "rosbag2" record of rosbag2_storage_mcap/src/mcap_storage.cpp.
+ROSBAG2_BAG_KEYS = {
+    "version",
+    "storage_identifier",
+    "duration",
+    "starting_time",
+    "message_count",
+    "topics_with_message_count",
+    "compression_format",
+    "compression_mode",
+    "relative_file_paths",
+    "files",
+    "custom_data",
+    "ros_distro",
+}
+ROSBAG2_TOPIC_KEYS = {
+    "name",
+    "type",
+    "serialization_format",
+    "offered_qos_profiles",
+    "type_description_hash",
+}
+ROSBAG2_CHANNEL_KEYS = {"offered_qos_profiles", "topic_type_hash"}
+
+
+def test_a_tile_bag_is_what_rosbag2_jazzy_writes_and_foxglove_s_reader_decodes_it(tile_bag):
+    """Checked with Foxglove's own MCAP reader and ROS 2 decoder, not with rosbags."""
+    import yaml
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    info = yaml.safe_load((tile_bag / "metadata.yaml").read_text())
+    info = info["rosbag2_bagfile_information"]
+    assert set(info) == ROSBAG2_BAG_KEYS
+    assert (info["version"], info["ros_distro"], info["storage_identifier"]) == (9, "jazzy", "mcap")
+    hashes = {}
+    for topic in info["topics_with_message_count"]:
+        metadata = topic["topic_metadata"]
+        assert set(metadata) == ROSBAG2_TOPIC_KEYS
+        hashes[metadata["name"]] = metadata["type_description_hash"]
+        (qos,) = metadata["offered_qos_profiles"]
+        assert (qos["reliability"], qos["durability"], qos["depth"]) == ("reliable", "volatile", 32)
+    # sensor_msgs/msg/Image's RIHS01 hash as rclpy reports it on Jazzy (an Image publisher's
+    # get_publishers_info_by_topic); the ROS test compares every recorded type with the graph.
+    assert set(hashes.values()) == {
+        "RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47"
+    }
+    with next(tile_bag.glob("*.mcap")).open("rb") as stream:
+        reader = make_reader(stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None
+        for channel in summary.channels.values():
+            assert set(channel.metadata) == ROSBAG2_CHANNEL_KEYS
+            assert channel.metadata["topic_type_hash"] == hashes[channel.topic]
+            assert channel.message_encoding == "cdr"
+            assert summary.schemas[channel.schema_id].encoding == "ros2msg"
+        (record,) = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
+        assert record.metadata["ROS_DISTRO"] == "jazzy"
+        decoded = [m.decoded_message for m in reader.iter_decoded_messages()]
+    assert len(decoded) == 12
+    assert {(m.height, m.width, m.encoding, m.header.frame_id) for m in decoded[:4]} == {
+        (300, 300, "rgb8", f"uav_{k}/camera") for k in range(4)
+    }
 
 
 @pytest.mark.parametrize("flips", [1, 200])
@@ -115,7 +182,8 @@ def test_a_type_changed_inside_the_mcap_alone_is_refused(tile_bag, tmp_path):
         return bytearray(raw.replace(b"sensor_msgs/msg/Image", b"sensor_msgs/msg/Imagf"))
 
     bag = _copy(tile_bag, tmp_path / "retyped", retype)
-    mcap_crc.seal(next(bag.glob("*.mcap")))  # checksums that hold: only the type is wrong
+    # Rewritten with checksums that hold: only the type is wrong.
+    bag_format.rewrite_mcap(next(bag.glob("*.mcap")), {}, "")
     with pytest.raises(BagError, match="the MCAP file gives /uav_0/image the type"):
         list(read_bag(bag))
 

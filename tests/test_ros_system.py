@@ -728,6 +728,73 @@ def test_tile_bags_in_both_storages_and_recorded_custom_messages(ros_context, ex
     assert deserialize_message(message.data, PlanStats).epoch == 7
 
 
+def test_a_recording_keeps_type_hashes_and_qos_and_a_replay_latches_again(
+    ros_context, executor, tmp_path
+):
+    """The bag stores the type hashes and offered QoS the live publishers have (rclpy's own
+    graph is the oracle), and replay_bag offers the recorded QoS: TRANSIENT_LOCAL subscribers,
+    which a VOLATILE replay publisher would not match, get the grid and the command."""
+    from nav_msgs.msg import OccupancyGrid
+    from pathsc_msgs.msg import DeltaCommand, PlanStats
+    from rclpy.qos import DurabilityPolicy
+
+    from pathsc_ros.bags import SYSTEM_TOPICS, UAV_TOPICS, Recorder, offered_profiles
+    from pathsc_ros.qos import LATCHED, LATEST, MAP
+
+    observer = _observer(ros_context, executor)
+    sent = {
+        "/ugv/traversability": (OccupancyGrid, MAP, OccupancyGrid()),
+        "/ugv/plan_stats": (PlanStats, LATEST, PlanStats(epoch=4)),
+        "/uav_2/delta": (DeltaCommand, LATCHED, DeltaCommand(uav_id=2, epoch=4, delta=0.3)),
+    }
+    types = {**SYSTEM_TOPICS, "/uav_2/delta": UAV_TOPICS["delta"]}
+    bag = tmp_path / "recorded"
+    recorder = Recorder(observer, bag, {topic: types[topic] for topic in sent})
+    publishers = {t: observer.create_publisher(cls, t, qos) for t, (cls, qos, _) in sent.items()}
+    assert spin_until(
+        executor, lambda: all(p.get_subscription_count() for p in publishers.values()), 20
+    )
+    live = {t: observer.get_publishers_info_by_topic(t)[0] for t in sent}
+    for topic, (_, _, msg) in sent.items():
+        publishers[topic].publish(msg)
+    assert spin_until(executor, lambda: recorder.count == 3, timeout_s=20)
+    recorder.close()
+    for publisher in publishers.values():
+        observer.destroy_publisher(publisher)
+
+    import yaml
+
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    hashes = {
+        t["topic_metadata"]["name"]: t["topic_metadata"]["type_description_hash"]
+        for t in info["topics_with_message_count"]
+    }
+    assert hashes == {t: str(live[t].topic_type_hash) for t in sent}
+    stored = offered_profiles(bag)
+    for topic in sent:  # discovery carries no history depth: the policies it does carry
+        assert (stored[topic].durability, stored[topic].reliability) == (
+            live[topic].qos_profile.durability,
+            live[topic].qos_profile.reliability,
+        ), topic
+    assert stored["/ugv/traversability"].durability == DurabilityPolicy.TRANSIENT_LOCAL
+
+    received = {t: _collect(observer, cls, t, qos) for t, (cls, qos, _) in sent.items()}
+    replay = subprocess.Popen(
+        [str(ROOT / "scripts" / "replay_bag"), str(bag)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ),
+    )
+    try:
+        assert spin_until(executor, lambda: all(received.values()), timeout_s=60)
+    finally:
+        out, err = replay.communicate(timeout=60)
+    assert replay.returncode == 0, err
+    assert received["/uav_2/delta"][0].delta == pytest.approx(0.3)
+    assert "3 to a matched subscriber, all acknowledged" in out
+
+
 def test_the_demo_runs_and_writes_its_picture_and_bag(tmp_path):
     if not HAVE_PATH_SC:
         pytest.skip("no shipped Path-SC checkpoint")

@@ -30,6 +30,7 @@ from pathsc_ros.bags import (
     Recorder,
     expected_type,
     message_class,
+    offered_profiles,
     read_bag,
     write_tile_bag,
 )
@@ -97,6 +98,7 @@ def replay(args: argparse.Namespace) -> int:
     topics: dict[str, Delivery] = {}
     report = BagReport()
     try:
+        profiles = offered_profiles(args.bag)
         while True:
             start_wall, start_bag, epoch = time.monotonic(), None, -1
             for message in read_bag(args.bag, report=report):
@@ -104,7 +106,9 @@ def replay(args: argparse.Namespace) -> int:
                     cls = message_class(message.msgtype)
                     topics[message.topic] = Delivery(
                         node.create_publisher(
-                            cls, system_topic(args.namespace, message.topic), STREAM
+                            cls,
+                            system_topic(args.namespace, message.topic),
+                            profiles.get(message.topic, STREAM),  # as recorded: latched again
                         )
                     )
                 delivery = topics[message.topic]
