@@ -35,7 +35,6 @@ if TYPE_CHECKING:
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
 from pathsc_ros import mcap_crc
-from pathsc_ros.bag_format import finish, offered_qos, to_bag_qos
 from pathsc_ros.conversions import image_to_msg
 from pathsc_ros.names import (
     DIAGNOSTICS,
@@ -175,6 +174,8 @@ def write_tile_bag(
     images' header stamps and the bag's log times are that capture time."""
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
+
+    from pathsc_ros.bag_format import finish, offered_qos, to_bag_qos
 
     if storage not in STORAGES:
         raise ValueError(f"storage must be one of {sorted(STORAGES)}")
@@ -329,6 +330,8 @@ class Recorder:
         storage: str = "mcap",
         namespace: str = "",
     ) -> None:
+        from pathsc_ros.bag_format import offered_qos, to_bag_qos
+
         self.path, self.storage = Path(path), storage
         self.writer = Writer(path, version=9, storage_plugin=STORAGES[storage])
         self.writer.open()
@@ -359,6 +362,8 @@ class Recorder:
         self.counts[topic] += 1
 
     def close(self) -> None:
+        from pathsc_ros.bag_format import finish
+
         for subscription in self._subscriptions:  # nothing may arrive for a closed bag
             self._node.destroy_subscription(subscription)
         self.writer.close()

@@ -61,14 +61,18 @@ def main() -> int:
     torch.set_num_threads(2)
     codecs = {name: load_transceiver(name) for name in ("path_sc", "deit_sc", "mae_sc")}
     images = held_out_maps(args.maps)
-    bar = tqdm(total=len(SNRS) * len(CHANNELS) * (len(DELTAS) + 2), desc="frontier noise")
+    bar = tqdm(
+        total=len(SNRS) * len(CHANNELS) * (len(DELTAS) + 2), desc="frontier noise", disable=None
+    )
     noise = frontier_noise(codecs, images, DELTAS, SNRS, CHANNELS, progress=bar.update)
     bar.close()
     noise.save(args.noise_table)
     print(f"frontier noise levels: {args.noise_table}")
     if args.frontier_only:
         return 0
-    bar = tqdm(total=len(SNRS) * len(CHANNELS) * (len(DELTAS) + 2), desc="calibration")
+    bar = tqdm(
+        total=len(SNRS) * len(CHANNELS) * (len(DELTAS) + 2), desc="calibration", disable=None
+    )
     table, measured = calibrate(codecs, images, DELTAS, SNRS, CHANNELS, progress=bar.update)
     bar.close()
     table.save(args.table)

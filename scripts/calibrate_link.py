@@ -49,7 +49,7 @@ def main() -> int:
 
     torch.set_num_threads(1)
     models = tuple(args.models)
-    bar = tqdm(total=len(models) * len(BLOCK_BITS) * len(MCS_TABLE), desc="schemes")
+    bar = tqdm(total=len(models) * len(BLOCK_BITS) * len(MCS_TABLE), desc="schemes", disable=None)
     table = measure_thresholds(args.blocks, args.seed, progress=bar.update, models=models)
     bar.close()
     table = merged(args.out, table)

@@ -29,6 +29,7 @@ TOOLS = {
     "scripts/make_tile_bag": ("module", "pathsc_apps.system.bag_tools", ["make_tile_bag"]),
     "scripts/replay_bag": ("module", "pathsc_apps.system.bag_tools", ["replay_bag"]),
     "scripts/record_bag": ("module", "pathsc_apps.system.bag_tools", ["record_bag"]),
+    "scripts/render_bag": ("module", "pathsc_apps.system.bag_tools", ["render_bag"]),
 }
 
 # Runs a tool up to its parse_args and reports its parser instead of parsing.

@@ -262,3 +262,24 @@ def test_rate_control_finds_what_an_exhaustive_search_finds(tile):
         assert (point.scale, point.quality) == expected[1:]
         assert point.psnr_db == pytest.approx(expected[0])
     assert best_fit("jpeg", tile, 10) is None  # nothing that small decodes
+
+
+def test_libjpeg_warnings_on_a_damaged_jpeg_are_counted_not_printed(capfd):
+    import os
+
+    from pathsc.codecs.image import decode_image, encode_image
+    from pathsc.codecs.native_messages import NATIVE_MESSAGES, capture
+
+    tile = (np.random.default_rng(0).random((64, 64, 3)) * 255).astype(np.uint8)
+    data = encode_image("jpeg", tile, 30)
+    damaged = data[: len(data) // 2] + b"\xff\xd9"  # entropy data cut short, end marker kept
+    # Control: OpenCV alone prints libjpeg's warning straight to descriptor 2.
+    assert cv2.imdecode(np.frombuffer(damaged, np.uint8), cv2.IMREAD_COLOR) is not None
+    assert "Corrupt JPEG data: premature end of data segment" in capfd.readouterr().err
+    before = NATIVE_MESSAGES["Corrupt JPEG data"]
+    assert decode_image("jpeg", damaged, (64, 64)).shape == (64, 64, 3)
+    assert NATIVE_MESSAGES["Corrupt JPEG data"] == before + 1
+    assert capfd.readouterr().err == ""
+    with capture():  # anything else written meanwhile still reaches stderr
+        os.write(2, b"another thread's line\n")
+    assert capfd.readouterr().err == "another thread's line\n"

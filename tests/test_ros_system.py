@@ -825,6 +825,70 @@ def test_the_demo_runs_and_writes_its_picture_and_bag(tmp_path):
     ]
     assert epochs == [0, 1] and report.checksummed and report.corrupt_messages == 0
     assert any(m.topic == "/diagnostics" for m in messages)
+    _check_the_bag_layers_line_up(tmp_path / "demo_bag")
+    picture = tmp_path / "layers.png"
+    drawn = subprocess.run(
+        [str(ROOT / "scripts" / "render_bag"), str(tmp_path / "demo_bag"), str(picture)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert drawn.returncode == 0, drawn.stderr
+    assert picture.stat().st_size > 10_000
+
+
+def _check_the_bag_layers_line_up(bag: Path) -> None:
+    """Read with Foxglove's MCAP reader and ROS 2 decoder: the grid of an epoch is the
+    traversability of that epoch's received map under REP 103 (grid row 0 = the photo's
+    bottom row), not under the photo's own row order, and the path runs through free cells
+    of the grid, one neighbouring cell at a time."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from pathsc.traversability import estimate_traversability
+
+    layers: dict[str, dict[int, object]] = {"/ugv/map": {}, "/ugv/traversability": {}}
+    paths: dict[int, object] = {}
+    (file,) = bag.glob("*.mcap")
+    with file.open("rb") as stream:
+        reader = make_reader(stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(
+            topics=["/ugv/map", "/ugv/traversability", "/ugv/path"]
+        ):
+            stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            (paths if channel.topic == "/ugv/path" else layers[channel.topic])[stamp] = msg
+    common = sorted(set(layers["/ugv/map"]) & set(layers["/ugv/traversability"]) & set(paths))
+    assert len(common) == 2  # both epochs of the demo, each with its map, grid and path
+    for stamp in common:
+        image_msg, grid, path = (
+            layers["/ugv/map"][stamp],
+            layers["/ugv/traversability"][stamp],
+            paths[stamp],
+        )
+        image = np.frombuffer(bytes(image_msg.data), np.uint8).reshape(
+            image_msg.height, image_msg.width, 3
+        )
+        values = np.asarray(grid.data, dtype=np.int16).reshape(grid.info.height, grid.info.width)
+        assert grid.header.frame_id == path.header.frame_id == image_msg.header.frame_id == "map"
+        assert grid.info.resolution == pytest.approx(10 * 0.25)  # cell_px x metres_per_pixel
+        tau = estimate_traversability(image, 10)  # row 0 = the photo's top (north)
+        expected = np.where(tau < 0.1, 100, np.round(99 * (1 - np.clip(tau, 0, 1)) / 0.9))
+        north_up = values[::-1]  # REP 103: grid row 0 is the south edge
+        known = north_up >= 0
+        assert known.mean() > 0.5
+        agree = np.mean(north_up[known] == expected[known])
+        mirrored = np.mean(values[known[::-1]] == expected[known[::-1]])  # the photo's order
+        assert agree == 1.0 and mirrored < 0.5, (agree, mirrored)
+        cells = [
+            (
+                int((p.pose.position.y - grid.info.origin.position.y) // grid.info.resolution),
+                int((p.pose.position.x - grid.info.origin.position.x) // grid.info.resolution),
+            )
+            for p in path.poses
+        ]  # (row from the south, column)
+        assert len(cells) > 10 and all(values[r, c] < 100 for r, c in cells)
+        steps = np.abs(np.diff(np.array(cells), axis=0))
+        assert steps.max() == 1
 
 
 def test_a_starved_node_reports_error_and_recovers_when_input_arrives(ros_context, executor):

@@ -20,6 +20,7 @@ from sensor_msgs.msg import Image
 
 from pathsc.assembly import AssembledMap, EpochAssembler
 from pathsc.codecs import DecodedTile, Packet, Transceiver, load_transceiver
+from pathsc.codecs.native_messages import NATIVE_MESSAGES
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_to_msg, to_msg_array
 from pathsc_ros.names import UGV_MAP, UGV_RECEIVED_MAP, UGV_RX_PACKET
@@ -145,7 +146,10 @@ class UgvDecoderNode(PathScNode):
 
     def diagnostics_values(self) -> dict[str, object]:
         absent = sorted(self.assembler.absent)
-        return {"maps_published": self.maps_published, "absent_uavs": absent}
+        values: dict[str, object] = {"maps_published": self.maps_published, "absent_uavs": absent}
+        # libjpeg's warnings on damaged payloads (this process's), counted instead of printed.
+        values.update({f"codec.{k}": n for k, n in NATIVE_MESSAGES.items()})
+        return values
 
 
 def main(args: list[str] | None = None) -> int:

@@ -33,6 +33,7 @@ from pathsc.codecs.base import (
     Packet,
     grey_tile,
 )
+from pathsc.codecs.native_messages import capture
 from pathsc.digital.accounting import payload_capacity_bits
 from pathsc.digital.mcs import Mcs
 
@@ -93,7 +94,8 @@ def decode_image(codec: str, data: bytes, max_shape: tuple[int, int]) -> np.ndar
         return None
     try:
         if codec == "jpeg":
-            bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+            with capture():  # libjpeg's "Corrupt JPEG data" lines are counted, not printed
+                bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
             image = None if bgr is None else cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
         else:
             import imagecodecs

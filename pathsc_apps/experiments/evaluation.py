@@ -588,7 +588,7 @@ def run_sweep(config: SweepConfig, out: Path, progress: bool = True) -> list[dic
         initial=len(config.maps) - len(todo),
         desc="maps",
         unit="map",
-        disable=not progress,
+        disable=None if progress else True,  # None: tqdm draws on a terminal only
     )
     if todo:
         os.environ.setdefault("OMP_NUM_THREADS", "1")

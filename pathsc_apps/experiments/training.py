@@ -63,7 +63,7 @@ class TileSampler:
         presets = ["rural", "urban", "rural"]
         self.images = [
             generate_map(1500, seed=TRAIN_SEED_BASE + i, preset=presets[i % 3]).image
-            for i in tqdm(range(maps), desc="training maps", leave=False)
+            for i in tqdm(range(maps), desc="training maps", leave=False, disable=None)
         ]
         self.real: list[np.ndarray] = []
         if real_share > 0:
@@ -380,7 +380,7 @@ def run_training(
         total=config.total_steps,
         initial=trainer.step,
         desc=f"train {config.codec}",
-        disable=not progress,
+        disable=None if progress else True,  # None: tqdm draws on a terminal only
         dynamic_ncols=True,
     )
     while trainer.step < config.total_steps:

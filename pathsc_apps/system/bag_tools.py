@@ -55,7 +55,7 @@ def make(args: argparse.Namespace) -> int:
         base = generate_map(args.map_size, seed=args.map_seed, preset=args.map_preset).image
     changes = SceneChanges(tuple(args.change_kinds), args.changes_per_epoch, args.change_seed)
     maps = changes.scenes(base, args.epochs) if args.changing else [base] * args.epochs
-    bar = tqdm(total=len(maps), desc="tile bag", unit="epoch")
+    bar = tqdm(total=len(maps), desc="tile bag", unit="epoch", disable=None)  # TTY only
     count = write_tile_bag(
         args.out, maps, args.grid_n, args.storage, args.period_s, progress=lambda _: bar.update(1)
     )
@@ -297,6 +297,27 @@ def _record_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--storage", default="mcap", choices=sorted(STORAGES), help="format")
 
 
+def render_picture(args: argparse.Namespace) -> int:
+    """Draw the bag's newest map, grid and path as a REP 103 viewer aligns them."""
+    from pathsc_apps.system.bag_picture import newest_layers, render
+
+    try:
+        layers = newest_layers(args.bag)
+    except (BagError, LookupError) as error:
+        print(f"render_bag: {error}", file=sys.stderr)
+        return 2
+    render(layers, args.out)
+    print(f"drew the layers stamped {layers.stamp_ns / 1e9:.3f} s to {args.out}")
+    return 0
+
+
+def _render_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "bag", type=Path, help="bag folder with /ugv/map, /ugv/traversability, /ugv/path"
+    )
+    parser.add_argument("out", type=Path, help="PNG to write")
+
+
 # The system settings a tile bag's map is made from (pathsc.config.SystemConfig).
 MAP_SETTINGS = ("map_seed", "map_preset", "map_size", "grid_n")
 TOOLS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[..., int]]] = {
@@ -306,6 +327,11 @@ TOOLS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[
         "record system topics, pathsc_msgs definitions embedded",
         _record_parser,
         record,
+    ),
+    "render_bag": (
+        "draw a bag's newest map, traversability grid and path in the map frame (REP 103)",
+        _render_parser,
+        render_picture,
     ),
 }
 

@@ -27,7 +27,7 @@ from pathsc_apps.experiments.timing import limit_to_one_core
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
 from pathsc_ros.names import UGV_PLAN_STATS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SINGLE_PROCESS_EXECUTOR = "events"
 
 

@@ -166,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"/{UGV_PLAN_STATS}",
                 f"/{UGV_PATH}",
                 f"/{UGV_TRAVERSABILITY}",
+                f"/{UGV_MAP}",  # the received map: scripts/render_bag draws it under the grid
                 f"/{UGV_RX_PACKET}",
                 DIAGNOSTICS,
             )
@@ -183,7 +184,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     rows: list = []
     reference: list[np.ndarray] = []
-    bar = tqdm(total=args.epochs, desc="closed loop", unit="epoch", leave=False)
+    # disable=None: a bar on a terminal only, never interleaved with a piped table
+    bar = tqdm(total=args.epochs, desc="closed loop", unit="epoch", leave=False, disable=None)
 
     def report() -> None:
         while len(rows) < min(len(stats), len(paths)):
