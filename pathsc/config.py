@@ -27,6 +27,7 @@ from pathsc.codecs.base import CODECS, JPEG_QUALITY
 from pathsc.digital.mcs import LinkAdaptation
 from pathsc.epochs import EpochWindow
 from pathsc.link import DIGITAL_LINKS, Uplink
+from pathsc.maps.base import MIN_MAP_SIDE
 from pathsc.maps.synthetic import PRESETS
 from pathsc.planning import CostModel
 from pathsc.ugv import PlannerConfig
@@ -92,7 +93,11 @@ class SystemConfig:
     # -- shared ------------------------------------------------------------------------
     grid_n: int = setting(4, "tiles per map side (n² UAVs)", nodes=ALL_NODES, low=1, high=16)
     map_size: int = setting(
-        1500, "map side in pixels", nodes=("uav", "decoder", "planner"), low=64, high=10000
+        1500,
+        "map side in pixels",
+        nodes=("uav", "decoder", "planner"),
+        low=MIN_MAP_SIDE,
+        high=10000,
     )
     seed: int = setting(
         0,

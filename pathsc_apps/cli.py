@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import argparse
 import re
-from collections.abc import Iterable
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import Any, NoReturn
 
 from pathsc.config import ConfigError, Setting, SystemConfig, parse_cell, settings
 
@@ -42,9 +42,15 @@ def make_parser(
     description = plain(doc)
     if summary_only:
         description = description.split("\n\n")[0]
-    return argparse.ArgumentParser(
-        prog=prog, description=description, formatter_class=HelpFormatter
-    )
+    return OneLineErrors(prog=prog, description=description, formatter_class=HelpFormatter)
+
+
+class OneLineErrors(argparse.ArgumentParser):
+    """An argument error is one line and exit status 2: the usage of a tool with forty flags
+    would bury it (``--help`` shows the usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
 def cell(text: str) -> tuple[int, int]:
@@ -70,6 +76,23 @@ def _value_type(item: Setting) -> Any:
         return value
 
     convert.__name__ = getattr(item.type, "__name__", "value")
+    return convert
+
+
+def in_range(kind: type, low: float, high: float) -> Callable[[str], Any]:
+    """argparse ``type`` of a plain flag: ``kind`` between ``low`` and ``high``, with one short
+    line for a bad value (``choices=range(...)`` would list every allowed value)."""
+
+    def convert(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {kind.__name__}") from error
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text!r} is outside [{low:g}, {high:g}]")
+        return value
+
+    convert.__name__ = kind.__name__
     return convert
 
 

@@ -190,6 +190,11 @@ def _descriptor(item: Setting) -> ParameterDescriptor:
     return descriptor
 
 
+def _program() -> str:
+    main = sys.modules.get("__main__")
+    return getattr(main, "__package__", None) or os.path.basename(sys.argv[0])
+
+
 def run(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
     """Create the nodes on one executor and spin until Ctrl-C or an external shutdown
     (SIGTERM); a node process whose launcher dies is killed with it (``die_with_launcher``)."""
@@ -205,6 +210,9 @@ def run(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) 
         if "torch" in sys.modules:  # one thread per node process: 16 of them share 2 cores
             sys.modules["torch"].set_num_threads(int(os.environ.get("PATHSC_TORCH_THREADS", "1")))
         executor.spin()
+    except ConfigError as error:  # a bad parameter or map: one line, no traceback
+        print(f"[{_program()}] {error}", file=sys.stderr, flush=True)
+        return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
-from pathsc_apps.cli import make_parser
+from pathsc_apps.cli import in_range, make_parser
 
 # suite -> (module, function); imported only when run, so that --help stays fast.
 SUITES = {
@@ -36,7 +36,10 @@ def main() -> int:
     parser.add_argument("suite", choices=sorted(SUITES), help="which benchmark")
     parser.add_argument("--json", type=Path, help="write the result here (default: stdout)")
     parser.add_argument(
-        "--seconds", type=float, default=600.0, help="soak: how long the system runs"
+        "--seconds",
+        type=in_range(float, 1.0, 86400.0),
+        default=600.0,
+        help="soak: how long the system runs",
     )
     args = parser.parse_args()
     if args.seconds <= 0:

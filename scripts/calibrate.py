@@ -19,7 +19,7 @@ import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
 from pathsc.allocation.frontier import SHIPPED_NOISE_TABLE
 from pathsc.allocation.perturbation import SHIPPED_TABLE
-from pathsc_apps.cli import make_parser
+from pathsc_apps.cli import in_range, make_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 DELTAS = (0.1, 0.3, 0.5, 0.7, 1.0)
@@ -31,8 +31,7 @@ def main() -> int:
     parser = make_parser("scripts/calibrate.py", __doc__)
     parser.add_argument(
         "--maps",
-        type=int,
-        choices=range(1, 101),
+        type=in_range(int, 1, 100),
         metavar="N",
         default=2,
         help="calibration maps to measure on (seeds 300-399, reserved: never evaluated on)",

@@ -13,7 +13,7 @@ from pathlib import Path
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
 from pathsc.digital.mcs import MCS_TABLE, SHIPPED_THRESHOLDS
-from pathsc_apps.cli import make_parser
+from pathsc_apps.cli import in_range, make_parser
 
 
 def merged(path: Path, table: dict) -> dict:
@@ -30,8 +30,12 @@ def merged(path: Path, table: dict) -> dict:
 
 def main() -> int:
     parser = make_parser("scripts/calibrate_link.py", __doc__)
-    parser.add_argument("--blocks", type=int, default=200, help="code blocks per SNR point")
-    parser.add_argument("--seed", type=int, default=0, help="seed of payloads and noise")
+    parser.add_argument(
+        "--blocks", type=in_range(int, 1, 10**6), default=200, help="code blocks per SNR point"
+    )
+    parser.add_argument(
+        "--seed", type=in_range(int, 0, 2**31 - 1), default=0, help="seed of payloads and noise"
+    )
     parser.add_argument(
         "--models",
         nargs="+",

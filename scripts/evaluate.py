@@ -18,7 +18,7 @@ from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
-from pathsc_apps.cli import make_parser
+from pathsc_apps.cli import in_range, make_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -42,7 +42,7 @@ def main() -> int:
     )
     parser.add_argument("--out", type=Path, default=Path("out/eval"), help="output folder")
     parser.add_argument(
-        "--workers", type=int, choices=range(1, 65), metavar="N", default=2, help="processes"
+        "--workers", type=in_range(int, 1, 64), metavar="N", default=2, help="processes"
     )
     parser.add_argument(
         "--no-ablations", action="store_true", help="skip the uniform/path-only/oracle re-sends"

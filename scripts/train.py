@@ -19,7 +19,7 @@ import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
 from pathsc.codecs.base import CHECKPOINT_DIR
 from pathsc.config import describe
-from pathsc_apps.cli import add_settings, make_parser
+from pathsc_apps.cli import add_settings, in_range, make_parser
 from pathsc_apps.experiments.train_config import TrainConfig
 
 ORDER = ("deit_sc", "mae_sc", "path_sc")
@@ -31,7 +31,9 @@ def main() -> int:
         "codec", choices=(*ORDER, "all"), help="what to train; all: the three in order"
     )
     add_settings(parser.add_argument_group("training (TrainConfig)"), describe(TrainConfig))
-    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    parser.add_argument(
+        "--threads", type=in_range(int, 1, 256), default=2, help="torch CPU threads"
+    )
     parser.add_argument(
         "--run-dir", type=Path, default=Path("runs"), help="resumable training states"
     )

@@ -245,3 +245,30 @@ def test_sigterm_stops_a_replay_with_its_summary_and_no_traceback(tmp_path):
     replay.send_signal(signal.SIGTERM)
     out, err = replay.communicate(timeout=30)
     assert "Traceback" not in err and "published 0 messages" in out
+
+
+@pytest.mark.parametrize(
+    ("command", "message"),
+    [
+        (["demo", "--epochs", "0"], "scripts/demo: error: argument --epochs: '0' is outside"),
+        (["make_tile_bag", "OUT", "--epochs", "0"], "argument --epochs: '0' is outside [1,"),
+        (["make_tile_bag", "OUT", "--period-s", "-1"], "--period-s: '-1' is outside [0.001,"),
+        (["make_tile_bag", "OUT", "--map-file", "/nonexistent.png"], "no such image file"),
+        (["replay_bag", "BAG", "--rate", "0"], "argument --rate: '0' is outside [0.001, 1000]"),
+        (["render_bag", "/nonexistent", "OUT"], "render_bag: bag /nonexistent not found"),
+        (["record_bag", "OUT", "--topics", "/ugv/pathh"], "no known type for ['/ugv/pathh']"),
+        (["evaluate.py", "--workers", "99"], "argument --workers: '99' is outside [1, 64]"),
+        (["run_system", "--snr-db", "99"], "argument --snr-db: '99' must be in [-30, 60]"),
+    ],
+    ids=lambda value: value if isinstance(value, str) else "-".join(value[:2]),
+)
+def test_a_bad_argument_is_one_line_with_exit_status_2(tmp_path, command, message):
+    """What a user sees for a mistake: one line that names it, no usage block, no traceback."""
+    tool, *flags = command
+    flags = [str(tmp_path / f) if f in ("OUT", "BAG") else f for f in flags]
+    result = subprocess.run(
+        [str(ROOT / "scripts" / tool), *flags], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.count("\n") == 1 and message in result.stderr, result.stderr
+    assert not (tmp_path / "OUT").exists()

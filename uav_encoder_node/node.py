@@ -78,6 +78,8 @@ class UavEncoderNode(PathScNode):
             aerial = _aerial_map(
                 config.map_source, config.map_size, config.map_seed, config.map_preset
             )
+            if aerial.fitting():
+                self.get_logger().info(f"map {aerial.fitting()}")
             grid = TileGrid(aerial.shape[0], aerial.shape[1], self.grid_n)
             self.tile = grid.split(aerial.image)[self.uav_id]
         self.tile_shape = grid.tile_shape(self.uav_id)
@@ -220,7 +222,10 @@ def _aerial_map(source: str, size: int, seed: int, preset: str) -> AerialMap:
     in one process would otherwise generate the same 1500-px map 16 times (1.4 s each)."""
     if source == "synthetic":
         return generate_map(size, seed=seed, preset=preset)
-    return load_image_map(source, size=size)
+    try:
+        return load_image_map(source, size=size)
+    except ValueError as error:  # unreadable, or too small to tile
+        raise ConfigError(f"map_source: {error}") from error
 
 
 def main(args: list[str] | None = None) -> int:

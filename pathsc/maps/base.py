@@ -19,6 +19,9 @@ class LandCover(IntEnum):
     ROAD = 4
 
 
+MIN_MAP_SIDE = 64  # px: a 4x4 fleet's 16-px tiles are the least a codec or a ViT patch takes
+
+
 @dataclass(frozen=True)
 class AerialMap:
     """An RGB aerial image, with land-cover labels where the source has them."""
@@ -28,6 +31,21 @@ class AerialMap:
     source: str
     labels: np.ndarray | None = None  # (H, W) uint8 LandCover, or None
     metres_per_pixel: float | None = None
+    source_shape: tuple[int, int] | None = None  # (H, W) of the file before fitting, if read
+
+    def fitting(self) -> str:
+        """How the file was fitted to the map ("" when it was used as it is), for a log line:
+        a map is never cropped or rescaled without saying so."""
+        if self.source_shape is None or self.source_shape == self.shape:
+            return ""
+        height, width = self.source_shape
+        side = min(height, width)
+        steps = (
+            [f"cropped {height}x{width} px to the centre {side}x{side}"] if height != width else []
+        )
+        if side != self.shape[0]:
+            steps.append(f"scaled x{self.shape[0] / side:.3g} to {self.shape[0]}x{self.shape[1]}")
+        return f"{self.source}: {' and '.join(steps)}"
 
     def __post_init__(self) -> None:
         if self.image.dtype != np.uint8 or self.image.ndim != 3 or self.image.shape[2] != 3:

@@ -8,10 +8,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pathsc.maps.base import AerialMap, fit_to_size
+from pathsc.maps.base import MIN_MAP_SIDE, AerialMap, fit_to_size
 
 
 def _read_rgb(path: Path) -> np.ndarray:
+    if not path.is_file():  # before OpenCV, which would log its own warning line
+        raise ValueError(f"no such image file: {path}")
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise ValueError(f"cannot read an image from {path}")
@@ -29,15 +31,22 @@ def _read_rgb(path: Path) -> np.ndarray:
 def load_image_map(
     path: str | Path, size: int | None = 1500, metres_per_pixel: float | None = None
 ) -> AerialMap:
-    """Any image file as a map: centre-cropped square, scaled to ``size`` (None keeps it)."""
+    """Any image file as a map: centre-cropped square, scaled to ``size`` (None keeps it);
+    :meth:`AerialMap.fitting` says what was done. Raises ``ValueError`` for a file that is
+    not an image or is smaller than ``MIN_MAP_SIDE`` on a side."""
     path = Path(path)
     rgb = _read_rgb(path)
+    if min(rgb.shape[:2]) < MIN_MAP_SIDE:
+        raise ValueError(
+            f"{path} is {rgb.shape[0]}x{rgb.shape[1]} px: a map needs {MIN_MAP_SIDE} px a side"
+        )
     image, _, scale = fit_to_size(rgb, size or min(rgb.shape[:2]))
     return AerialMap(
         image=image,
         name=path.stem,
         source=str(path),
         metres_per_pixel=None if metres_per_pixel is None else metres_per_pixel / scale,
+        source_shape=(int(rgb.shape[0]), int(rgb.shape[1])),
     )
 
 

@@ -20,7 +20,7 @@ from tqdm import tqdm
 from pathsc.config import namespace_problem, settings
 from pathsc.maps import generate_map, load_image_map
 from pathsc.maps.changes import CHANGE_KINDS, SceneChanges
-from pathsc_apps.cli import add_settings, make_parser
+from pathsc_apps.cli import add_settings, in_range, make_parser
 from pathsc_ros.bags import (
     STORAGES,
     SYSTEM_TOPICS,
@@ -50,7 +50,14 @@ def make(args: argparse.Namespace) -> int:
     if _refuse_existing("make_tile_bag", args.out):
         return 2
     if args.map_file:
-        base = load_image_map(args.map_file, size=args.map_size).image
+        try:
+            aerial = load_image_map(args.map_file, size=args.map_size)
+        except ValueError as error:
+            print(f"make_tile_bag: {error}", file=sys.stderr)
+            return 2
+        if aerial.fitting():
+            print(f"map {aerial.fitting()}")
+        base = aerial.image
     else:
         base = generate_map(args.map_size, seed=args.map_seed, preset=args.map_preset).image
     changes = SceneChanges(tuple(args.change_kinds), args.changes_per_epoch, args.change_seed)
@@ -227,7 +234,7 @@ def _make_parser(parser: argparse.ArgumentParser) -> None:
     add_settings(parser, (s for s in settings("uav") if s.name in MAP_SETTINGS))
     parser.add_argument("--map-file", type=Path, help="use this image instead of a synthetic map")
     parser.add_argument(
-        "--epochs", type=int, choices=range(1, 100001), metavar="N", default=3, help="epochs"
+        "--epochs", type=in_range(int, 1, 100000), metavar="N", default=3, help="epochs"
     )
     parser.add_argument("--changing", action="store_true", help="the map changes every epoch")
     parser.add_argument(
@@ -238,12 +245,20 @@ def _make_parser(parser: argparse.ArgumentParser) -> None:
         help="--changing: what may happen (pathsc.maps.changes)",
     )
     parser.add_argument(
-        "--changes-per-epoch", type=int, default=1, help="--changing: changes added per epoch"
+        "--changes-per-epoch",
+        type=in_range(int, 0, 1000),
+        default=1,
+        help="--changing: changes added per epoch",
     )
     parser.add_argument(
-        "--change-seed", type=int, default=0, help="--changing: seed of the changes' draws"
+        "--change-seed",
+        type=in_range(int, 0, 2**31 - 1),
+        default=0,
+        help="--changing: seed of the changes' draws",
     )
-    parser.add_argument("--period-s", type=float, default=1.0, help="seconds between epochs")
+    parser.add_argument(
+        "--period-s", type=in_range(float, 1e-3, 3600.0), default=1.0, help="seconds between epochs"
+    )
     parser.add_argument("--storage", default="mcap", choices=sorted(STORAGES), help="format")
 
 
@@ -255,7 +270,9 @@ def _add_namespace(parser: argparse.ArgumentParser) -> None:
 def _replay_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", type=Path, help="bag folder to publish")
     _add_namespace(parser)
-    parser.add_argument("--rate", type=float, default=1.0, help="x recorded timing")
+    parser.add_argument(
+        "--rate", type=in_range(float, 1e-3, 1000.0), default=1.0, help="x recorded timing"
+    )
     parser.add_argument(
         "--as-fast-as-consumed",
         action="store_true",
@@ -264,19 +281,19 @@ def _replay_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--loop", action="store_true", help="replay again from the start")
     parser.add_argument(
         "--consume-timeout-s",
-        type=float,
+        type=in_range(float, 0.0, 3600.0),
         default=30.0,
         help="--as-fast-as-consumed: give up on an epoch after this long",
     )
     parser.add_argument(
         "--discovery-timeout-s",
-        type=float,
+        type=in_range(float, 0.0, 3600.0),
         default=10.0,
         help="wait this long for the system's subscribers before publishing",
     )
     parser.add_argument(
         "--ack-timeout-s",
-        type=float,
+        type=in_range(float, 0.0, 3600.0),
         default=10.0,
         help="at the end, wait this long for every subscriber to acknowledge (RELIABLE)",
     )
@@ -292,7 +309,10 @@ def _record_parser(parser: argparse.ArgumentParser) -> None:
         help="topics to record, named relative to the system namespace",
     )
     parser.add_argument(
-        "--seconds", type=float, default=0.0, help="stop after this long (0: Ctrl-C)"
+        "--seconds",
+        type=in_range(float, 0.0, 1e9),
+        default=0.0,
+        help="stop after this long (0: Ctrl-C)",
     )
     parser.add_argument("--storage", default="mcap", choices=sorted(STORAGES), help="format")
 

@@ -20,7 +20,7 @@ from pathsc.maps import generate_map
 from pathsc.metrics import compare_paths
 from pathsc.planning import shortest_path
 from pathsc.traversability import estimate_traversability
-from pathsc_apps.cli import add_system_arguments, make_parser, system_config
+from pathsc_apps.cli import add_system_arguments, in_range, make_parser, system_config
 from pathsc_ros.environment import apply_ros_environment, claim_domain_id
 
 
@@ -103,8 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     add_system_arguments(parser)
     parser.add_argument(
         "--epochs",
-        type=int,
-        choices=range(1, 1001),
+        type=in_range(int, 1, 1000),
         metavar="N",
         default=4,
         help="closed-loop epochs to run (1-1000)",
