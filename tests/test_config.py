@@ -157,6 +157,6 @@ def test_a_bad_flag_is_one_line_and_exit_code_2_before_anything_starts():
     )
     assert result.returncode == 2
     assert result.stderr.strip().splitlines()[-1] == (
-        "scripts/run_system: error: argument --snr-db: '99' must be in [-30, 60]"
+        "scripts/run_system: error: argument --snr-db: '99' must be in [-30, 60] (see --help)"
     )
     assert "Traceback" not in result.stderr and "[run_system]" not in result.stderr

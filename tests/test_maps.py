@@ -85,8 +85,26 @@ def test_user_image_files_load_as_maps(tmp_path):
     sixteen = rgb[:, :, 0].astype(np.uint16) * 257
     cv2.imwrite(str(tmp_path / "ortho.tif"), sixteen)
     assert load_image_map(tmp_path / "ortho.tif", size=None).image.shape == (300, 300, 3)
-    with pytest.raises(ValueError, match="cannot read"):
+    with pytest.raises(ValueError, match="no such image file"):
         load_image_map(tmp_path / "missing.png")
+    (tmp_path / "notes.png").write_text("not an image")
+    with pytest.raises(ValueError, match="cannot read an image from"):
+        load_image_map(tmp_path / "notes.png")
+
+
+def test_a_fitted_map_file_says_how_and_a_tiny_one_is_refused(tmp_path):
+    rgb = np.random.default_rng(0).integers(0, 256, (300, 420, 3), dtype=np.uint8)
+    cv2.imwrite(str(tmp_path / "photo.png"), rgb)
+    fitted = load_image_map(tmp_path / "photo.png", size=150)
+    assert fitted.fitting() == (
+        f"{tmp_path / 'photo.png'}: cropped 300x420 px to the centre 300x300 and scaled x0.5 "
+        "to 150x150"
+    )
+    cv2.imwrite(str(tmp_path / "square.png"), rgb[:, :300])
+    assert load_image_map(tmp_path / "square.png", size=300).fitting() == ""  # used as it is
+    cv2.imwrite(str(tmp_path / "tiny.png"), rgb[:40, :63])
+    with pytest.raises(ValueError, match=r"tiny.png is 40x63 px: a map needs 64 px a side"):
+        load_image_map(tmp_path / "tiny.png")
 
 
 def test_landcover_ai_checkout_is_cut_into_maps(tmp_path):

@@ -661,6 +661,7 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
         out, err = again.communicate(timeout=60)
     assert again.returncode == 0, err
     assert [(s.epoch, s.tiles_received) for s in stats[2:4]] == [(2, 16), (3, 16)]
+    assert "consumed: the planner reported 2 epochs (2-3) while the replay ran" in out
 
     # One flipped byte in the first chunk: its tiles are skipped and counted, and a lost tile
     # is a failed replay.

@@ -150,10 +150,10 @@ def replay(args: argparse.Namespace) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return _replay_summary(topics, report)
+    return _replay_summary(topics, report, planned)
 
 
-def _replay_summary(topics: dict[str, Delivery], report: BagReport) -> int:
+def _replay_summary(topics: dict[str, Delivery], report: BagReport, planned: list[int]) -> int:
     sent = sum(d.published for d in topics.values())
     unmatched = {t: d.unmatched for t, d in topics.items() if d.unmatched}
     unacknowledged = sorted(t for t, d in topics.items() if not d.acknowledged)
@@ -163,6 +163,12 @@ def _replay_summary(topics: dict[str, Delivery], report: BagReport) -> int:
         f"{'all' if not unacknowledged else 'not all'} acknowledged; "
         f"skipped {report.corrupt_messages} corrupt ones ({report.corrupt_chunks} bad chunks)"
         + ("" if report.checksummed else "; this storage has no checksums")
+    )
+    # What the system made of it: the planner's epochs while the replay ran.
+    print(
+        f"consumed: the planner reported {len(planned)} epochs"
+        + (f" ({planned[0]}-{planned[-1]})" if planned else "")
+        + " while the replay ran"
     )
     lost = []
     if report.corrupt_messages:
