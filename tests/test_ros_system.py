@@ -433,30 +433,7 @@ def _launcher_env() -> dict[str, str]:
     return {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
 
 
-@pytest.mark.parametrize(
-    ("mode", "banner"),
-    [([], "one process per node"), (["--single-process"], "single process")],
-    ids=["multi_process", "single_process_events_executor"],
-)
-def test_run_system_runs_and_cleans_up(exclusive_launcher, mode, banner):
-    before = {p.name for p in Path("/dev/shm").glob("*fastrtps*")}
-    result = subprocess.run(
-        _run_system(*mode, "--epochs", "5"),
-        capture_output=True,
-        text=True,
-        timeout=200,
-        env=_launcher_env(),
-    )
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert banner in result.stderr
-    # Five epochs planned and no node exited on the way. UAV processes that are still loading
-    # torch join at the running epoch: on a loaded machine they trickled in over three epochs
-    # (8, 12, 15 tiles). Once all 16 are in, every later epoch has every tile.
-    planned = _epochs(result.stderr.splitlines())
-    assert sorted(planned) == [0, 1, 2, 3, 4], planned
-    first_complete = min(e for e, tiles in planned.items() if tiles == 16)
-    assert first_complete <= 3 and all(planned[e] == 16 for e in range(first_complete, 5)), planned
-    assert "exited with code" not in result.stderr
+def _no_leftovers(before: set[str]) -> None:
     leftovers = subprocess.run(
         ["pgrep", "-f", "uav_encoder_node --ros-args"], capture_output=True, text=True
     )
@@ -471,6 +448,52 @@ def test_run_system_runs_and_cleans_up(exclusive_launcher, mode, banner):
         if p.name not in before and str(p) not in in_use and "port" not in p.name
     ]
     assert leftover == []
+
+
+def test_run_system_single_process_runs_its_epochs_and_cleans_up(exclusive_launcher):
+    before = {p.name for p in Path("/dev/shm").glob("*fastrtps*")}
+    result = subprocess.run(
+        _run_system("--single-process", "--epochs", "5"),
+        capture_output=True,
+        text=True,
+        timeout=200,
+        env=_launcher_env(),
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "single process" in result.stderr
+    # Every node is built before the executor spins; a loaded machine may still time out
+    # epoch 0 on a UAV whose first encode ran late.
+    planned = _epochs(result.stderr.splitlines())
+    assert sorted(planned) == [0, 1, 2, 3, 4], planned
+    first = min((e for e, tiles in planned.items() if tiles == 16), default=99)
+    assert first <= 2 and all(planned[e] == 16 for e in range(first, 5)), planned
+    assert "exited with code" not in result.stderr
+    _no_leftovers(before)
+
+
+def test_run_system_one_process_per_node_closes_the_loop_and_cleans_up(exclusive_launcher):
+    """19 processes, each loading torch: UAVs that are still loading join at the running
+    epoch (on a loaded machine they trickled in over many epochs), so the test waits for the
+    first epoch with all 16 tiles; every later epoch has all of them, and no node exits."""
+    before = {p.name for p in Path("/dev/shm").glob("*fastrtps*")}
+    running = _Launcher()
+
+    def complete_and_two_more() -> bool:
+        planned = _epochs(running.lines)
+        complete = [e for e, tiles in planned.items() if tiles == 16]
+        return bool(complete) and max(planned) >= min(complete) + 2
+
+    try:
+        assert running.wait_for(complete_and_two_more, 150), "".join(running.lines[-20:])
+    finally:
+        running.stop(signal.SIGINT)
+    assert running.process.returncode == 0, "".join(running.lines[-20:])
+    assert any("one process per node" in line for line in running.lines)
+    planned = _epochs(running.lines)
+    first = min(e for e, tiles in planned.items() if tiles == 16)
+    assert all(tiles == 16 for e, tiles in planned.items() if e >= first), planned
+    assert not any("exited with code" in line for line in running.lines)
+    _no_leftovers(before)
 
 
 class _Launcher:
