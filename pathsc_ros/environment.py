@@ -15,7 +15,7 @@ from typing import IO
 
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")  # loopback only
 FASTDDS_NETWORK_PROFILE = Path(__file__).with_name("fastdds_profile_network.xml")
-# Across hosts over a lossy radio: UDP only, 1400-byte fragments, 50 ms heartbeats.
+# Across hosts over a lossy radio: UDP only, 1400-byte fragments, 5 ms heartbeats (see the file).
 FASTDDS_DEPLOYMENT_PROFILE = Path(__file__).with_name("fastdds_profile_deployment.xml")
 DDS_PROFILES = {
     "loopback": FASTDDS_PROFILE,

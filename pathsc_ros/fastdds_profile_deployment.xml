@@ -12,16 +12,18 @@
     them loses the whole datagram, which only a heartbeat later asks for again: at 2 % loss a
     421 KB tile almost never arrived whole. With 1400-byte fragments a lost frame is one lost
     RTPS fragment, which the reader NACKs and the writer resends alone.
-  * heartbeatPeriod 10 ms (default 3 s): a writer announces what it sent every 10 ms, so a
-    reader notices a lost fragment and NACKs it within a few milliseconds. In one-off runs
-    between two network namespaces at 2 % loss each way (25 epochs each), 50 ms heartbeats
-    took about 1.5x the clean link's epoch and 10 ms about 1.2x; docs/bench/multihost.json
-    holds the measured figures of this profile and of the 3 s default. The cost, estimated from the
-    RTPS layout and not measured: a heartbeat is about 100 bytes on the wire, so up to
-    10 KB/s per reliable writer.
-  * nackResponseDelay 5 ms and heartbeatResponseDelay 5 ms: resend and ask soon after a
-    loss is seen (defaults 5 ms / 5 ms in 2.14; stated here because the recovery time rests
-    on them).
+  * heartbeatPeriod 5 ms (default 3 s): a writer announces what it sent every 5 ms while a
+    sample is unacknowledged, so a reader notices a lost fragment and NACKs it within a few
+    milliseconds. One-off runs between two network namespaces at 2 % loss each way: 50 ms
+    heartbeats took about 1.5x the clean link's epoch and 10 ms about 1.2x (semantic packets,
+    25 epochs each); with 421 KB image tiles (50 epochs, two runs each, in turns) 10 ms with
+    5 ms response delays gave lossy medians of 127 and 135 ms, and this profile 113 and
+    115 ms. docs/bench/multihost.json holds the measured figures of this profile and of the
+    3 s default. The cost, estimated from the RTPS layout and not measured: a heartbeat is
+    about 100 bytes on the wire, so up to 20 KB/s per writer with unacknowledged data.
+  * nackResponseDelay 0 and heartbeatResponseDelay 0 (defaults 5 ms each in 2.14): resend,
+    and ask, as soon as a loss is seen. A lost fragment then costs one heartbeat period and
+    a round trip, not that plus 10 ms of waiting.
   * Socket buffers of 4 MB: a burst of 16 tiles (or 16 packets) fits in the kernel's queues.
   The QoS depths that bound memory are the ROS ones (pathsc_ros/qos.py: KEEP_LAST 32 for
   packets and tiles, 1-2 for commands, maps and results).
@@ -48,11 +50,11 @@
     <times>
       <heartbeatPeriod>
         <sec>0</sec>
-        <nanosec>10000000</nanosec>
+        <nanosec>5000000</nanosec>
       </heartbeatPeriod>
       <nackResponseDelay>
         <sec>0</sec>
-        <nanosec>5000000</nanosec>
+        <nanosec>0</nanosec>
       </nackResponseDelay>
     </times>
   </data_writer>
@@ -60,7 +62,7 @@
     <times>
       <heartbeatResponseDelay>
         <sec>0</sec>
-        <nanosec>5000000</nanosec>
+        <nanosec>0</nanosec>
       </heartbeatResponseDelay>
     </times>
   </data_reader>

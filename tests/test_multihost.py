@@ -69,6 +69,40 @@ def test_the_drop_program_refuses_a_loss_that_is_not_a_probability():
     assert netns.random_drop_bytecode(0.5).split(",")[2] == f"53 1 0 {2**31}"
 
 
+def _rtps_frame(*submessages: bytes, port: int = 26661) -> bytes:
+    """An Ethernet/IPv4/UDP frame to 10.77.0.2 carrying one RTPS message."""
+    import socket
+    import struct
+
+    rtps = b"RTPS\x02\x04\x01\x0f" + bytes(12) + b"".join(submessages)
+    udp = struct.pack("!HHHH", 40000, port, 8 + len(rtps), 0) + rtps
+    ip = struct.pack("!BBHHHBBH4s4s", 0x45, 0, 20 + len(udp), 0, 0, 64, 17, 0,
+                     socket.inet_aton("10.77.0.1"), socket.inet_aton("10.77.0.2"))  # fmt: skip
+    return bytes(12) + b"\x08\x00" + ip + udp
+
+
+def _data_frag(writer: bytes, sequence: int, first: int) -> bytes:
+    import struct
+
+    body = struct.pack("<HH4s4siIIHHI", 0, 28, bytes(4), writer, 0, sequence, first, 1, 1400, 9000)
+    return struct.pack("<BBH", 0x16, 0x01, len(body) + 4) + body + bytes(4)
+
+
+def test_the_capture_reads_each_data_frag_of_a_frame_and_nothing_else():
+    from pathsc_apps.system.rtps_capture import fragments_of
+
+    heartbeat = b"\x07\x01\x1c\x00" + bytes(28)
+    frame = _rtps_frame(heartbeat, _data_frag(b"\x00\x00\x01\x03", 7, 3),
+                        _data_frag(b"\x00\x00\x01\x03", 7, 4))  # fmt: skip
+    assert fragments_of(frame) == [
+        ("10.77.0.2", 26661, "00000103", 7, 3),
+        ("10.77.0.2", 26661, "00000103", 7, 4),
+    ]
+    assert fragments_of(_rtps_frame(heartbeat)) == []  # no DATA_FRAG
+    not_rtps = _rtps_frame(heartbeat).replace(b"RTPS", b"XXXX")
+    assert fragments_of(not_rtps) == []
+
+
 @needs_namespaces
 @pytest.mark.parametrize(
     ("loss", "images"),

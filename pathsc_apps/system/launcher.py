@@ -76,7 +76,7 @@ class LaunchOptions:
     max_seconds: float = setting(0.0, "stop after this long (0: no limit)", low=0.0, high=1e9)
     dds_profile: str = setting(
         "auto",
-        "Fast DDS profile: deployment (UDP only, 1400-byte fragments, 10 ms heartbeats: for "
+        "Fast DDS profile: deployment (UDP only, 1400-byte fragments, 5 ms heartbeats: for "
         "lossy links between hosts), network or loopback; auto: loopback under LOCALHOST "
         "discovery, network otherwise",
         choices=("auto", *DDS_PROFILES),

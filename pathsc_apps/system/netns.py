@@ -38,6 +38,11 @@ class Link:
     address_a: str
     address_b: str
 
+    def interface(self, namespace: str) -> str:
+        """The veth end inside ``namespace`` (``psa<tag>`` or ``psb<tag>``)."""
+        side = "a" if namespace == self.a else "b"
+        return f"ps{side}{namespace.rsplit('_', 1)[1]}"
+
     def exec(self, namespace: str, command: list[str]) -> list[str]:
         """``command`` run inside ``namespace``."""
         return ["ip", "netns", "exec", namespace, *command]
@@ -90,7 +95,7 @@ def veth_pair(loss: float = 0.0, subnet: str = "10.77.0") -> Iterator[Link]:
     outgoing frames; removed on exit."""
     tag = uuid.uuid4().hex[:6]
     link = Link(f"pathsc_a_{tag}", f"pathsc_b_{tag}", f"{subnet}.1", f"{subnet}.2")
-    ends = {link.a: f"psa{tag}", link.b: f"psb{tag}"}
+    ends = {namespace: link.interface(namespace) for namespace in (link.a, link.b)}
     created: list[str] = []
     try:
         for namespace in (link.a, link.b):
