@@ -232,3 +232,28 @@ def test_tile_bags_are_stamped_with_the_capture_time_in_wall_time(tmp_path):
         header = deserialize_message(message.data, Image).header
         assert header.stamp.sec * 10**9 + header.stamp.nanosec == message.timestamp_ns
         assert header.frame_id == f"uav_{message.topic.split('_')[1].split('/')[0]}/camera"
+
+
+def test_loop_passes_are_stamped_one_bag_span_apart():
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Image
+
+    from pathsc_apps.system.bag_tools import LoopSpan, restamped
+    from pathsc_ros.bags import BagMessage
+
+    three = LoopSpan()
+    for stamp in (5 * 10**9, 5 * 10**9, 6 * 10**9, 7 * 10**9):  # 3 epochs, 1 s apart
+        three.add(stamp)
+    assert three.pass_ns == 3 * 10**9  # the span (2 s) and one period
+    one = LoopSpan()
+    one.add(5 * 10**9)
+    assert one.pass_ns == 10**9  # a one-epoch bag: a second apart
+
+    from rclpy.serialization import serialize_message
+
+    image = Image(height=1, width=1, encoding="rgb8", step=3, data=b"abc")
+    image.header.stamp.sec, image.header.stamp.nanosec = 10, 999_999_999
+    message = BagMessage("/uav_0/image", "sensor_msgs/msg/Image", 0, serialize_message(image))
+    shifted = deserialize_message(restamped(message, 2), Image)
+    assert (shifted.header.stamp.sec, shifted.header.stamp.nanosec) == (11, 1)
+    assert bytes(shifted.data) == b"abc"

@@ -720,6 +720,46 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
         list(read_bag(tmp_path / "absent"))
 
 
+def test_a_looped_replay_feeds_epoch_after_epoch_and_says_what_was_consumed(
+    ros_context, executor, tmp_path
+):
+    """--loop replays a one-epoch bag again and again: each pass is the UAVs' next capture,
+    so the planner plans one complete epoch per pass; SIGINT stops it with its summary."""
+    from pathsc_msgs.msg import PlanStats
+
+    from pathsc.config import SystemConfig
+    from pathsc_ros.bags import write_tile_bag
+    from pathsc_ros.qos import LATEST
+
+    bag = tmp_path / "one_epoch"
+    write_tile_bag(bag, [generate_map(1500, seed=5).image])
+    observer = _observer(ros_context, executor)
+    stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
+    _start(
+        executor,
+        ros_context,
+        SystemConfig(
+            codec="jpeg", map_source="topic", timeout_s=30.0, digital_link="capacity_bound"
+        ),
+    )
+    replay = subprocess.Popen(
+        [str(ROOT / "scripts" / "replay_bag"), str(bag), "--loop", "--as-fast-as-consumed"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ),
+    )
+    try:
+        assert spin_until(executor, lambda: len(stats) >= 4, timeout_s=120)
+    finally:
+        replay.send_signal(signal.SIGINT)
+        out, err = replay.communicate(timeout=60)
+    assert "Traceback" not in err
+    assert [(s.epoch, s.tiles_received) for s in stats[:4]] == [(e, 16) for e in range(4)]
+    consumed = re.search(r"the planner reported (\d+) epochs \((\d+)-", out)
+    assert consumed and int(consumed.group(1)) >= 4 and consumed.group(2) == "0", out
+
+
 def test_tile_bags_in_both_storages_and_recorded_custom_messages(ros_context, executor, tmp_path):
     from pathsc_msgs.msg import PlanStats
     from rclpy.serialization import deserialize_message

@@ -11,7 +11,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,7 @@ from pathsc_ros.bags import (
     SYSTEM_TOPICS,
     UAV_TOPICS,
     BagError,
+    BagMessage,
     BagReport,
     Recorder,
     expected_type,
@@ -106,9 +107,21 @@ def replay(args: argparse.Namespace) -> int:
     report = BagReport()
     try:
         profiles = offered_profiles(args.bag)
+        passes, first_wall = 0, 0.0
+        span = LoopSpan()
         while True:
-            start_wall, start_bag, epoch = time.monotonic(), None, -1
+            if passes and args.as_fast_as_consumed:  # --loop: the last pass's epoch first
+                _wait_for_plan(node, planned, args.consume_timeout_s)
+            shift_ns = passes * span.pass_ns
+            # With recorded timing, pass k starts k bag spans (plus a period) after the first.
+            if not passes:
+                first_wall = time.monotonic()
+            start_wall = first_wall + shift_ns / 1e9 / args.rate
+            passes += 1
+            start_bag, epoch = None, -1
             for message in read_bag(args.bag, report=report):
+                if passes == 1:
+                    span.add(message.timestamp_ns)
                 if message.topic not in topics:
                     cls = message_class(message.msgtype)
                     topics[message.topic] = Delivery(
@@ -131,7 +144,9 @@ def replay(args: argparse.Namespace) -> int:
                         rclpy.spin_once(node, timeout_sec=min(0.05, due - time.monotonic()))
                 _wait_for_subscribers(node, delivery.publisher, args.discovery_timeout_s)
                 delivery.unmatched += delivery.publisher.get_subscription_count() == 0
-                delivery.publisher.publish(message.data)
+                delivery.publisher.publish(
+                    restamped(message, shift_ns) if shift_ns else message.data
+                )
                 delivery.published += 1
                 rclpy.spin_once(node, timeout_sec=0)
             if not args.loop:
@@ -151,6 +166,43 @@ def replay(args: argparse.Namespace) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     return _replay_summary(topics, report, planned)
+
+
+@dataclass
+class LoopSpan:
+    """How far apart ``--loop`` passes are stamped: each pass is a new run of captures, one
+    bag span plus one period after the last (1 s for a one-epoch bag), so that no capture
+    repeats a stamp (a UAV drops an image with its last capture's stamp as a duplicate)."""
+
+    first_ns: int | None = None
+    last_ns: int = 0
+    _seen: set[int] = field(default_factory=set)
+
+    def add(self, timestamp_ns: int) -> None:
+        self.first_ns = timestamp_ns if self.first_ns is None else self.first_ns
+        self.last_ns = max(self.last_ns, timestamp_ns)
+        self._seen.add(timestamp_ns)
+
+    @property
+    def pass_ns(self) -> int:
+        first = self.first_ns or 0
+        epochs = len(self._seen)
+        period = (self.last_ns - first) // (epochs - 1) if epochs > 1 else 10**9
+        return self.last_ns - first + max(period, 1)
+
+
+def restamped(message: BagMessage, shift_ns: int) -> bytes:
+    """The message with its header stamp ``shift_ns`` later (messages without a header as
+    they are)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    cls = message_class(message.msgtype)
+    msg = deserialize_message(message.data, cls)
+    if not hasattr(msg, "header"):
+        return message.data
+    stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec + shift_ns
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 10**9)
+    return serialize_message(msg)
 
 
 def _replay_summary(topics: dict[str, Delivery], report: BagReport, planned: list[int]) -> int:
