@@ -264,6 +264,14 @@ class SystemConfig:
         nodes=("planner",),
         choices=FRONTIER_RULES,
     )
+    risk_z: float = setting(
+        PlannerConfig.risk_z,
+        "risk-aware planning (our extension): plan on τ̂ − z·σ_τ, σ_τ from the calibrated "
+        "perturbation of each tile as sent; 0: the paper's plain cost",
+        nodes=("planner",),
+        low=0.0,
+        high=10.0,
+    )
     budget: float = setting(
         -1.0, "target mean δ_k; negative: no budget", nodes=("planner",), low=-1.0, high=1.0
     )
@@ -334,6 +342,7 @@ class SystemConfig:
             goal=_cell(self.goal),
             endpoint_seed=self.seed,
             seed=self.seed,
+            risk_z=self.risk_z,
         )
 
 

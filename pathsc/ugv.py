@@ -2,6 +2,12 @@
 
 Cells of tiles that did not arrive get τ = ``unknown_tau`` (a configurable cost: pessimistic
 values steer the route around unseen ground, optimistic ones across it).
+
+Risk-aware planning (``risk_z`` > 0, our extension, not the paper's): the UGV knows how each
+tile was sent (δ_k, SNR, channel) and the calibrated σ_τ² that this perturbs τ̂ by. It plans
+on the lower confidence bound τ̂ − z·σ_τ instead of τ̂, so that a cell a low-δ reconstruction
+smoothed into "open ground" costs what it might really cost; MC-LBC samples on the same
+costs. ``risk_z`` = 0 is the paper's plain cost (κ/τ̂)².
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ class PlannerConfig:
     goal: Cell | None = None
     endpoint_seed: int = 0
     seed: int = 0
+    risk_z: float = 0.0  # plan on τ̂ − z·σ_τ (0: the paper's plain cost)
 
 
 @dataclass
@@ -67,10 +74,13 @@ class UgvPlanner:
         self.config = config or PlannerConfig()
         if not 0 < self.config.unknown_tau <= 1:
             raise ValueError("unknown_tau must be in (0, 1]")
+        if not 0 <= self.config.risk_z <= 10:
+            raise ValueError(f"risk_z must be in [0, 10], not {self.config.risk_z}")
+        self.perturbation = perturbation or default_perturbation()
         self.allocator = MCLBCAllocator(
             grid,
             self.config.cost,
-            perturbation or default_perturbation(),
+            self.perturbation,
             self.config.allocation,
             seed=self.config.seed,
         )
@@ -94,7 +104,8 @@ class UgvPlanner:
         tau[unknown] = c.unknown_tau
         t1 = time.perf_counter()
         timings["traversability"] = (t1 - t0) * 1e3
-        costs = c.cost.vertex_costs(tau)
+        planned_tau = self.risk_bound(tau, delta_sent, link, unknown) if c.risk_z else tau
+        costs = c.cost.vertex_costs(planned_tau)
         graph = grid_graph(costs)
         t2 = time.perf_counter()
         timings["graph"] = (t2 - t1) * 1e3
@@ -114,10 +125,21 @@ class UgvPlanner:
             )
             self.allocator.reseed([c.seed, epoch])
             allocation = self.allocator.online(
-                EpochInputs(tau, self.start, self.goal, sent, link, optimal=path)
+                EpochInputs(planned_tau, self.start, self.goal, sent, link, optimal=path)
             )
             delta_next, importance = allocation.delta, allocation.tile_importance
             timings["allocation"] = (time.perf_counter() - t3) * 1e3
         return PlanResult(
             epoch, tau, path, self.start, self.goal, delta_next, importance, allocation, timings
         )
+
+    def risk_bound(
+        self, tau: np.ndarray, delta_sent: np.ndarray, link: LinkState, unknown: np.ndarray
+    ) -> np.ndarray:
+        """τ̂ − z·σ_τ per cell, σ_τ of its tile as sent (cells of missing tiles keep
+        ``unknown_tau``), kept in (0, 1] for the cost model."""
+        sent = np.where(np.isfinite(delta_sent), delta_sent, 1.0)
+        sigma = np.sqrt(self.perturbation.tau_variance(link.codec, sent, link.snr_db, link.channel))
+        owners = self.grid.cell_owners(*tau.shape)
+        bound = np.clip(tau - self.config.risk_z * sigma[owners], 1e-3, 1.0)
+        return np.where(unknown, tau, bound)

@@ -160,3 +160,39 @@ def test_plan_cli_prints_path_and_weight(tmp_path):
         [*command[:4], "--start", "0,0", "--goal", "99,0", "--json"], capture_output=True, text=True
     )
     assert bad.returncode == 2 and "outside" in bad.stderr
+
+
+class _SigmaByDelta:
+    """σ_τ² that is large for tiles sent at low δ, as the calibration table has it."""
+
+    def tau_variance(self, codec, delta, snr_db, channel):
+        return np.where(np.asarray(delta) < 0.5, 0.2**2, 0.01**2)
+
+
+def test_risk_aware_planning_avoids_ground_a_low_delta_tile_may_only_seem_open():
+    from pathsc.allocation import LinkState
+    from pathsc.tiling import TileGrid
+    from pathsc.ugv import PlannerConfig, UgvPlanner
+
+    # 2x2 tiles over 20x20 cells; the route runs west to east along row 9, the top tiles'
+    # last row. The top tiles look open (τ̂ 0.9), the bottom ones less so (τ̂ 0.6).
+    tau = np.full((20, 20), 0.6)
+    tau[:10, :] = 0.9
+    delta_sent = np.array([0.1, 0.1, 1.0, 1.0])  # the top tiles came at δ 0.1
+    link = LinkState("path_sc", 12.0, "awgn")
+    unknown = np.zeros_like(tau, dtype=bool)
+    grid = TileGrid(200, 200, 2)
+
+    def route(risk_z):
+        planner = UgvPlanner(grid, PlannerConfig(risk_z=risk_z), perturbation=_SigmaByDelta())
+        planned = planner.risk_bound(tau, delta_sent, link, unknown) if risk_z else tau
+        return planned, shortest_path(CostModel().vertex_costs(planned), (9, 0), (9, 19))
+
+    plain_tau, plain = route(0.0)
+    assert plain_tau is tau and all(r <= 9 for r, _ in plain.vertices)  # on the top tiles
+    bound, careful = route(2.0)
+    np.testing.assert_allclose(bound[0, 5], 0.9 - 2 * 0.2)  # top tile, δ 0.1: τ̂ − 2σ
+    np.testing.assert_allclose(bound[15, 5], 0.6 - 2 * 0.01)  # bottom tile, δ 1
+    assert sum(r >= 10 for r, _ in careful.vertices) >= 15  # it crossed on the bottom tiles
+    with pytest.raises(ValueError, match="risk_z must be in"):
+        UgvPlanner(grid, PlannerConfig(risk_z=-1.0), perturbation=_SigmaByDelta())
