@@ -23,6 +23,9 @@ needs_namespaces = pytest.mark.skipif(WHY_NOT is not None, reason=WHY_NOT or "")
 UDP_COUNT = """
 import socket, sys
 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+# A buffer for every datagram (root may exceed rmem_max): on a loaded machine a slow reader
+# would otherwise lose some to a full queue, which is not the link's loss.
+s.setsockopt(socket.SOL_SOCKET, 33, 16 * 2**20)  # SO_RCVBUFFORCE (Linux), not in socket
 s.bind((sys.argv[1], 9999)); s.settimeout(1.5); n = 0
 try:
     while True:

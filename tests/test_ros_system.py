@@ -527,7 +527,16 @@ class _Launcher:
     def stop(self, stop_signal: int) -> None:
         if self.process.poll() is None:
             self.process.send_signal(stop_signal)
-        self.process.wait(timeout=60)
+        try:
+            self.process.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait(timeout=30)
+            self.reader.join(timeout=5)
+            raise AssertionError(
+                "the launcher did not stop within 60 s; its last lines:\n"
+                + "".join(self.lines[-30:])
+            ) from None
         self.reader.join(timeout=5)
 
 
@@ -547,7 +556,7 @@ def test_a_signal_to_the_launcher_stops_every_node_and_cleans_up(exclusive_launc
     finally:
         running.stop(stop_signal)
     assert running.process.returncode == 0, "".join(running.lines[-20:])
-    assert any("stopped; removed" in line for line in running.lines)
+    assert any("[run_system] stopped in" in line and "removed" in line for line in running.lines)
     assert _node_processes() == []
 
 

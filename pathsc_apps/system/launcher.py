@@ -233,9 +233,10 @@ class ProcessGroup:
             running = [m for m in running if m.alive()]
             if not running:
                 break
+        deadline = time.monotonic() + 2.0  # for every relay together: their pipes are closed
         for member in self.members:
             if member.reader is not None:
-                member.reader.join(timeout=2.0)
+                member.reader.join(timeout=max(0.0, deadline - time.monotonic()))
 
 
 def shm_files_in_use(ignore_pids: frozenset[int] = frozenset()) -> set[str]:
@@ -414,16 +415,20 @@ def main(argv: list[str] | None = None) -> int:
             if args.max_seconds and time.monotonic() - started > args.max_seconds:
                 break
     finally:
+        stopping = time.monotonic()
         if group is not None:
             group.stop()
+        stopped_nodes = time.monotonic()
         for node in nodes:
             node.destroy_node()
         watcher.node.destroy_node()
-        executor.shutdown()
+        executor.shutdown(timeout_sec=5.0)
         context.try_shutdown()
         removed = remove_leftover_shm(shm_before)
         print(
-            f"[run_system] stopped; removed {len(removed)} leftover shared-memory files",
+            f"[run_system] stopped in {time.monotonic() - stopping:.1f} s (node processes "
+            f"{stopped_nodes - stopping:.1f} s); removed {len(removed)} leftover "
+            "shared-memory files",
             file=sys.stderr,
             flush=True,
         )
