@@ -641,17 +641,14 @@ def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop(exclusive_laun
     assert running.process.returncode == 0, "".join(lines[-30:])
 
 
-def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path):
+def _topic_fed_system(ros_context, executor) -> list:
+    """A whole system whose UAVs take their tiles from uav_<k>/image (JPEG over an ideal code,
+    so every tile arrives); returns the PlanStats it publishes, as they come."""
     from pathsc_msgs.msg import PlanStats
 
     from pathsc.config import SystemConfig
-    from pathsc.maps.changes import changing_scenes
-    from pathsc_ros.bags import BagError, read_bag, write_tile_bag
     from pathsc_ros.qos import LATEST
 
-    base = generate_map(1500, seed=4).image
-    bag = tmp_path / "tiles"
-    assert write_tile_bag(bag, changing_scenes(base, 2, 4), storage="mcap") == 32
     observer = _observer(ros_context, executor)
     stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
     _start(
@@ -661,13 +658,28 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
             codec="jpeg", map_source="topic", timeout_s=30.0, digital_link="capacity_bound"
         ),
     )
-    replay = subprocess.Popen(
-        [str(ROOT / "scripts" / "replay_bag"), str(bag), "--as-fast-as-consumed"],
+    return stats
+
+
+def _replay(bag: Path, *flags: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [str(ROOT / "scripts" / "replay_bag"), str(bag), *flags],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         env=dict(os.environ),
     )
+
+
+def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path):
+    from pathsc.maps.changes import changing_scenes
+    from pathsc_ros.bags import BagError, read_bag, write_tile_bag
+
+    base = generate_map(1500, seed=4).image
+    bag = tmp_path / "tiles"
+    assert write_tile_bag(bag, changing_scenes(base, 2, 4), storage="mcap") == 32
+    stats = _topic_fed_system(ros_context, executor)
+    replay = _replay(bag, "--as-fast-as-consumed")
     try:
         assert spin_until(executor, lambda: len(stats) >= 2, timeout_s=120)
     finally:
@@ -676,17 +688,8 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
     assert "published 32 messages" in out and "32 to a matched subscriber, all acknowledged" in out
     assert [s.epoch for s in stats[:2]] == [0, 1] and stats[1].tiles_received == 16
 
-    def replay_again(bag_path, *flags):
-        return subprocess.Popen(
-            [str(ROOT / "scripts" / "replay_bag"), str(bag_path), *flags],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env=dict(os.environ),
-        )
-
     # The same bag again: its tiles are the next captures, epochs 2 and 3, not stale ones.
-    again = replay_again(bag, "--as-fast-as-consumed")
+    again = _replay(bag, "--as-fast-as-consumed")
     try:
         assert spin_until(executor, lambda: len(stats) >= 4, timeout_s=120)
     finally:
@@ -704,7 +707,7 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
     flipped.mkdir()
     (flipped / "metadata.yaml").write_text((bag / "metadata.yaml").read_text())
     (flipped / bag_file.name).write_bytes(raw)
-    damaged = replay_again(flipped, "--rate", "20")
+    damaged = _replay(flipped, "--rate", "20")
     out, err = damaged.communicate(timeout=120)
     assert damaged.returncode == 1, err
     skipped = int(re.search(r"skipped (\d+) corrupt ones \(1 bad chunks\)", out).group(1))
@@ -734,30 +737,12 @@ def test_a_looped_replay_feeds_epoch_after_epoch_and_says_what_was_consumed(
 ):
     """--loop replays a one-epoch bag again and again: each pass is the UAVs' next capture,
     so the planner plans one complete epoch per pass; SIGINT stops it with its summary."""
-    from pathsc_msgs.msg import PlanStats
-
-    from pathsc.config import SystemConfig
     from pathsc_ros.bags import write_tile_bag
-    from pathsc_ros.qos import LATEST
 
     bag = tmp_path / "one_epoch"
     write_tile_bag(bag, [generate_map(1500, seed=5).image])
-    observer = _observer(ros_context, executor)
-    stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
-    _start(
-        executor,
-        ros_context,
-        SystemConfig(
-            codec="jpeg", map_source="topic", timeout_s=30.0, digital_link="capacity_bound"
-        ),
-    )
-    replay = subprocess.Popen(
-        [str(ROOT / "scripts" / "replay_bag"), str(bag), "--loop", "--as-fast-as-consumed"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=dict(os.environ),
-    )
+    stats = _topic_fed_system(ros_context, executor)
+    replay = _replay(bag, "--loop", "--as-fast-as-consumed")
     try:
         assert spin_until(executor, lambda: len(stats) >= 4, timeout_s=120)
     finally:
@@ -852,13 +837,7 @@ def test_a_recording_keeps_type_hashes_and_qos_and_a_replay_latches_again(
     assert stored["/ugv/traversability"].durability == DurabilityPolicy.TRANSIENT_LOCAL
 
     received = {t: _collect(observer, cls, t, qos) for t, (cls, qos, _) in sent.items()}
-    replay = subprocess.Popen(
-        [str(ROOT / "scripts" / "replay_bag"), str(bag)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=dict(os.environ),
-    )
+    replay = _replay(bag)
     try:
         assert spin_until(executor, lambda: all(received.values()), timeout_s=60)
     finally:
