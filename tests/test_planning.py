@@ -188,8 +188,8 @@ def test_risk_aware_planning_avoids_ground_a_low_delta_tile_may_only_seem_open()
         planned = planner.risk_bound(tau, delta_sent, link, unknown) if risk_z else tau
         return planned, shortest_path(CostModel().vertex_costs(planned), (9, 0), (9, 19))
 
-    plain_tau, plain = route(0.0)
-    assert plain_tau is tau and all(r <= 9 for r, _ in plain.vertices)  # on the top tiles
+    _, plain = route(0.0)
+    assert all(r <= 9 for r, _ in plain.vertices)  # on the top tiles
     bound, careful = route(2.0)
     np.testing.assert_allclose(bound[0, 5], 0.9 - 2 * 0.2)  # top tile, δ 0.1: τ̂ − 2σ
     np.testing.assert_allclose(bound[15, 5], 0.6 - 2 * 0.01)  # bottom tile, δ 1
