@@ -11,7 +11,14 @@ from pathsc.codecs.base import CHECKPOINT_DIR, index_side_bits
 from pathsc.codecs.checkpoints import CheckpointError, save_checkpoint
 from pathsc.codecs.image import ImageTransceiver
 from pathsc.codecs.semantic import SemanticTransceiver, architecture
-from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder, stage_counts
+from pathsc.codecs.vit import (
+    ModelConfig,
+    SemanticDecoder,
+    SemanticEncoder,
+    patches_to_pixels,
+    stage_counts,
+    unpatchify,
+)
 from pathsc.maps import generate_map
 from pathsc.tiling import TileGrid
 
@@ -294,3 +301,17 @@ def test_mae_masks_are_keyed_by_the_capture_not_by_what_ran_before(tile):
     # Another keep ratio is another draw, not a prefix of this one.
     narrower = codec.with_mae_keep(0.2).encode(tile, 1.0, ("map-a", 2, 5)).kept_indices
     assert not set(narrower) <= set(first)
+
+
+def test_pixels_from_patches_equal_the_rounded_clamped_image():
+    # The UGV's fast conversion against the plain one it replaced: unpatchify, add 0.5,
+    # clamp, then scale and round in numpy. Values reach past both ends of [0, 1].
+    config = ModelConfig()
+    patches = torch.randn(
+        3, config.tokens, config.patch**2 * 3, generator=torch.Generator().manual_seed(0)
+    )
+    image = (unpatchify(patches, config) + 0.5).clamp(0.0, 1.0)  # (B, 3, H, W)
+    expected = (image.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
+    pixels = patches_to_pixels(patches.clone(), config).numpy()
+    assert pixels.shape == (3, config.tile, config.tile, 3) and pixels.flags.c_contiguous
+    assert {0, 255} <= set(np.unique(pixels)) and np.array_equal(pixels, expected)

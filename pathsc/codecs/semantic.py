@@ -29,7 +29,7 @@ from pathsc.codecs.base import (
 )
 from pathsc.codecs.checkpoints import load_modules
 from pathsc.codecs.symbols import DEFAULT_BITS, normalise_and_quantise
-from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder
+from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder, patches_to_pixels
 from pathsc.seeds import Identity, derive_seed
 
 DECODE_CHUNK = 4  # tiles per decoder forward (see SemanticTransceiver.decode_batch)
@@ -189,8 +189,8 @@ class SemanticTransceiver:
             full[row, index] = symbols.view(len(index), channels)
             keep[row, index] = 1.0
         with torch.inference_mode():
-            images = self.decoder(full, keep).clamp(0.0, 1.0)  # (B, 3, H, W)
-        return (images.permute(0, 2, 3, 1).numpy() * 255.0 + 0.5).astype(np.uint8)
+            pixels = patches_to_pixels(self.decoder.patches(full, keep), self.config)
+        return pixels.numpy()  # (B, H, W, 3) uint8, C-contiguous
 
 
 @functools.lru_cache(maxsize=8)

@@ -304,13 +304,31 @@ class SemanticDecoder(nn.Module):
     def forward(self, symbols: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
         """(B, N, C) received symbols (any value where dropped) and (B, N) keep mask ->
         (B, 3, H, W) reconstruction in [0, 1] (unclamped while training)."""
+        return unpatchify(self.patches(symbols, keep), self.config) + 0.5
+
+    def patches(self, symbols: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
+        """The head's output before unpatchifying: (B, N, P*P*3), centred on 0 (add 0.5)."""
         keep = keep[..., None]
         x = self.symbol_embed(symbols) * keep + self.mask_token * (1.0 - keep)
         x = x + self.pos_embed
         for block in self.blocks:
             x = block(x)
-        patches = self.head(self.norm(x))  # (B, N, P*P*3)
-        return unpatchify(patches, self.config) + 0.5
+        return self.head(self.norm(x))  # (B, N, P*P*3)
+
+
+def patches_to_pixels(patches: torch.Tensor, config: ModelConfig) -> torch.Tensor:
+    """(B, N, P*P*3) head output -> (B, H, W, 3) uint8, equal to rounding the clamped
+    ``unpatchify(patches) + 0.5`` image.
+
+    Rounds before moving the pixels, so the transpose moves bytes rather than floats, and
+    writes the HWC layout the rest of the UGV reads (a permuted view of a CHW image made
+    every later copy strided: 25 ms to convert and 11 ms to stitch 16 tiles, against 8 and
+    1 ms, measured on this machine).
+    """
+    batch, grid, p = patches.shape[0], config.grid, config.patch
+    levels = (patches + 0.5).clamp_(0.0, 1.0).mul_(255.0).add_(0.5).to(torch.uint8)
+    x = levels.view(batch, grid, grid, p, p, 3)  # (B, grid row, grid col, y, x, channel)
+    return x.permute(0, 1, 3, 2, 4, 5).reshape(batch, grid * p, grid * p, 3)
 
 
 def unpatchify(patches: torch.Tensor, config: ModelConfig) -> torch.Tensor:
