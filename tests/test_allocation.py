@@ -258,3 +258,77 @@ def test_comparison_allocators(scene):
     assert oracle_delta(TILES, path, tau.shape, mean=0.45).mean() == pytest.approx(0.45)
     with pytest.raises(ValueError, match=r"mean δ 0\.05 outside"):
         path_only_delta(TILES, path, tau.shape, 0.1, 1.0, mean=0.05)
+
+
+def _walk_law(costs, start, goal, goal_pull, renormalise=True):
+    """Independent oracle: every self-avoiding walk from start to goal on the 8-neighbour
+    grid and its probability under eq. (16) with the goal pull (h by networkx's Dijkstra),
+    each step renormalised over the unvisited neighbours, conditioned on arriving.
+    ``renormalise=False`` is the control's wrong law: a walk that draws a visited neighbour
+    is dropped instead of drawing again."""
+    import networkx as nx
+
+    rows, cols = costs.shape
+    graph = nx.Graph()
+    for r in range(rows):
+        for c in range(cols):
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    if (dr or dc) and 0 <= r + dr < rows and 0 <= c + dc < cols:
+                        graph.add_edge(
+                            (r, c), (r + dr, c + dc), w=costs[r, c] + costs[r + dr, c + dc]
+                        )
+    h = nx.single_source_dijkstra_path_length(graph, goal, weight="w")
+
+    def weight(u, v):
+        w = graph.edges[u, v]["w"]
+        return 1.0 / (w + goal_pull * (w + h[v] - h[u]))
+
+    law = {}
+
+    def extend(walk, probability):
+        here = walk[-1]
+        if here == goal:
+            law[tuple(r * cols + c for r, c in walk)] = probability
+            return
+        weights = {v: weight(here, v) for v in graph.neighbors(here)}
+        options = [v for v in weights if v not in walk]
+        total = sum(weights[v] for v in (options if renormalise else weights))
+        for v in options:
+            extend([*walk, v], probability * weights[v] / total)
+
+    extend([start], 1.0)
+    arrived = sum(law.values())
+    return {walk: p / arrived for walk, p in law.items()}
+
+
+@pytest.mark.parametrize("goal_pull", [0.0, 2.0])
+def test_compiled_walks_follow_eq_16_renormalised_over_the_unvisited(goal_pull):
+    # 3x3 grid, corner to corner: every complete walk's frequency against its exact
+    # probability. Walks revisit-and-redraw often here (a 3x3 grid is all corners).
+    tau = np.array([[1.0, 0.3, 0.6], [0.5, 0.2, 1.0], [0.9, 0.4, 0.7]])
+    costs = MODEL.vertex_costs(tau)
+    n = 40_000
+    paths = sample_paths(
+        costs, (0, 0), (2, 2), n, np.random.default_rng(5), goal_pull=goal_pull, max_steps=16
+    )
+    counts: dict[tuple, int] = {}
+    for j in range(len(paths)):
+        walk = tuple(int(v) for v in paths.path(j))
+        counts[walk] = counts.get(walk, 0) + 1
+    law = _walk_law(costs, (0, 0), (2, 2), goal_pull)
+    assert set(counts) <= set(law)  # only self-avoiding 8-neighbour walks to the goal
+    complete = len(paths)
+
+    def worst_z(reference):
+        frequent = [w for w, p in reference.items() if p >= 0.01]
+        return max(
+            abs(counts.get(w, 0) / complete - reference[w])
+            / np.sqrt(reference[w] * (1 - reference[w]) / complete)
+            for w in frequent
+        )
+
+    assert worst_z(law) < 4.5
+    # Control: a sampler that dropped a walk on drawing a visited neighbour, instead of
+    # drawing again among the unvisited, fails the same check.
+    assert worst_z(_walk_law(costs, (0, 0), (2, 2), goal_pull, renormalise=False)) > 10

@@ -13,16 +13,18 @@ progress and makes a step back (r ≈ 2w) about 1 + 2γ times less likely than a
 of the same cost. Everything is scale-free: w, r and ι (relative to the mean edge weight)
 all scale with κ², so q's normalised probabilities do not.
 
-Walks are self-avoiding. A chosen neighbour that was visited already is redrawn among the
-unvisited ones; a walk with none left is a dead end and is dropped (counted in
-``attempted``). Walks are also bounded in steps. All walks advance together, one numpy step
-for all of them; finished and dead walks leave the active set.
+Walks are self-avoiding. A chosen neighbour that was visited already is redrawn exactly
+among the unvisited ones; a walk with none left is a dead end and is dropped (counted in
+``attempted``). Walks are also bounded in steps. The walks themselves run compiled (numba):
+a walk is a few hundred dependent steps, and a numpy loop that advanced all walks together
+paid about a dozen array calls per step, about 10 ms per epoch whatever the window's size.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -107,24 +109,10 @@ def sample_paths(
 
     # h: exact cost-to-go to the goal inside the region (w is symmetric).
     h = dijkstra(region.graph(costs), directed=True, indices=target)
-    valid = neighbours >= 0
-    safe = np.where(valid, neighbours, 0)
-    w = c[:, None] + c[safe]
-    # Vertices the goal cannot be reached from (h = inf) are never entered.
     reachable = np.isfinite(h)
-    usable = valid & reachable[safe] & reachable[:, None]
-    h = np.where(reachable, h, 0.0)
-    reduced = np.where(usable, w + h[safe] - h[:, None], 0.0)
-    iota = iota_rel * float(w[valid].mean())
-    q = np.where(usable, 1.0 / (w + goal_pull * reduced + iota), 0.0)
-    total = q.sum(axis=1)
-    # Normalised cumulative weights: the last column is exactly 1, so a draw in [0, 1) always
-    # lands on a usable neighbour (zero-weight columns never take a draw).
-    cumulative = np.cumsum(q, axis=1) / np.where(total > 0, total, 1.0)[:, None]
-    # float32 halves what every step gathers. The last column is then 1 to within an ulp,
-    # and ``argmax`` of an all-false row (a draw above it) is 0: clamp the draws below it.
-    cumulative = cumulative.astype(np.float32)
-    cumulative[:, -1] = 1.0
+    q, cumulative = _transition_weights(
+        c, np.where(reachable, h, 0.0), reachable, neighbours, goal_pull, iota_rel
+    )
 
     if source == target:  # the trivial path, once per walk
         return SampledPaths(
@@ -138,100 +126,100 @@ def sample_paths(
         # Generous against the optimal path's step count, which Chebyshev distance bounds below.
         max_steps = 4 * max(abs(goal[0] - start[0]), abs(goal[1] - start[1])) + 64
 
-    n_local = len(region.vertices)
-    visited = np.zeros(n_paths * n_local, dtype=bool)  # flat (path, vertex) table
-    visited[np.arange(n_paths) * n_local + source] = True
-    arrived = np.zeros(n_paths, dtype=bool)
-    draws = rng.random((max_steps, n_paths), dtype=np.float32)
-    flat_neighbours = neighbours.ravel().astype(np.int64)
-    count_nonzero = np.count_nonzero
-    # Compact state of the walks still going: which walk, where it stands and its row of
-    # the visited table. Each step's moves are appended to ``moves`` and put in order once
-    # at the end: the loop body is the hot path, and a rejected draw costs it one ``where``
-    # (the walk "moves" to where it stands; such repeats are removed at the end, as a
-    # self-avoiding walk never repeats a vertex).
-    active = np.arange(n_paths)
-    here = np.full(n_paths, source, dtype=np.int64)
-    base = active * n_local
-    moves: list[tuple[np.ndarray, np.ndarray]] = []
-    for step in range(max_steps):
-        if active.size == 0:
-            break
-        # First column whose cumulative weight exceeds the draw: never a zero-weight one.
-        choice = (cumulative.take(here, axis=0) > draws[step, : active.size, None]).argmax(1)
-        choice += here * 8
-        nxt = flat_neighbours.take(choice)
-        slot = base + nxt
-        clash = visited.take(slot)
-        dead = None
-        if count_nonzero(clash):
-            # Rejection sampling: a walk that drew a visited vertex stays put and draws again
-            # at the next step, which samples exactly from eq. (16) renormalised over the
-            # unvisited neighbours. Every few steps the walks rejected in that step are
-            # instead redrawn exactly among their unvisited neighbours (or found at a dead
-            # end), all in one call: no walk stalls for long and redraws cost few calls.
-            if step % _REDRAW_EVERY:
-                nxt = np.where(clash, here, nxt)
-            else:
-                rejected = np.flatnonzero(clash)
-                nxt[rejected], stuck = _redraw(
-                    here[rejected], base[rejected], q, neighbours, visited, rng
-                )
-                visited[base[rejected] + nxt[rejected]] = True
-                if stuck.any():
-                    dead = np.zeros(active.size, dtype=bool)
-                    dead[rejected[stuck]] = True
-        # A rejected walk's slot is a vertex it visited already: marking it again is harmless.
-        visited[slot] = True
-        moves.append((active, nxt))
-        here = nxt
-        done = nxt == target
-        if dead is not None:
-            done |= dead  # leaves the active set without arriving
-        if count_nonzero(done):
-            arrived[active[done & (here == target)]] = True
-            keep = ~done
-            active, here, base = active[keep], here[keep], base[keep]
-
-    # Stable sort of every move by walk keeps each walk's moves in step order.
-    walk_of = np.concatenate([m[0] for m in moves]) if moves else np.zeros(0, np.int64)
-    vertex_of = np.concatenate([m[1] for m in moves]) if moves else np.zeros(0, np.int64)
-    on_complete = arrived[walk_of]
-    walk_of, vertex_of = walk_of[on_complete], vertex_of[on_complete]
-    # (numpy's stable sort is a radix sort for 16-bit keys: several times faster here)
-    keys = walk_of.astype(np.uint16) if n_paths <= np.iinfo(np.uint16).max + 1 else walk_of
-    order = np.argsort(keys, kind="stable")
-    walk_of, vertex_of = walk_of[order], vertex_of[order]
-    # Drop the repeats left by rejected draws: a move to the vertex the walk stood on.
-    previous = np.empty_like(vertex_of)
-    previous[1:] = vertex_of[:-1]
-    first_move = np.ones(len(walk_of), dtype=bool)
-    first_move[1:] = walk_of[1:] != walk_of[:-1]
-    previous[first_move] = source
-    real_move = vertex_of != previous
-    walk_of, vertex_of = walk_of[real_move], vertex_of[real_move]
-    complete = np.flatnonzero(arrived)
-    lengths = np.bincount(walk_of, minlength=n_paths)[complete] + 1  # + the start vertex
-    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
-    local_paths = np.empty(int(offsets[-1]), dtype=np.int64)
-    first = np.zeros(len(local_paths), dtype=bool)
-    first[offsets[:-1]] = True
-    local_paths[first] = source
-    local_paths[~first] = vertex_of
-    return SampledPaths(region.vertices[local_paths], offsets, n_paths)
+    # Two uniforms per walk and step from the caller's generator, so that a walk depends on
+    # the seed alone: one picks the next vertex, the other redraws it when it was visited.
+    draws = rng.random((2, n_paths, max_steps), dtype=np.float32)
+    local, lengths = _walk(cumulative, q, neighbours, source, target, draws[0], draws[1])
+    complete = lengths > 0
+    offsets = np.concatenate([[0], np.cumsum(lengths[complete])]).astype(np.int64)
+    rows = np.repeat(np.flatnonzero(complete), lengths[complete])
+    columns = np.arange(int(offsets[-1])) - np.repeat(offsets[:-1], lengths[complete])
+    return SampledPaths(region.vertices[local[rows, columns]], offsets, n_paths)
 
 
-_REDRAW_EVERY = 4  # steps
+@numba.njit(cache=True, nogil=True)
+def _transition_weights(c, h, reachable, neighbours, goal_pull, iota_rel):  # pragma: no cover
+    """q(u, v) = 1 / (w + γ·r + ι) per vertex and neighbour column, 0 where v is off the
+    region or either end cannot reach the goal (such vertices are never entered), and the
+    normalised cumulative weights per row in float32, whose last column is exactly 1 so
+    that every draw in [0, 1) lands in some column. ι is ``iota_rel`` times the mean edge
+    weight w(u, v) = c_u + c_v."""
+    n, degree = neighbours.shape
+    edge_sum, edges = 0.0, 0
+    for u in range(n):
+        for k in range(degree):
+            v = neighbours[u, k]
+            if v >= 0:
+                edge_sum += c[u] + c[v]
+                edges += 1
+    iota = iota_rel * edge_sum / max(edges, 1)
+    q = np.zeros((n, degree))
+    cumulative = np.zeros((n, degree), dtype=np.float32)
+    for u in range(n):
+        total = 0.0
+        if reachable[u]:
+            for k in range(degree):
+                v = neighbours[u, k]
+                if v >= 0 and reachable[v]:
+                    w = c[u] + c[v]
+                    reduced = w + h[v] - h[u]  # >= 0 up to rounding: h is exact
+                    q[u, k] = 1.0 / (w + goal_pull * reduced + iota)
+                    total += q[u, k]
+        running = 0.0
+        for k in range(degree):
+            running += q[u, k]
+            cumulative[u, k] = running / total if total > 0.0 else 0.0
+        cumulative[u, degree - 1] = 1.0
+    return q, cumulative
 
 
-def _redraw(here, bases, q, neighbours, visited, rng):
-    """Draw exactly among each walk's unvisited neighbours; (next vertex, at a dead end)."""
-    options = neighbours[here].astype(np.int64)
-    # An off-grid option (−1) reads some other slot of the table; ``options >= 0`` masks it.
-    free = (options >= 0) & ~visited[bases[:, None] + options]
-    cumulative = np.cumsum(q[here] * free, axis=1)
-    totals = cumulative[:, -1]
-    dead = totals <= 0
-    draw = rng.random(len(here)) * totals
-    choice = (cumulative > draw[:, None]).argmax(axis=1)
-    return np.where(dead, here, options[np.arange(len(here)), choice]), dead
+@numba.njit(cache=True, nogil=True)
+def _walk(cumulative, q, neighbours, source, target, draws, redraws):  # pragma: no cover
+    """The walks, one after the other: (n_paths, max_steps + 1) local vertices and each
+    walk's vertex count (0 for a walk that hit a dead end or ran out of steps).
+
+    A step draws a column of ``cumulative`` (the first whose weight exceeds the draw). If
+    that neighbour was visited, the step is drawn again exactly among the unvisited ones by
+    their weights ``q``: eq. (16) renormalised over the unvisited neighbours. ``seen[v] = j``
+    marks v visited by walk j, so no table is cleared between walks.
+    """
+    n_paths, max_steps = draws.shape
+    n_local, degree = neighbours.shape
+    seen = np.full(n_local, -1, dtype=np.int64)
+    paths = np.empty((n_paths, max_steps + 1), dtype=np.int64)
+    lengths = np.zeros(n_paths, dtype=np.int64)
+    for j in range(n_paths):
+        here = source
+        seen[here] = j
+        paths[j, 0] = here
+        for step in range(max_steps):
+            column = 0
+            while column < degree - 1 and cumulative[here, column] <= draws[j, step]:
+                column += 1
+            nxt = neighbours[here, column]
+            # The clamped last column can take a draw above the true total (float32): a
+            # zero-weight column is redrawn like a visited one.
+            if nxt < 0 or q[here, column] <= 0.0 or seen[nxt] == j:
+                total = 0.0
+                for k in range(degree):
+                    v = neighbours[here, k]
+                    if v >= 0 and seen[v] != j:
+                        total += q[here, k]
+                if total <= 0.0:
+                    break  # a dead end: every usable neighbour was visited
+                threshold = redraws[j, step] * total
+                running = 0.0
+                for k in range(degree):
+                    v = neighbours[here, k]
+                    if v >= 0 and seen[v] != j and q[here, k] > 0.0:
+                        nxt = v
+                        running += q[here, k]
+                        if running > threshold:
+                            break
+            here = nxt
+            seen[here] = j
+            paths[j, step + 1] = here
+            if here == target:
+                lengths[j] = step + 2
+                break
+    return paths, lengths
