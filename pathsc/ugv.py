@@ -25,6 +25,7 @@ from pathsc.allocation import (
     MCLBCAllocator,
 )
 from pathsc.allocation.perturbation import PerturbationModel, default_perturbation
+from pathsc.allocation.sampler import load_kernels
 from pathsc.planning import CostModel, PlannedPath, choose_endpoints, grid_graph, shortest_path
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
@@ -85,6 +86,8 @@ class UgvPlanner:
             seed=self.config.seed,
         )
         self.start, self.goal = self.config.start, self.config.goal
+        if self.config.adaptive:
+            load_kernels()  # the sampler's compiled walks: loaded now, not in the first epoch
 
     def plan(
         self,

@@ -15,19 +15,16 @@ all scale with κ², so q's normalised probabilities do not.
 
 Walks are self-avoiding. A chosen neighbour that was visited already is redrawn exactly
 among the unvisited ones; a walk with none left is a dead end and is dropped (counted in
-``attempted``). Walks are also bounded in steps. The walks themselves run compiled (numba):
-a walk is a few hundred dependent steps, and a numpy loop that advanced all walks together
-paid about a dozen array calls per step, about 10 ms per epoch whatever the window's size.
+``attempted``). Walks are also bounded in steps. The walks themselves run compiled
+(:mod:`pathsc.allocation.walk_kernels`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
 
-import numba
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from pathsc.planning import neighbour_table
 
@@ -55,16 +52,6 @@ class Region:
             raise ValueError(f"vertex {flat} lies outside the sampling region")
         return position
 
-    def graph(self, costs: np.ndarray) -> csr_matrix:
-        """The region's own graph with w(u, v) = c_u + c_v: O(|region|) to build."""
-        c = costs.ravel()[self.vertices]
-        valid = self.neighbours >= 0
-        indptr = np.concatenate([[0], np.cumsum(valid.sum(axis=1))])
-        targets = self.neighbours[valid]
-        sources = np.nonzero(valid)[0]
-        n = len(self.vertices)
-        return csr_matrix((c[sources] + c[targets], targets, indptr), shape=(n, n))
-
 
 @dataclass(frozen=True)
 class SampledPaths:
@@ -88,6 +75,16 @@ class SampledPaths:
         return np.add.reduceat(values, self.offsets[:-1])
 
 
+def load_kernels() -> ModuleType:
+    """The compiled walk kernels (:mod:`pathsc.allocation.walk_kernels`), imported on first
+    use: numba and the kernels' cache cost a process about 0.8 s and tens of MB, which only
+    the process that samples should pay. An adaptive planner calls this when it is made, so
+    that the cost falls at a node's start and not inside its first callback."""
+    from pathsc.allocation import walk_kernels
+
+    return walk_kernels
+
+
 def sample_paths(
     costs: np.ndarray,
     start: tuple[int, int],
@@ -104,14 +101,16 @@ def sample_paths(
     region = region or Region.of(costs.shape)
     source = region.local_index(start[0] * cols + start[1])
     target = region.local_index(goal[0] * cols + goal[1])
-    c = costs.ravel()[region.vertices]
-    neighbours = region.neighbours
+    c = np.ascontiguousarray(costs.ravel()[region.vertices], dtype=np.float64)
+    # A writeable C-ordered copy where needed: the compiled functions take exactly that type.
+    neighbours = np.require(region.neighbours, np.int32, ["C", "W"])
 
     # h: exact cost-to-go to the goal inside the region (w is symmetric).
-    h = dijkstra(region.graph(costs), directed=True, indices=target)
+    kernels = load_kernels()
+    h = kernels.cost_to_go(c, neighbours, target)
     reachable = np.isfinite(h)
-    q, cumulative = _transition_weights(
-        c, np.where(reachable, h, 0.0), reachable, neighbours, goal_pull, iota_rel
+    q, cumulative = kernels.transition_weights(
+        c, np.where(reachable, h, 0.0), reachable, neighbours, float(goal_pull), float(iota_rel)
     )
 
     if source == target:  # the trivial path, once per walk
@@ -129,97 +128,9 @@ def sample_paths(
     # Two uniforms per walk and step from the caller's generator, so that a walk depends on
     # the seed alone: one picks the next vertex, the other redraws it when it was visited.
     draws = rng.random((2, n_paths, max_steps), dtype=np.float32)
-    local, lengths = _walk(cumulative, q, neighbours, source, target, draws[0], draws[1])
+    local, lengths = kernels.walk(cumulative, q, neighbours, source, target, draws[0], draws[1])
     complete = lengths > 0
     offsets = np.concatenate([[0], np.cumsum(lengths[complete])]).astype(np.int64)
     rows = np.repeat(np.flatnonzero(complete), lengths[complete])
     columns = np.arange(int(offsets[-1])) - np.repeat(offsets[:-1], lengths[complete])
     return SampledPaths(region.vertices[local[rows, columns]], offsets, n_paths)
-
-
-@numba.njit(cache=True, nogil=True)
-def _transition_weights(c, h, reachable, neighbours, goal_pull, iota_rel):  # pragma: no cover
-    """q(u, v) = 1 / (w + γ·r + ι) per vertex and neighbour column, 0 where v is off the
-    region or either end cannot reach the goal (such vertices are never entered), and the
-    normalised cumulative weights per row in float32, whose last column is exactly 1 so
-    that every draw in [0, 1) lands in some column. ι is ``iota_rel`` times the mean edge
-    weight w(u, v) = c_u + c_v."""
-    n, degree = neighbours.shape
-    edge_sum, edges = 0.0, 0
-    for u in range(n):
-        for k in range(degree):
-            v = neighbours[u, k]
-            if v >= 0:
-                edge_sum += c[u] + c[v]
-                edges += 1
-    iota = iota_rel * edge_sum / max(edges, 1)
-    q = np.zeros((n, degree))
-    cumulative = np.zeros((n, degree), dtype=np.float32)
-    for u in range(n):
-        total = 0.0
-        if reachable[u]:
-            for k in range(degree):
-                v = neighbours[u, k]
-                if v >= 0 and reachable[v]:
-                    w = c[u] + c[v]
-                    reduced = w + h[v] - h[u]  # >= 0 up to rounding: h is exact
-                    q[u, k] = 1.0 / (w + goal_pull * reduced + iota)
-                    total += q[u, k]
-        running = 0.0
-        for k in range(degree):
-            running += q[u, k]
-            cumulative[u, k] = running / total if total > 0.0 else 0.0
-        cumulative[u, degree - 1] = 1.0
-    return q, cumulative
-
-
-@numba.njit(cache=True, nogil=True)
-def _walk(cumulative, q, neighbours, source, target, draws, redraws):  # pragma: no cover
-    """The walks, one after the other: (n_paths, max_steps + 1) local vertices and each
-    walk's vertex count (0 for a walk that hit a dead end or ran out of steps).
-
-    A step draws a column of ``cumulative`` (the first whose weight exceeds the draw). If
-    that neighbour was visited, the step is drawn again exactly among the unvisited ones by
-    their weights ``q``: eq. (16) renormalised over the unvisited neighbours. ``seen[v] = j``
-    marks v visited by walk j, so no table is cleared between walks.
-    """
-    n_paths, max_steps = draws.shape
-    n_local, degree = neighbours.shape
-    seen = np.full(n_local, -1, dtype=np.int64)
-    paths = np.empty((n_paths, max_steps + 1), dtype=np.int64)
-    lengths = np.zeros(n_paths, dtype=np.int64)
-    for j in range(n_paths):
-        here = source
-        seen[here] = j
-        paths[j, 0] = here
-        for step in range(max_steps):
-            column = 0
-            while column < degree - 1 and cumulative[here, column] <= draws[j, step]:
-                column += 1
-            nxt = neighbours[here, column]
-            # The clamped last column can take a draw above the true total (float32): a
-            # zero-weight column is redrawn like a visited one.
-            if nxt < 0 or q[here, column] <= 0.0 or seen[nxt] == j:
-                total = 0.0
-                for k in range(degree):
-                    v = neighbours[here, k]
-                    if v >= 0 and seen[v] != j:
-                        total += q[here, k]
-                if total <= 0.0:
-                    break  # a dead end: every usable neighbour was visited
-                threshold = redraws[j, step] * total
-                running = 0.0
-                for k in range(degree):
-                    v = neighbours[here, k]
-                    if v >= 0 and seen[v] != j and q[here, k] > 0.0:
-                        nxt = v
-                        running += q[here, k]
-                        if running > threshold:
-                            break
-            here = nxt
-            seen[here] = j
-            paths[j, step + 1] = here
-            if here == target:
-                lengths[j] = step + 2
-                break
-    return paths, lengths
