@@ -30,6 +30,7 @@ from pathsc.link import DIGITAL_LINKS, Uplink
 from pathsc.maps.base import MIN_MAP_SIDE
 from pathsc.maps.synthetic import PRESETS
 from pathsc.planning import CostModel
+from pathsc.scene_change import RefreshPolicy
 from pathsc.ugv import PlannerConfig
 
 NODE_KINDS = ("uav", "channel", "decoder", "planner")
@@ -160,6 +161,21 @@ class SystemConfig:
         nodes=("uav",),
         low=0.0,
         high=600.0,
+    )
+    refresh_delta: float = setting(
+        RefreshPolicy.refresh_delta,
+        "δ a UAV sends a tile at when its scene changed since its last capture (our "
+        "extension, pathsc.scene_change); 0: always the commanded δ_k",
+        nodes=("uav",),
+        low=0.0,
+        high=1.0,
+    )
+    change_threshold: float = setting(
+        RefreshPolicy.threshold,
+        "grey levels a 5x5 block's mean must move for the scene to count as changed",
+        nodes=("uav",),
+        low=0.1,
+        high=255.0,
     )
     jpeg_quality: int = setting(
         JPEG_QUALITY,
@@ -324,6 +340,9 @@ class SystemConfig:
         return Uplink(
             self.channel_config(), self.digital_link, self.seed, LinkAdaptation(self.target_loss)
         )
+
+    def refresh_policy(self) -> RefreshPolicy:
+        return RefreshPolicy(self.refresh_delta, self.change_threshold)
 
     def planner_config(self, adaptive: bool = True) -> PlannerConfig:
         return PlannerConfig(

@@ -16,6 +16,7 @@ from pathsc.assembly import AssembledMap, EpochAssembler
 from pathsc.codecs import Packet, Transceiver, load_transceiver
 from pathsc.config import SystemConfig
 from pathsc.link import Uplink
+from pathsc.scene_change import ChangeWatch
 from pathsc.seeds import Identity
 from pathsc.tiling import TileGrid
 from pathsc.ugv import PlanResult, UgvPlanner
@@ -58,12 +59,21 @@ class DirectPipeline:
             self.grid, config.planner_config(adaptive=config.codec == "path_sc")
         )
         self.delta = np.full(self.grid.count, config.delta)  # epoch 0: a uniform δ
+        # Each UAV's memory of its last capture: a changed scene is sent at the refresh δ.
+        self.watches = [ChangeWatch(config.refresh_policy()) for _ in range(self.grid.count)]
         self.epoch = 0
 
     def run_epoch(self, image: np.ndarray) -> EpochResult:
         start = time.perf_counter()
         epoch = self.epoch
-        delta_sent = self.delta.copy()
+        delta_sent = np.array(
+            [
+                watch.delta_for(tile, float(commanded))
+                for watch, tile, commanded in zip(
+                    self.watches, self.grid.split(image), self.delta, strict=True
+                )
+            ]
+        )
         sent = send_map(self.codec, self.grid, image, delta_sent, self.uplink, epoch)
         assembled = sent.assembled
         plan = self.planner.plan(

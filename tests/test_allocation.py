@@ -193,6 +193,9 @@ def test_delta_from_importance_is_scale_free_and_uniform_without_information():
 def test_a_change_in_one_tile_enters_the_window_and_online_approaches_offline(scene):
     tau, start, goal = scene
     allocator, first = _allocate(tau, start, goal)
+    # The UAVs keep δ = 0.5 against the command: a snapshot given from outside, which
+    # carries no command (else every tile sent above it would be a refreshed one).
+    allocator.remember(EpochInputs(tau, start, goal, np.full(16, 0.5), LINK))
     changed = tau.copy()
     rows, cols = TILES.bounds(5)  # a tile the path does not need to cross
     cell_rows = slice(rows.start // 10 + 5, rows.start // 10 + 20)
@@ -332,3 +335,36 @@ def test_compiled_walks_follow_eq_16_renormalised_over_the_unvisited(goal_pull):
     # Control: a sampler that dropped a walk on drawing a visited neighbour, instead of
     # drawing again among the unvisited, fails the same check.
     assert worst_z(_walk_law(costs, (0, 0), (2, 2), goal_pull, renormalise=False)) > 10
+
+
+def test_the_compiled_cost_to_go_equals_scipys_dijkstra_inside_a_region():
+    # Oracle: scipy's Dijkstra on the region's own CSR graph, w(u, v) = c_u + c_v. The
+    # region is a disc with a wall across it, so part of it cannot reach the target.
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from pathsc.allocation.sampler import load_kernels
+
+    rng = np.random.default_rng(2)
+    costs = MODEL.vertex_costs(rng.uniform(0.2, 1.0, (40, 40)))
+    rows, cols = np.mgrid[:40, :40]
+    mask = (rows - 20) ** 2 + (cols - 20) ** 2 < 18**2
+    mask[:, 25] = False  # the wall: columns beyond it are cut off from the target
+    region = Region.of(costs.shape, mask)
+    c = costs.ravel()[region.vertices].astype(np.float64)
+    valid = region.neighbours >= 0
+    graph = csr_matrix(
+        (
+            c[np.nonzero(valid)[0]] + c[region.neighbours[valid]],
+            region.neighbours[valid],
+            np.concatenate([[0], np.cumsum(valid.sum(axis=1))]),
+        ),
+        shape=(len(c),) * 2,
+    )
+    target = region.local_index(20 * 40 + 10)
+    expected = dijkstra(graph, directed=True, indices=target)
+    h = load_kernels().cost_to_go(c, np.require(region.neighbours, np.int32, ["C", "W"]), target)
+    assert np.isinf(expected).sum() > 50  # the control: some of the region is cut off
+    assert np.array_equal(np.isinf(h), np.isinf(expected))
+    finite = np.isfinite(expected)
+    assert np.allclose(h[finite], expected[finite], rtol=1e-12)

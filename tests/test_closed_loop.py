@@ -185,3 +185,52 @@ def test_an_absent_uav_costs_one_timeout_not_one_per_epoch():
     (third,) = send(2, (3, 2), now=2.3)  # UAV 3 is back: expected again
     assert third.complete and assembler.absent == set()
     assert send(3, (0, 1, 2), now=2.4) == []  # and waited for again
+
+
+def test_a_tile_sent_above_its_command_joins_the_frontier_whole(noisy_pair):
+    # Rule 3: a UAV sends above its command only when its own scene changed. The σ² rule is
+    # turned off here, so that what joins is rule 3's alone.
+    (tau_a, tau_b), start, goal, delta = noisy_pair
+    params = AllocationParams(frontier_sigma_change=1e9)
+    allocator = MCLBCAllocator(GRID, params=params)
+    commanded = allocator.offline(EpochInputs(tau_a, start, goal, delta, LINK)).delta
+    owners = GRID.cell_owners(*tau_a.shape)
+    k = int(np.argmin(commanded))
+    raised = commanded.copy()
+    raised[k] = 1.0
+    as_commanded = allocator.frontier(EpochInputs(tau_b, start, goal, commanded, LINK))
+    refreshed = allocator.frontier(EpochInputs(tau_b, start, goal, raised, LINK))
+    assert commanded[k] < 0.9 and as_commanded.mean() < 0.01
+    assert np.array_equal(refreshed, as_commanded | (owners == k))
+    # A command's float32 rounding on the way is not a deviation.
+    rounded = commanded.astype(np.float32).astype(float)
+    assert np.array_equal(
+        allocator.frontier(EpochInputs(tau_b, start, goal, rounded, LINK)), as_commanded
+    )
+
+
+def _changed_cells_covered(refresh_delta: float) -> tuple[list[float], list[float]]:
+    """The benchmark's changing map (seed 0) for epochs 0-2: per epoch t ≥ 1, the share of
+    the cells whose clean-scene τ changed by > 0.1 that W_t covers, and the δ sent."""
+    frames = SceneChanges(seed=0).scenes(generate_map(1500, seed=0).image, 3)
+    pipeline = DirectPipeline((1500, 1500), SystemConfig(seed=0, refresh_delta=refresh_delta))
+    covered, sent = [], []
+    truth = [estimate_traversability(frame) for frame in frames]
+    for epoch, frame in enumerate(frames):
+        result = pipeline.run_epoch(frame)
+        if epoch == 0:
+            continue
+        changed = np.abs(truth[epoch] - truth[epoch - 1]) > 0.1
+        window = result.plan.allocation.window
+        covered.append(float((window & changed).sum() / changed.sum()))
+        sent.append(float(result.delta_sent.max()))
+    return covered, sent
+
+
+def test_the_window_follows_a_changing_scene_because_changed_tiles_are_refreshed():
+    covered, sent = _changed_cells_covered(refresh_delta=1.0)
+    assert covered == [1.0, 1.0] and sent == [1.0, 1.0]
+    # Control: without the refresh, epoch 2's change lies on a tile sent at δ ≈ 0.18, which
+    # comes back smooth, and the window misses it.
+    covered_without, _ = _changed_cells_covered(refresh_delta=0.0)
+    assert covered_without[1] < 0.5

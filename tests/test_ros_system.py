@@ -641,9 +641,10 @@ def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop(exclusive_laun
     assert running.process.returncode == 0, "".join(lines[-30:])
 
 
-def _topic_fed_system(ros_context, executor) -> list:
+def _topic_fed_system(ros_context, executor) -> tuple[list, list]:
     """A whole system whose UAVs take their tiles from uav_<k>/image (JPEG over an ideal code,
-    so every tile arrives); returns the PlanStats it publishes, as they come."""
+    so every tile arrives); returns the PlanStats it publishes, as they come, and the UAV
+    nodes in the order of their index."""
     from pathsc_msgs.msg import PlanStats
 
     from pathsc.config import SystemConfig
@@ -651,14 +652,16 @@ def _topic_fed_system(ros_context, executor) -> list:
 
     observer = _observer(ros_context, executor)
     stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
-    _start(
+    nodes = _start(
         executor,
         ros_context,
         SystemConfig(
             codec="jpeg", map_source="topic", timeout_s=30.0, digital_link="capacity_bound"
         ),
     )
-    return stats
+    uavs = sorted((n for n in nodes if hasattr(n, "change_watch")), key=lambda n: n.uav_id)
+    assert [n.uav_id for n in uavs] == list(range(16))
+    return stats, uavs
 
 
 def _replay(bag: Path, *flags: str) -> subprocess.Popen:
@@ -677,8 +680,9 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
 
     base = generate_map(1500, seed=4).image
     bag = tmp_path / "tiles"
-    assert write_tile_bag(bag, changing_scenes(base, 2, 4), storage="mcap") == 32
-    stats = _topic_fed_system(ros_context, executor)
+    scenes = changing_scenes(base, 2, 4)
+    assert write_tile_bag(bag, scenes, storage="mcap") == 32
+    stats, uavs = _topic_fed_system(ros_context, executor)
     replay = _replay(bag, "--as-fast-as-consumed")
     try:
         assert spin_until(executor, lambda: len(stats) >= 2, timeout_s=120)
@@ -687,6 +691,10 @@ def test_bag_replay_drives_the_system_end_to_end(ros_context, executor, tmp_path
     assert replay.returncode == 0, err
     assert "published 32 messages" in out and "32 to a matched subscriber, all acknowledged" in out
     assert [s.epoch for s in stats[:2]] == [0, 1] and stats[1].tiles_received == 16
+    # Each UAV whose tile changed between the two scenes refreshed it, and no other did.
+    grid = TileGrid(1500, 1500)
+    moved = [not np.array_equal(a, b) for a, b in zip(*map(grid.split, scenes), strict=True)]
+    assert any(moved) and [u.change_watch.refreshes for u in uavs] == [int(m) for m in moved]
 
     # The same bag again: its tiles are the next captures, epochs 2 and 3, not stale ones.
     again = _replay(bag, "--as-fast-as-consumed")
@@ -741,7 +749,7 @@ def test_a_looped_replay_feeds_epoch_after_epoch_and_says_what_was_consumed(
 
     bag = tmp_path / "one_epoch"
     write_tile_bag(bag, [generate_map(1500, seed=5).image])
-    stats = _topic_fed_system(ros_context, executor)
+    stats, uavs = _topic_fed_system(ros_context, executor)
     replay = _replay(bag, "--loop", "--as-fast-as-consumed")
     try:
         assert spin_until(executor, lambda: len(stats) >= 4, timeout_s=120)
@@ -750,6 +758,7 @@ def test_a_looped_replay_feeds_epoch_after_epoch_and_says_what_was_consumed(
         out, err = replay.communicate(timeout=60)
     assert "Traceback" not in err
     assert [(s.epoch, s.tiles_received) for s in stats[:4]] == [(e, 16) for e in range(4)]
+    assert not any(u.change_watch.refreshes for u in uavs)  # the same scene every pass
     consumed = re.search(r"the planner reported (\d+) epochs \((\d+)-", out)
     assert consumed and int(consumed.group(1)) >= 4 and consumed.group(2) == "0", out
 

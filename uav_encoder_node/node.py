@@ -39,6 +39,7 @@ from pathsc.codecs import load_transceiver
 from pathsc.config import ConfigError
 from pathsc.epochs import Admission, EpochWindow
 from pathsc.maps import AerialMap, generate_map, load_image_map
+from pathsc.scene_change import ChangeWatch
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_from_msg
 from pathsc_ros.names import UAV_DELTA, UAV_IMAGE, UAV_PACKET
@@ -83,6 +84,7 @@ class UavEncoderNode(PathScNode):
             grid = TileGrid(aerial.shape[0], aerial.shape[1], self.grid_n)
             self.tile = grid.split(aerial.image)[self.uav_id]
         self.tile_shape = grid.tile_shape(self.uav_id)
+        self.change_watch = ChangeWatch(config.refresh_policy())
 
         self.epoch = -1  # last epoch captured
         self.pending_delta: float | None = None
@@ -202,7 +204,8 @@ class UavEncoderNode(PathScNode):
             raise RuntimeError("capture() without a tile on a topic-fed UAV")
         if self.pending_delta is not None:
             self.delta, self.pending_delta = self.pending_delta, None
-        packet = self.codec.encode(tile, self.delta, (epoch, self.uav_id))
+        delta = self.change_watch.delta_for(tile, self.delta)  # a changed scene: refreshed
+        packet = self.codec.encode(tile, delta, (epoch, self.uav_id))
         row, col = divmod(self.uav_id, self.grid_n)
         packet = packet.with_channel(uav_id=self.uav_id, epoch=epoch, tile_row=row, tile_col=col)
         stamp = self.get_clock().now().to_msg() if stamp is None else stamp
@@ -213,7 +216,12 @@ class UavEncoderNode(PathScNode):
         self.packets_sent += 1
 
     def diagnostics_values(self) -> dict[str, object]:
-        return {"epoch": self.epoch, "delta": self.delta, "packets_sent": self.packets_sent}
+        return {
+            "epoch": self.epoch,
+            "delta": self.delta,
+            "packets_sent": self.packets_sent,
+            "refreshes": self.change_watch.refreshes,
+        }
 
 
 @functools.lru_cache(maxsize=2)

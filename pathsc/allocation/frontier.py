@@ -18,6 +18,13 @@ than the offline pass.
    ``sigma_change`` (relative) joins F_t whole: its vertex variances, and so the priorities of
    the paths through it, are not those of t − 1.
 
+3. **Refreshed tiles.** A tile sent at a δ above the one the allocator commanded for it joins
+   F_t whole: a UAV does that only when its own capture changed (:mod:`pathsc.scene_change`),
+   so the deviation is the UAV's report of a change, at no extra bit. It also covers the
+   changes that the cell test cannot tell from noise (a change of 0.1-0.3 in τ is within the
+   noise level of a tile at δ ≈ 0.9) and a tile whose σ_τ² hardly moved (0.92 to 1.0). A
+   command lost on the way makes a false report at worst: a larger window.
+
 A true change of the scene (a flood, a vehicle, rubble) moves τ̂ by far more than channel
 noise, so it passes the cell test; a static scene under noise passes it in about one cell in
 a thousand.
@@ -94,3 +101,11 @@ def noise_frontier(
     now, before = variance(current), variance(previous)
     tiles = np.abs(now - before) > sigma_change * np.maximum(before, 1e-12)
     return cells | tiles[owners]
+
+
+REFRESH_TOLERANCE = 1e-3  # δ travels as float32 and is clamped by the UAV: not a deviation
+
+
+def refreshed_tiles(sent: np.ndarray, commanded: np.ndarray) -> np.ndarray:
+    """(n²,) the tiles sent above their commanded δ (rule 3 of the module docstring)."""
+    return np.asarray(sent, float) > np.asarray(commanded, float) + REFRESH_TOLERANCE

@@ -36,7 +36,13 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from pathsc.allocation.frontier import FRONTIER_RULES, EpochLink, NoiseLevels, noise_frontier
+from pathsc.allocation.frontier import (
+    FRONTIER_RULES,
+    EpochLink,
+    NoiseLevels,
+    noise_frontier,
+    refreshed_tiles,
+)
 from pathsc.allocation.perturbation import (
     AnalyticPerturbation,
     LinkState,
@@ -127,6 +133,7 @@ class MCLBCAllocator:
         self._rng = np.random.default_rng(self.seed)
         self._psi_offline: np.ndarray | None = None
         self._previous: EpochLink | None = None
+        self._commanded: np.ndarray | None = None  # the δ_k this allocator last handed out
 
     def reseed(self, seed: int | list[int]) -> None:
         """Restart the sampler's random stream, e.g. per epoch, for order-free reproducibility."""
@@ -143,7 +150,7 @@ class MCLBCAllocator:
         psi = self._lbc(context, paths)
         self._psi_offline = psi
         self.remember(inputs)
-        return self._result(context, psi, paths, inputs.tau.size, "offline")
+        return self._commands(self._result(context, psi, paths, inputs.tau.size, "offline"))
 
     def online(self, inputs: EpochInputs) -> AllocationResult:
         """One epoch of Algorithm 1; runs ``offline`` first when there is no ψ^off yet."""
@@ -157,11 +164,18 @@ class MCLBCAllocator:
         psi[window] = self._lbc(context, paths)[window]
         self.remember(inputs)
         result = self._result(context, psi, paths, int(window.sum()), "online")
-        return replace(result, window=window)
+        return self._commands(replace(result, window=window))
 
     def remember(self, inputs: EpochInputs) -> None:
-        """Make this epoch the snapshot t − 1 that the next frontier F_t is measured against."""
+        """Make this epoch the snapshot t − 1 that the next frontier F_t is measured against.
+        A snapshot given from outside carries no command: until this allocator hands out δ
+        again, no tile counts as sent above its command."""
         self._previous = inputs.frontier_view()
+        self._commanded = None
+
+    def _commands(self, result: AllocationResult) -> AllocationResult:
+        self._commanded = result.delta.copy()
+        return result
 
     def window(self, inputs: EpochInputs, path: np.ndarray) -> np.ndarray:
         """W_t = N_r(C_t ∪ F_t) as a boolean grid (Chebyshev distances, i.e. grid cells)."""
@@ -179,14 +193,18 @@ class MCLBCAllocator:
             return np.ones(tau.shape, dtype=bool)
         if self.params.frontier_rule == "paper":
             return np.abs(tau - previous.tau) > self.params.frontier_tolerance
-        return noise_frontier(
+        owners = self.tiles.cell_owners(*tau.shape)
+        frontier = noise_frontier(
             inputs.frontier_view(),
             previous,
-            self.tiles.cell_owners(*tau.shape),
+            owners,
             self.noise_levels,
             self.perturbation,
             self.params.frontier_sigma_change,
         )
+        if self._commanded is None:
+            return frontier
+        return frontier | refreshed_tiles(inputs.delta, self._commanded)[owners]
 
     # -- one epoch ---------------------------------------------------------------------
 

@@ -68,8 +68,10 @@ def allocation(map_size: int = 1500, epochs: int = 8, repeats: int = 31, seed: i
     }
     for name, frames in scenes.items():
         result[name] = _closed_loop(frames, seed)
-    # The ablation: the paper's frontier (|Δτ̂| > 1e-3) in the same loop on the static map.
+    # The ablations: the paper's frontier (|Δτ̂| > 1e-3) in the same loop on the static map,
+    # and the changing map without the UAVs' refresh of a changed scene (pathsc.scene_change).
     result["static_paper_rule"] = _closed_loop(scenes["static"], seed, frontier_rule="paper")
+    result["changing_without_refresh"] = _closed_loop(scenes["changing"], seed, refresh=False)
     static_later = [e for e in result["static"]["per_epoch"] if e["epoch"] >= 2]
     changing_later = [e for e in result["changing"]["per_epoch"] if e["epoch"] >= 1]
     recalls = [e["changed_recall"] for e in changing_later if e["changed_recall"] is not None]
@@ -87,6 +89,17 @@ def allocation(map_size: int = 1500, epochs: int = 8, repeats: int = 31, seed: i
         [e["window_share"] for e in paper_later]
     )
     result["changing_min_changed_recall"] = min(recalls) if recalls else None
+    without = [
+        e["changed_recall"]
+        for e in result["changing_without_refresh"]["per_epoch"]
+        if e["changed_recall"] is not None
+    ]
+    result["changing_without_refresh_min_changed_recall"] = min(without) if without else None
+    # What the refreshes cost: the mean δ sent per epoch (channel uses follow it) on each map.
+    for name in ("static", "changing", "changing_without_refresh"):
+        result[f"{name}_median_mean_delta_sent_epochs_1_plus"] = _median(
+            [e["mean_delta_sent"] for e in result[name]["per_epoch"] if e["epoch"] >= 1]
+        )
     result["goal_window_share"] = 0.35
     result["goal_online_ms"] = 10.0
     result["goal_changed_recall"] = 0.95
@@ -112,13 +125,18 @@ def _median(values: list[float]) -> float:
     return float(np.median(values)) if values else float("nan")
 
 
-def _closed_loop(frames: list[np.ndarray], seed: int, frontier_rule: str = "noise") -> dict:
-    """Run the loop over ``frames``; time an offline pass on each epoch's inputs beside it."""
+def _closed_loop(
+    frames: list[np.ndarray], seed: int, frontier_rule: str = "noise", refresh: bool = True
+) -> dict:
+    """Run the loop over ``frames``; time an offline pass on each epoch's inputs beside it.
+    ``refresh=False``: the UAVs send at the commanded δ even when their scene changed."""
     from pathsc.allocation import EpochInputs, LinkState, MCLBCAllocator
     from pathsc.config import SystemConfig
     from pathsc.pipeline import DirectPipeline
 
     config = SystemConfig(seed=seed, frontier_rule=frontier_rule)
+    if not refresh:
+        config = config.replace(refresh_delta=0.0)
     pipeline = DirectPipeline(frames[0].shape[:2], config)
     planner = pipeline.planner
     cell = config.cell_px
