@@ -19,6 +19,10 @@ Epoch pacing (``pacing``) for a held map:
   that restarts mid-run rejoins at the current epoch; otherwise it starts at epoch 0.
 * ``rate``: one epoch every 1 / ``rate_hz`` seconds, commands applied when they come.
 A DeltaCommand always applies from the next epoch on.
+
+A capture whose scene changed since the UAV's last one is sent at ``refresh_delta`` (at least
+the command) for that epoch: :mod:`pathsc.scene_change`. The packet carries the δ it was sent
+at, and diagnostics count the refreshes.
 """
 
 from __future__ import annotations

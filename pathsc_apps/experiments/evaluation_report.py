@@ -327,18 +327,21 @@ def table_i(summary: dict) -> str:
     rows = summary["table_i_awgn_12db"]
     lines = [
         "| Method | Data volume (kb) | Channel uses (k/map) | Airtime (ms) "
-        "| UGV computation (ms) | End-to-end transmission (ms) | Total (ms) "
+        "| UGV computation (ms) | MC-LBC window (share of the map) "
+        "| End-to-end transmission (ms) | Total (ms) "
         "| Weight error: mean [95 % CI] | median | 90th pct | NT traversals (mean) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for codec in (*MAIN, *ABLATION[1:]):
         if codec in rows:
             r = rows[codec]
             error = r["weight_error"]
+            window = r.get("window_share") or {}  # only where MC-LBC ran
             lines.append(
                 f"| {LABELS[codec]} | {_fmt(r['data_kb']['mean'])} "
                 f"| {_fmt(r['channel_uses']['mean'] / 1e3)} "
                 f"| {_fmt(r['airtime_ms']['mean'], 2)} | {_fmt(r['ugv_ms']['mean'], 2)} "
+                f"| {_fmt(window.get('mean'), 2)} "
                 f"| {_fmt(r['end_to_end_ms']['mean'], 2)} | {_fmt(r['total_ms']['mean'], 2)} "
                 f"| {_spread(error)} | {_fmt(r['non_traversable_traversals']['mean'], 2)} |"
             )
@@ -520,6 +523,11 @@ def results_page(summary: dict, discussion: Path) -> str:
         "",
         claims_table(summary),
         "## Table I (AWGN, 12 dB)",
+        "",
+        "UGV computation is what the UGV did in the last epoch of each run's closed loop (decode, "
+        "stitch, traversability, graph, Dijkstra and, for Path-SC, MC-LBC), as the sweep "
+        "timed it; the window column is that epoch's MC-LBC window as a share of "
+        "the map's vertices (an offline pass counts as the whole map).",
         "",
         table_i(summary),
         "## Every condition",
