@@ -861,7 +861,13 @@ def test_the_demo_runs_and_writes_its_picture_and_bag(tmp_path):
         pytest.skip("no shipped Path-SC checkpoint")
     env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     result = subprocess.run(
-        [str(ROOT / "scripts" / "demo"), "--epochs", "2", "--out", str(tmp_path)],
+        # A long decoder timeout: on a loaded machine (the other test worker running a
+        # system of its own) a 2 s one published maps with 2 of 16 tiles; every tile of the
+        # demo's analog link arrives, so the layers can be compared on the whole map.
+        [
+            str(ROOT / "scripts" / "demo"),
+            *("--epochs", "2", "--timeout-s", "30", "--out", str(tmp_path)),
+        ],
         capture_output=True,
         text=True,
         timeout=200,
@@ -935,10 +941,9 @@ def _check_the_bag_layers_line_up(bag: Path) -> None:
         tau = estimate_traversability(image, 10)  # row 0 = the photo's top (north)
         expected = np.where(tau < 0.1, 100, np.round(99 * (1 - np.clip(tau, 0, 1)) / 0.9))
         north_up = values[::-1]  # REP 103: grid row 0 is the south edge
-        known = north_up >= 0  # a loaded machine's demo may time out some tiles (−1)
-        assert known.mean() >= 0.25, known.mean()  # at least four tiles to compare on
-        agree = np.mean(north_up[known] == expected[known])
-        mirrored = np.mean(values[known[::-1]] == expected[known[::-1]])  # the photo's order
+        assert (north_up >= 0).all()  # every tile arrived: no unknown (−1) cell
+        agree = np.mean(north_up == expected)
+        mirrored = np.mean(values == expected)  # read in the photo's row order
         assert agree == 1.0 and mirrored < 0.5, (agree, mirrored)
         cells = [
             (
