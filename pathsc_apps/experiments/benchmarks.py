@@ -295,6 +295,7 @@ def ugv(map_size: int = 1500, epochs: int = 8, threads: int = 2, seed: int = 0) 
             if key.endswith("_ms") and key != "ugv_epoch_ms"
         },
     }
+    result["decoder_floor"] = _decoder_floor(codec, epoch.packets)
     limit_to_one_core()
     tile = TileGrid(map_size, map_size).split(image)[5]
     codec = load_transceiver("path_sc")
@@ -302,9 +303,42 @@ def ugv(map_size: int = 1500, epochs: int = 8, threads: int = 2, seed: int = 0) 
         f"{d:g}": median_ms(lambda d=d: codec.encode(tile, d), 9) for d in (0.5, 1.0)
     }
     result["uav_threads"] = 1
+    # The machine's speed in this run, as in the allocation suite: this machine's speed
+    # varies by 1.5x within an hour, so compare runs through this ratio.
+    reference = _planning_at(image, 10, CostModel(), 15, seed)["total_ms"]
+    result["reference_planning_total_ms_r10"] = reference
+    result["ugv_epoch_over_reference"] = result["ugv_epoch_ms"] / reference
     result["goal_ugv_epoch_ms"] = 60.0
     result["goal_met"] = result["ugv_epoch_ms"] <= 60.0
     return result
+
+
+def _decoder_floor(codec, packets) -> dict:
+    """What the decoder's arithmetic alone costs on this machine, in the same run: its forward
+    FLOPs over one epoch's packets (torch's flop counter) and the float32 matrix product
+    rate at the shape of its MLP (the decode chunk's tokens x width x 4·width), on the
+    threads the bench runs with. Their ratio is the time no scheduling can beat."""
+    import torch
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from pathsc.codecs.semantic import DECODE_CHUNK
+
+    config = codec.config
+    tokens = torch.zeros(len(packets), config.tokens, config.symbol_dim)
+    keep = torch.ones(len(packets), config.tokens)
+    with torch.inference_mode(), FlopCounterMode(display=False) as counter:
+        codec.decoder.patches(tokens, keep)
+    gflop = counter.get_total_flops() / 1e9
+    rows = DECODE_CHUNK * config.tokens
+    a = torch.randn(rows, config.decoder_dim)
+    b = torch.randn(config.decoder_dim, int(config.decoder_dim * config.mlp_ratio))
+    product_ms = median_ms(lambda: a @ b, 51)
+    gflops = 2 * a.shape[0] * a.shape[1] * b.shape[1] / product_ms / 1e6
+    return {
+        "forward_gflop_per_epoch": gflop,
+        "matmul_gflops": gflops,
+        "forward_floor_ms": gflop / gflops * 1e3,
+    }
 
 
 def codec(repeats: int = 9, seed: int = 7) -> dict:
