@@ -248,3 +248,29 @@ def test_the_results_page_is_written_from_the_summary_alone(quick):
     assert f"1 of {summary['claims_tested']} claims are supported" in other
     assert "MC-LBC's δ beats a uniform δ at the same mean δ, AWGN 12 dB: **supported**" in other
     assert "MC-LBC's δ beats a uniform δ at the same mean δ, AWGN 12 dB: **not supported**" in page
+
+
+def test_a_change_to_the_algorithms_code_starts_the_sweep_cache_afresh(tmp_path, monkeypatch):
+    # The sweep caches runs under task_key. A run made by other code (a sampler that draws
+    # its walks differently) must not be reused: the key covers the sources of pathsc.
+    import shutil
+
+    import pathsc
+    from pathsc_apps.experiments import evaluation
+
+    copy = tmp_path / "pathsc"
+    shutil.copytree(
+        Path(pathsc.__file__).parent, copy, ignore=shutil.ignore_patterns("*.pt", "__pycache__")
+    )
+    monkeypatch.setattr(pathsc, "__file__", str(copy / "__init__.py"))
+    fingerprint = evaluation.code_fingerprint.__wrapped__
+    same = fingerprint()
+    assert same == evaluation.code_fingerprint()  # the control: an identical copy
+    sampler = copy / "allocation" / "sampler.py"
+    sampler.write_text(sampler.read_text() + "\n# an edit\n")
+    assert fingerprint() != same
+    spec = evaluation.MapSpec("rural", 1001)
+    config = evaluation.SweepConfig(maps=(spec,))
+    key = config.task_key(spec)
+    monkeypatch.setattr(evaluation, "code_fingerprint", lambda: "other code")
+    assert config.task_key(spec) != key

@@ -194,14 +194,16 @@ class SweepConfig:
         }
 
     def task_key(self, spec: MapSpec) -> str:
-        """Names a map's cached runs: the sweep's settings and the models' files, so that a
-        retrained checkpoint or a new σ² table never reuses old results."""
+        """Names a map's cached runs: the sweep's settings, the models' files and the code
+        that makes a run, so that a retrained checkpoint, a new σ² table or a changed
+        algorithm (a sampler that draws its walks differently) never reuses old results."""
         payload = json.dumps(
             {
                 **asdict(self),
                 "maps": [asdict(spec)],
                 "workers": 0,
                 "models": model_fingerprint(),
+                "code": code_fingerprint(),
             },
             sort_keys=True,
         )
@@ -223,6 +225,21 @@ def model_fingerprint() -> str:
         if path.exists():
             digest.update(path.name.encode())
             digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+@functools.cache
+def code_fingerprint() -> str:
+    """SHA-256 of the sources a run executes: the algorithms (every module of ``pathsc``)
+    and this module. Any edit there, a comment included, starts the cache afresh: safer
+    than judging which edits change results."""
+    import pathsc
+
+    digest = hashlib.sha256()
+    sources = sorted(Path(pathsc.__file__).parent.rglob("*.py"))
+    for path in [*sources, Path(__file__)]:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 
