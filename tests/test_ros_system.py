@@ -66,6 +66,7 @@ def _collect(node, msg_type, topic, qos=None):
 @pytest.mark.skipif(not HAVE_PATH_SC, reason="no shipped Path-SC checkpoint")
 def test_closed_loop_with_16_uavs_commands_apply_to_the_next_epoch(ros_context, executor):
     from pathsc_msgs.msg import PlanStats, SemanticPacket
+    from rclpy.qos import QoSProfile
 
     from pathsc.config import SystemConfig
     from pathsc_ros.conversions import from_msg_array
@@ -73,7 +74,9 @@ def test_closed_loop_with_16_uavs_commands_apply_to_the_next_epoch(ros_context, 
 
     observer = _observer(ros_context, executor)
     stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
-    packets = _collect(observer, SemanticPacket, "/ugv/rx_packet")
+    # A deep queue: a loaded machine let the epochs' packets pile up past the 32 of STREAM
+    # before this observer's callback ran, and epoch 1's were overwritten in its history.
+    packets = _collect(observer, SemanticPacket, "/ugv/rx_packet", QoSProfile(depth=1000))
     nodes = _start(executor, ros_context, SystemConfig(codec="path_sc", timeout_s=20.0))
     assert len(nodes) == 19
     assert spin_until(executor, lambda: len(stats) >= 2, timeout_s=120)
@@ -152,14 +155,16 @@ def test_a_delta_command_reaches_exactly_its_uav(ros_context, executor):
     assert {len(p.kept_indices) for p in seen[2]} == {round(0.5 * 225)}
     assert uavs[2].drops.counts["delta_for_another_uav"] == 1
     # Impossible values are rejected and the UAV keeps its δ; an empty command carries δ = 0.
-    for bad in (DeltaCommand(uav_id=3, epoch=1, delta=1.7), DeltaCommand(uav_id=3)):
+    # Commands carry the UAV's running epoch: one for a fixed early epoch falls outside the
+    # UAV's epoch window once a slow run has let it capture 10 epochs more.
+    for bad in (DeltaCommand(uav_id=3, epoch=seen[3][-1].epoch, delta=1.7), DeltaCommand(uav_id=3)):
         command.publish(bad)
         mark3 = len(seen[3])
         assert spin_until(executor, lambda m=mark3: len(seen[3]) >= m + 3, timeout_s=20)
         assert len(seen[3][-1].kept_indices) == round(0.2 * 225)
     assert uavs[3].drops.counts["delta_out_of_range"] == 2
     # A δ below the fleet's δ_min (0.1) is clamped to it, and counted.
-    command.publish(DeltaCommand(uav_id=3, epoch=2, delta=0.05))
+    command.publish(DeltaCommand(uav_id=3, epoch=seen[3][-1].epoch, delta=0.05))
     mark3 = len(seen[3])
     assert spin_until(executor, lambda: len(seen[3]) >= mark3 + 3, timeout_s=20)
     assert uavs[3].drops.counts["delta_clamped"] == 1
@@ -324,8 +329,10 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
         arrivals.append(time.monotonic())
 
     observer.create_subscription(PlanStats, "/ugv/plan_stats", on_stats, LATEST)
+    # The decoder's timeout (6 s) is well above a loaded machine's epoch (up to 3 s seen),
+    # so that one timeout per epoch and none are told apart at 4 s.
     params = SystemConfig(
-        codec="jpeg", timeout_s=4.0, digital_link="capacity_bound", epoch_timeout_s=6.0
+        codec="jpeg", timeout_s=6.0, digital_link="capacity_bound", epoch_timeout_s=9.0
     )
     nodes = _start(executor, ros_context, params)
     assert spin_until(executor, lambda: len(stats) >= 1, timeout_s=60)
@@ -335,12 +342,12 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     victim.destroy_node()
     assert spin_until(executor, lambda: stats[-1].tiles_missing == 1, timeout_s=30)
     first_without = len(stats) - 1
-    # The dead UAV costs one decoder timeout (4 s), then epochs run at their normal pace.
-    assert spin_until(executor, lambda: len(stats) >= first_without + 4, timeout_s=30)
+    # The dead UAV costs one decoder timeout (6 s), then epochs run at their normal pace.
+    assert spin_until(executor, lambda: len(stats) >= first_without + 4, timeout_s=40)
     later = stats[first_without : first_without + 4]
     assert all(s.tiles_missing == 1 for s in later)
     gaps = np.diff(arrivals[first_without : first_without + 4])
-    assert len(gaps) == 3 and max(gaps) < 2.0, gaps  # not one 4 s timeout per epoch
+    assert len(gaps) == 3 and max(gaps) < 4.0, gaps  # not one 6 s timeout per epoch
     planned_without = stats[-1].epoch
     assert stats[-1].tiles_received == 15 and stats[-1].path_length > 0
     revived = UavEncoderNode(
