@@ -69,8 +69,12 @@ class DirectPipeline:
         delta_sent = np.array(
             [
                 watch.delta_for(tile, float(commanded))
+                # Views of the tiles: send_map cuts the copies it encodes.
                 for watch, tile, commanded in zip(
-                    self.watches, self.grid.split(image), self.delta, strict=True
+                    self.watches,
+                    (image[self.grid.bounds(k)] for k in range(self.grid.count)),
+                    self.delta,
+                    strict=True,
                 )
             ]
         )

@@ -317,7 +317,8 @@ def _decoder_floor(codec, packets) -> dict:
     """What the decoder's arithmetic alone costs on this machine, in the same run: its forward
     FLOPs over one epoch's packets (torch's flop counter) and the float32 matrix product
     rate at the shape of its MLP (the decode chunk's tokens x width x 4·width), on the
-    threads the bench runs with. Their ratio is the time no scheduling can beat."""
+    threads the bench runs with. Their ratio is what the forward would take if all its
+    products ran at that rate (its smaller attention products run slower)."""
     import torch
     from torch.utils.flop_counter import FlopCounterMode
 

@@ -219,13 +219,8 @@ def model_fingerprint() -> str:
     from pathsc.codecs.base import CHECKPOINT_DIR
     from pathsc.digital.mcs import SHIPPED_THRESHOLDS
 
-    digest = hashlib.sha256()
     tables = [SHIPPED_TABLE, SHIPPED_NOISE_TABLE, SHIPPED_THRESHOLDS]
-    for path in [*sorted(CHECKPOINT_DIR.glob("*.pt")), *tables]:
-        if path.exists():
-            digest.update(path.name.encode())
-            digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+    return _files_digest([*sorted(CHECKPOINT_DIR.glob("*.pt")), *tables])
 
 
 @functools.cache
@@ -235,11 +230,16 @@ def code_fingerprint() -> str:
     than judging which edits change results."""
     import pathsc
 
+    return _files_digest([*sorted(Path(pathsc.__file__).parent.rglob("*.py")), Path(__file__)])
+
+
+def _files_digest(paths: list[Path]) -> str:
+    """The first 16 hex digits of a SHA-256 over each existing file's name and bytes."""
     digest = hashlib.sha256()
-    sources = sorted(Path(pathsc.__file__).parent.rglob("*.py"))
-    for path in [*sources, Path(__file__)]:
-        digest.update(path.name.encode())
-        digest.update(path.read_bytes())
+    for path in paths:
+        if path.exists():
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 
