@@ -31,6 +31,7 @@ from pathsc.maps.base import MIN_MAP_SIDE
 from pathsc.maps.synthetic import PRESETS
 from pathsc.planning import CostModel
 from pathsc.scene_change import RefreshPolicy
+from pathsc.traversability import SENSORS
 from pathsc.ugv import PlannerConfig
 
 NODE_KINDS = ("uav", "channel", "decoder", "planner")
@@ -138,6 +139,13 @@ class SystemConfig:
     map_seed: int = setting(0, "seed of the synthetic map", nodes=("uav",), low=0, high=2**31 - 1)
     map_preset: str = setting(
         "rural", "synthetic map preset", nodes=("uav",), choices=tuple(PRESETS)
+    )
+    sensor: str = setting(
+        "rgb",
+        "the UAVs' camera: 'rgb' or 'grey' (one band; the planner then reads grey-level "
+        "land-cover cues instead of colour)",
+        nodes=("uav", "planner"),
+        choices=SENSORS,
     )
     pacing: str = setting(
         "event",
@@ -362,6 +370,7 @@ class SystemConfig:
             endpoint_seed=self.seed,
             seed=self.seed,
             risk_z=self.risk_z,
+            sensor=self.sensor,
         )
 
 

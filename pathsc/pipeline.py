@@ -16,6 +16,7 @@ from pathsc.assembly import AssembledMap, EpochAssembler
 from pathsc.codecs import Packet, Transceiver, load_transceiver
 from pathsc.config import SystemConfig
 from pathsc.link import Uplink
+from pathsc.maps.base import panchromatic
 from pathsc.scene_change import ChangeWatch
 from pathsc.seeds import Identity
 from pathsc.tiling import TileGrid
@@ -66,6 +67,8 @@ class DirectPipeline:
     def run_epoch(self, image: np.ndarray) -> EpochResult:
         start = time.perf_counter()
         epoch = self.epoch
+        if self.config.sensor == "grey":
+            image = panchromatic(image)
         delta_sent = np.array(
             [
                 watch.delta_for(tile, float(commanded))

@@ -45,6 +45,7 @@ class PlannerConfig:
     endpoint_seed: int = 0
     seed: int = 0
     risk_z: float = 0.0  # plan on τ̂ − z·σ_τ (0: the paper's plain cost)
+    sensor: str = "rgb"  # the UAVs' camera: which land-cover cues the estimator reads
 
 
 @dataclass
@@ -101,7 +102,7 @@ class UgvPlanner:
         c = self.config
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        tau = estimate_traversability(image, c.cell_px)
+        tau = estimate_traversability(image, c.cell_px, sensor=c.sensor)
         owners = self.grid.cell_owners(*tau.shape)
         unknown = ~np.asarray(received, bool)[owners]
         tau[unknown] = c.unknown_tau

@@ -42,7 +42,7 @@ from sensor_msgs.msg import Image
 from pathsc.codecs import load_transceiver
 from pathsc.config import ConfigError
 from pathsc.epochs import Admission, EpochWindow
-from pathsc.maps import AerialMap, generate_map, load_image_map
+from pathsc.maps import AerialMap, generate_map, load_image_map, panchromatic
 from pathsc.scene_change import ChangeWatch
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_from_msg
@@ -206,6 +206,8 @@ class UavEncoderNode(PathScNode):
         tile = self.tile if tile is None else tile
         if tile is None:  # a topic-fed UAV captures only when a tile arrives
             raise RuntimeError("capture() without a tile on a topic-fed UAV")
+        if self.config.sensor == "grey":  # a one-band camera
+            tile = panchromatic(tile)
         if self.pending_delta is not None:
             self.delta, self.pending_delta = self.pending_delta, None
         delta = self.change_watch.delta_for(tile, self.delta)  # a changed scene: refreshed

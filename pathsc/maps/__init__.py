@@ -1,6 +1,6 @@
 """Aerial maps: synthetic (seeded, with land cover), real NEON orthophotos, and user files."""
 
-from pathsc.maps.base import AerialMap, LandCover
+from pathsc.maps.base import AerialMap, LandCover, panchromatic
 from pathsc.maps.files import landcover_ai_maps, load_image_map
 from pathsc.maps.real import RealMapUnavailableError, real_map, real_map_names
 from pathsc.maps.synthetic import PRESETS, Preset, generate_map
@@ -14,6 +14,7 @@ __all__ = [
     "generate_map",
     "landcover_ai_maps",
     "load_image_map",
+    "panchromatic",
     "real_map",
     "real_map_names",
 ]

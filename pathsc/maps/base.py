@@ -62,6 +62,13 @@ class AerialMap:
         return int(self.image.shape[0]), int(self.image.shape[1])
 
 
+def panchromatic(image: np.ndarray) -> np.ndarray:
+    """An (H, W, 3) RGB image as a one-band (panchromatic) sensor would deliver it: the
+    luminance (ITU-R BT.601 weights), repeated in three channels so every codec takes it."""
+    grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+    return np.repeat(grey[..., None], 3, axis=2)
+
+
 def fit_to_size(
     image: np.ndarray, size: int, labels: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray | None, float]:

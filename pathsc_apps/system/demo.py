@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from pathsc.maps import generate_map
+from pathsc.maps import generate_map, panchromatic
 from pathsc.metrics import compare_paths
 from pathsc.planning import shortest_path
 from pathsc.traversability import estimate_traversability
@@ -133,8 +133,10 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     aerial = generate_map(config.map_size, seed=config.map_seed, preset=config.map_preset)
+    # What the UAVs photograph: the map as their camera sees it.
+    photographed = panchromatic(aerial.image) if config.sensor == "grey" else aerial.image
     model, cell = config.planner_config().cost, config.cell_px
-    tau_original = estimate_traversability(aerial.image, cell)
+    tau_original = estimate_traversability(photographed, cell, sensor=config.sensor)
     costs_original = model.vertex_costs(tau_original)
     blocked = ~model.traversable(tau_original)
     resolution = cell * config.metres_per_pixel  # metres per planner cell
@@ -221,11 +223,13 @@ def main(argv: list[str] | None = None) -> int:
         print("demo: no epoch was planned in time", file=sys.stderr)
         return 1
     last, comparison, delta = rows[-1]
-    tau_received = estimate_traversability(maps[-1], cell) if maps else tau_original
+    tau_received = (
+        estimate_traversability(maps[-1], cell, sensor=config.sensor) if maps else tau_original
+    )
     figure = args.out / "demo.png"
     draw(
         figure,
-        aerial.image,
+        photographed,
         maps[-1] if maps else None,
         tau_received,
         reference[0],

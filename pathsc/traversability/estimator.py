@@ -1,9 +1,7 @@
 """Traversability τ ∈ (0, 1] per grid cell of an aerial image (paper Section III-A, [trav]).
 
-Two estimators:
-
-* :func:`estimate_traversability`, the default, works on any RGB image, original or
-  received. It is the paper's region-dispersion estimator with colour cues added:
+:func:`estimate_traversability` works on any image, original or received. It is the paper's
+region-dispersion estimator with land-cover cues added:
 
   1. the image is analysed at ``analysis_scale`` (default 1/2: a cell of r = 10 px is 5x5
      analysis pixels, which keeps a 1500 px map within a few milliseconds);
@@ -21,8 +19,14 @@ Two estimators:
      the vegetation cue fell below τ_min while the same forest blurred stayed above it; with
      the minimum, a forest is τ ≈ vegetation_tau whatever the codec did to its texture.
 
-* :func:`label_traversability` maps land-cover labels to τ per class (ground truth for tests
-  and for maps that come with labels).
+A greyscale (panchromatic) sensor (``sensor="grey"``) has no colour to read. Step 4 then
+takes the land-cover probabilities of a learned classifier on grey-level context
+(:mod:`pathsc.traversability.grey_cues`) and τ_cue = Σ_c P(c)·τ_c, the expected τ of the
+cell's class (open ground 1, woodland ``vegetation_tau``, water ``water_tau``, building
+``building_tau``). The received image is made grey first: a decoder trained on colour paints
+colour onto a grey tile at low δ (a mean chroma of 21 levels at δ 0.1, as much as a real
+colour orthophoto), and that colour is the codec's guess, not the scene's. The sensor is a
+property of the fleet, so it is a setting, not guessed from the image.
 
 A cell with τ < τ_min is non-traversable (see :mod:`pathsc.planning`).
 """
@@ -34,16 +38,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from pathsc.maps.base import LandCover
+from pathsc.traversability.cells import cell_means, grid_shape, pad_to_cells
+from pathsc.traversability.grey_cues import BLOCKED_CLASSES, CLASSES, load_grey_cues
 
-# τ per land-cover class; building and water are below any sensible τ_min.
-CLASS_TRAVERSABILITY = {
-    LandCover.BACKGROUND: 0.8,
-    LandCover.BUILDING: 0.02,
-    LandCover.WOODLAND: 0.3,
-    LandCover.WATER: 0.02,
-    LandCover.ROAD: 1.0,
-}
+SENSORS = ("rgb", "grey")
 
 
 @dataclass(frozen=True)
@@ -60,62 +58,77 @@ class EstimatorParams:
     vegetation_tau: float = 0.3
     water_tau: float = 0.02
     shadow_tau: float = 0.05
+    building_tau: float = 0.02  # greyscale cues only: colour gives no roof cue
     tau_floor: float = 0.01
 
-
-def grid_shape(image_shape: tuple[int, ...], cell_px: int) -> tuple[int, int]:
-    """Cells per side: partial cells at the right and bottom edges count as cells."""
-    if cell_px < 1:
-        raise ValueError(f"cell size must be at least 1 px, got {cell_px}")
-    return -(-int(image_shape[0]) // cell_px), -(-int(image_shape[1]) // cell_px)
-
-
-def _pad_to_cells(array: np.ndarray, cell: int) -> np.ndarray:
-    rows = (-array.shape[0]) % cell
-    cols = (-array.shape[1]) % cell
-    if rows or cols:
-        return cv2.copyMakeBorder(array, 0, rows, 0, cols, cv2.BORDER_REPLICATE)
-    return array
-
-
-def _cell_means(array: np.ndarray, cell: int) -> np.ndarray:
-    """Mean over non-overlapping cell x cell blocks (array already padded)."""
-    rows, cols = array.shape[0] // cell, array.shape[1] // cell
-    return cv2.resize(array, (cols, rows), interpolation=cv2.INTER_AREA)
+    def class_tau(self) -> np.ndarray:
+        """τ_c of each grey-cue class, in the order of grey_cues.CLASSES."""
+        by_class = {
+            "open": 1.0,
+            "woodland": self.vegetation_tau,
+            "water": self.water_tau,
+            "building": self.building_tau,
+        }
+        return np.array([by_class[name] for name in CLASSES], np.float32)
 
 
 def estimate_traversability(
-    image: np.ndarray, cell_px: int = 10, params: EstimatorParams | None = None
+    image: np.ndarray,
+    cell_px: int = 10,
+    params: EstimatorParams | None = None,
+    sensor: str = "rgb",
 ) -> np.ndarray:
-    """τ per cell for an RGB uint8 image: texture dispersion scaled by colour cues."""
+    """τ per cell for an RGB uint8 image: texture dispersion bounded by land-cover cues, read
+    from colour (``sensor="rgb"``) or from grey-level context (``sensor="grey"``)."""
     params = params or EstimatorParams()
+    if sensor not in SENSORS:
+        raise ValueError(f"unknown sensor {sensor!r}: expected one of {SENSORS}")
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {image.dtype} {image.shape}")
     out_shape = grid_shape(image.shape, cell_px)
     # Analyse at a reduced scale, on a whole number of analysis pixels per cell.
     cell = max(1, round(cell_px * params.analysis_scale))
-    padded = _pad_to_cells(image, cell_px)
+    padded = pad_to_cells(image, cell_px)
     analysis = cv2.resize(
         padded, (out_shape[1] * cell, out_shape[0] * cell), interpolation=cv2.INTER_AREA
     )
 
-    grey = cv2.cvtColor(analysis, cv2.COLOR_RGB2GRAY)
+    raw_grey = cv2.cvtColor(analysis, cv2.COLOR_RGB2GRAY)
     grey = cv2.bilateralFilter(
-        grey,
+        raw_grey,
         params.bilateral_diameter,
         params.bilateral_sigma_colour,
         params.bilateral_sigma_space,
     )
     grey = cv2.createCLAHE(params.clahe_clip, (params.clahe_tiles, params.clahe_tiles)).apply(grey)
     grey = grey.astype(np.float32)
-    mean = _cell_means(grey, cell)
-    mean_sq = _cell_means(grey * grey, cell)
+    mean = cell_means(grey, cell)
+    mean_sq = cell_means(grey * grey, cell)
     dispersion = np.sqrt(np.maximum(mean_sq - mean * mean, 0.0))
     tau_texture = np.minimum(1.0, params.sigma_ref / np.maximum(dispersion, 1e-6))
 
-    rgb = _cell_means(analysis.astype(np.float32), cell) / 255.0
-    tau_colour = colour_factor(rgb, params)
-    return np.maximum(np.minimum(tau_texture, tau_colour), params.tau_floor).astype(np.float32)
+    if sensor == "rgb":
+        rgb = cell_means(analysis.astype(np.float32), cell) / 255.0
+        tau_cue = colour_factor(rgb, params)
+    else:
+        level = raw_grey.astype(np.float32) / 255.0
+        tau_cue = grey_cue_tau(load_grey_cues().probabilities(level, cell), params)
+    return np.maximum(np.minimum(tau_texture, tau_cue), params.tau_floor).astype(np.float32)
+
+
+def grey_cue_tau(probabilities: np.ndarray, params: EstimatorParams) -> np.ndarray:
+    """τ_cue from (..., len(CLASSES)) class probabilities: a cell is non-traversable when a
+    non-traversable class (water, building) is more probable than not; otherwise τ_cue is
+    the expected τ over the traversable classes (open ground, woodland). The plain
+    expectation Σ P(c)·τ_c would let a cell that is water with probability 0.8 pass as
+    traversable (τ ≈ 0.2)."""
+    tau_c = params.class_tau()
+    blocked = np.array([name in BLOCKED_CLASSES for name in CLASSES])
+    p_blocked = probabilities[..., blocked].sum(axis=-1)
+    p_free = np.maximum(probabilities[..., ~blocked].sum(axis=-1), 1e-6)
+    free_tau = probabilities[..., ~blocked] @ tau_c[~blocked] / p_free
+    blocked_tau = probabilities[..., blocked] @ tau_c[blocked] / np.maximum(p_blocked, 1e-6)
+    return np.where(p_blocked > 0.5, blocked_tau, free_tau).astype(np.float32)
 
 
 def colour_factor(rgb: np.ndarray, params: EstimatorParams) -> np.ndarray:
@@ -139,27 +152,3 @@ def colour_factor(rgb: np.ndarray, params: EstimatorParams) -> np.ndarray:
     ):
         factor *= 1.0 - cue * (1.0 - tau_cue)
     return factor
-
-
-def label_traversability(
-    labels: np.ndarray, cell_px: int = 10, blocked_share: float = 0.25
-) -> np.ndarray:
-    """τ per cell from land-cover labels.
-
-    A cell is the mean τ of its pixels' classes, except that a cell whose non-traversable
-    pixels (building, water) exceed ``blocked_share`` takes the non-traversable τ: a
-    vehicle cannot drive through a cell a quarter filled by a house.
-    """
-    lookup = np.zeros(256, dtype=np.float32)
-    for cls, class_tau in CLASS_TRAVERSABILITY.items():
-        lookup[int(cls)] = class_tau
-    per_pixel = _pad_to_cells(lookup[labels], cell_px)
-    blocked = _pad_to_cells(
-        np.isin(labels, (LandCover.BUILDING, LandCover.WATER)).astype(np.float32), cell_px
-    )
-    tau = _cell_means(per_pixel, cell_px)
-    blocked_fraction = _cell_means(blocked, cell_px)
-    blocked_tau: float = min(
-        CLASS_TRAVERSABILITY[LandCover.BUILDING], CLASS_TRAVERSABILITY[LandCover.WATER]
-    )
-    return np.asarray(np.where(blocked_fraction > blocked_share, blocked_tau, tau), np.float32)

@@ -1,0 +1,26 @@
+"""Traversability τ per grid cell: the estimator the UGV runs on received maps, its grey-level
+cues for panchromatic sensors, and τ from land-cover labels."""
+
+from pathsc.traversability.cells import cell_means, grid_shape, pad_to_cells
+from pathsc.traversability.estimator import (
+    SENSORS,
+    EstimatorParams,
+    colour_factor,
+    estimate_traversability,
+)
+from pathsc.traversability.grey_cues import GreyCuesError, load_grey_cues
+from pathsc.traversability.labels import CLASS_TRAVERSABILITY, label_traversability
+
+__all__ = [
+    "CLASS_TRAVERSABILITY",
+    "SENSORS",
+    "EstimatorParams",
+    "GreyCuesError",
+    "cell_means",
+    "colour_factor",
+    "estimate_traversability",
+    "grid_shape",
+    "label_traversability",
+    "load_grey_cues",
+    "pad_to_cells",
+]
