@@ -40,6 +40,12 @@ def main() -> int:
         type=Path,
         help="also evaluate on every 1500 px window of this LandCover.ai checkout",
     )
+    parser.add_argument(
+        "--grey",
+        action="store_true",
+        help="also evaluate every map as a one-band (panchromatic) camera sees it; reported "
+        "per map group, apart from Table I",
+    )
     parser.add_argument("--out", type=Path, default=Path("out/eval"), help="output folder")
     parser.add_argument(
         "--workers", type=in_range(int, 1, 64), metavar="N", default=2, help="processes"
@@ -73,9 +79,11 @@ def main() -> int:
         extra = user_maps(args.map_folder, args.landcover_ai)
     except (OSError, ValueError) as error:
         parser.error(str(error))
+    base = (quick_maps() if args.quick else default_maps()) + extra
+    maps = base + tuple(spec.in_grey() for spec in base) if args.grey else base
     if args.quick:
         config = SweepConfig(
-            maps=quick_maps() + extra,
+            maps=maps,
             conditions=(("awgn", 0.0), ("awgn", 12.0), ("rayleigh_block", 12.0)),
             pairs=2,
             epochs=2,
@@ -88,9 +96,7 @@ def main() -> int:
             ablations=not args.no_ablations,
         )
     else:
-        config = SweepConfig(
-            maps=default_maps() + extra, workers=args.workers, ablations=not args.no_ablations
-        )
+        config = SweepConfig(maps=maps, workers=args.workers, ablations=not args.no_ablations)
     rows = run_sweep(config, args.out)
     if not rows:
         print("no runs: every map was skipped (see skipped.json)", file=sys.stderr)
@@ -113,6 +119,14 @@ def main() -> int:
     )
     for line in claim_sentences(summary):
         print(line)
+    for group, goals in summary["by_map_group_awgn_12db"].items():
+        print(
+            f"{group} ({goals['maps']} maps), awgn 12 dB: Path-SC / DeiT-SC weight error "
+            f"mean {goals['mean_ratio_to_deit_sc']}, median {goals['median_ratio_to_deit_sc']}, "
+            f"channel uses {goals['channel_use_ratio_to_deit_sc']}, crossings "
+            f"{goals['path_sc_crossing_share']:.3f} of runs, below MAE-SC {goals['below_mae_sc']}: "
+            f"goal {'met' if goals['goal_met'] else 'missed'}"
+        )
     if args.results_page:
         import shutil
 

@@ -27,6 +27,7 @@ tiles (one batch); total = end-to-end + UGV computation.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -51,6 +52,7 @@ from pathsc.codecs.base import JPEG_QUALITY, NO_MCS, Transceiver
 from pathsc.codecs.image import ImageTransceiver, TileBudget
 from pathsc.digital.mcs import LinkAdaptation
 from pathsc.link import Uplink
+from pathsc.maps.base import panchromatic
 from pathsc.metrics import compare_paths
 from pathsc.pipeline import SentMap, send_map
 from pathsc.planning import CostModel, choose_endpoints, shortest_path
@@ -98,24 +100,40 @@ BUDGET_CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "avif")
 class MapSpec:
     """A map of the sweep: synthetic (kind rural/urban/mixed, seed), real (a NEON image's
     name), file (an image file's path) or landcover (a window ``name`` of the LandCover.ai
-    checkout at ``path``)."""
+    checkout at ``path``); seen by an RGB or a one-band (``sensor="grey"``) camera. A grey
+    map's reference τ and every UGV's estimator read the grey-level cues."""
 
     kind: str
     seed: int = 0
     name: str = ""
     path: str = ""
+    sensor: str = "rgb"
 
     @property
     def label(self) -> str:
-        if self.kind == "file":
-            return f"file-{Path(self.path).stem}"
-        return f"{self.kind}-{self.name or self.seed}"
+        base = f"file-{Path(self.path).stem}" if self.kind == "file" else None
+        base = base or f"{self.kind}-{self.name or self.seed}"
+        return base if self.sensor == "rgb" else f"{base}-{self.sensor}"
+
+    @property
+    def group(self) -> str:
+        """The population the map's figures are reported in: synthetic or real imagery
+        (a file or LandCover.ai window is real), in colour or grey."""
+        imagery = "synthetic" if self.synthetic else "real"
+        return imagery if self.sensor == "rgb" else f"{imagery}_{self.sensor}"
+
+    def in_grey(self) -> MapSpec:
+        return dataclasses.replace(self, sensor="grey")
 
     @property
     def synthetic(self) -> bool:
         return self.kind not in ("real", "file", "landcover")
 
     def load(self) -> np.ndarray:
+        image = self._load_colour()
+        return image if self.sensor == "rgb" else panchromatic(image)
+
+    def _load_colour(self) -> np.ndarray:
         if self.kind == "real":
             from pathsc.maps.real import real_map
 
@@ -306,7 +324,7 @@ class MapEvaluation:
         self.image = spec.load()
         self.grid = TileGrid(self.image.shape[0], self.image.shape[1], 4)
         model = CostModel()
-        self.tau = estimate_traversability(self.image, 10)
+        self.tau = estimate_traversability(self.image, 10, sensor=spec.sensor)
         traversable = model.traversable(self.tau)
         self.costs, self.blocked = model.vertex_costs(self.tau), ~traversable
         label = spec.label
@@ -329,6 +347,7 @@ class MapEvaluation:
             context = dict(
                 map=self.spec.label,
                 kind=self.spec.kind,
+                group=self.spec.group,
                 channel=channel,
                 snr_db=float(snr),
                 budget=None,
@@ -365,7 +384,12 @@ class MapEvaluation:
             "free" if mean_delta is None else float(mean_delta),
         )
         config = PlannerConfig(
-            start=start, goal=goal, adaptive=adaptive, seed=seed, allocation=allocation
+            start=start,
+            goal=goal,
+            adaptive=adaptive,
+            seed=seed,
+            allocation=allocation,
+            sensor=self.spec.sensor,
         )
         return UgvPlanner(self.grid, config)
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from pathsc_apps.experiments.statistics import ALPHA, describe, holm, paired_test
 
 METRICS = (
@@ -198,7 +200,93 @@ def _tested(claim: Claim, a: dict, b: dict, channel: str, snr: float, budget: in
     }
 
 
+# Issue #15's goals per map group at Table I's condition: Path-SC's mean and median weight
+# error at most this many times DeiT-SC's, at most half its channel uses, below MAE-SC's, and
+# at most 2 % of its runs crossing a cell that is non-traversable on the original map.
+GROUP_RATIO_GOALS = {"synthetic": 1.10, "real": 1.25, "synthetic_grey": 1.25, "real_grey": 1.25}
+GROUP_CHANNEL_USE_GOAL = 0.50
+GROUP_CROSSING_GOAL = 0.02
+
+
+def in_colour(row: dict) -> bool:
+    """Rows of maps seen in colour: the population of Table I, the figures and the claims.
+    Grey maps are reported per group (:func:`group_goals`)."""
+    return not str(row.get("group", "")).endswith("_grey")
+
+
+def group_goals(rows: list[dict]) -> dict[str, dict]:
+    """Per map group (synthetic, real, each in colour or grey), at Table I's condition:
+    Path-SC against DeiT-SC and MAE-SC on the same maps and pairs, and the goals."""
+    channel, snr = TABLE_I_CONDITION
+    at = [
+        r
+        for r in rows
+        if not is_budget_row(r) and r["channel"] == channel and float(r["snr_db"]) == snr
+    ]
+    out: dict[str, dict] = {}
+    for group in sorted({str(r.get("group", "")) for r in at} - {""}):
+        runs = {
+            codec: {
+                (r["map"], int(r["pair"])): r
+                for r in at
+                if r.get("group") == group and r["codec"] == codec
+            }
+            for codec in SEMANTIC
+        }
+        units = sorted(set.intersection(*(set(v) for v in runs.values())))
+        if not units:
+            continue
+
+        error = {codec: _paired(runs[codec], units, "weight_error") for codec in SEMANTIC}
+        uses = {codec: _paired(runs[codec], units, "channel_uses") for codec in SEMANTIC}
+        crossings = _paired(runs["path_sc"], units, "non_traversable_traversals")
+        deit_mean, deit_median = error["deit_sc"].mean(), np.median(error["deit_sc"])
+        row = {
+            "maps": len({u[0] for u in units}),
+            "pair_units": len(units),
+            **{f"{codec}_weight_error_mean": float(error[codec].mean()) for codec in SEMANTIC},
+            **{
+                f"{codec}_weight_error_median": float(np.median(error[codec])) for codec in SEMANTIC
+            },
+            "mean_ratio_to_deit_sc": _ratio(error["path_sc"].mean(), deit_mean),
+            "median_ratio_to_deit_sc": _ratio(float(np.median(error["path_sc"])), deit_median),
+            "channel_use_ratio_to_deit_sc": _ratio(uses["path_sc"].mean(), uses["deit_sc"].mean()),
+            "path_sc_crossing_share": float(np.mean(crossings > 0)),
+            "below_mae_sc": bool(
+                error["path_sc"].mean() < error["mae_sc"].mean()
+                and np.median(error["path_sc"]) <= np.median(error["mae_sc"])
+            ),
+            "ratio_goal": GROUP_RATIO_GOALS.get(group),
+        }
+        goal = row["ratio_goal"]
+        row["goal_met"] = bool(
+            goal is not None
+            and row["mean_ratio_to_deit_sc"] is not None
+            and row["median_ratio_to_deit_sc"] is not None
+            and row["mean_ratio_to_deit_sc"] <= goal
+            and row["median_ratio_to_deit_sc"] <= goal
+            and row["channel_use_ratio_to_deit_sc"] is not None
+            and row["channel_use_ratio_to_deit_sc"] <= GROUP_CHANNEL_USE_GOAL
+            and row["below_mae_sc"]
+            and row["path_sc_crossing_share"] <= GROUP_CROSSING_GOAL
+        )
+        out[group] = row
+    return out
+
+
+def _paired(runs: dict[tuple, dict], units: list[tuple], metric: str) -> np.ndarray:
+    """One codec's ``metric`` on each (map, pair) unit, in the units' order."""
+    return np.array([float(runs[unit][metric]) for unit in units])
+
+
+def _ratio(a: float, b: float) -> float | None:
+    """a / b; None where b is 0 (a zero baseline error makes any ratio meaningless)."""
+    return None if b == 0 else float(a / b)
+
+
 def summarise(rows: list[dict], sweep: dict | None = None) -> dict:
+    groups = group_goals(rows)
+    rows = [r for r in rows if in_colour(r)]
     main = [r for r in rows if not is_budget_row(r)]
     budget = [r for r in rows if is_budget_row(r)]
     maps = sorted({r["map"] for r in rows})
@@ -229,6 +317,7 @@ def summarise(rows: list[dict], sweep: dict | None = None) -> dict:
         },
         "budget_sweep": _cells(budget, BUDGET_METRICS),
         "claims": claims,
+        "by_map_group_awgn_12db": groups,
         "claims_supported": sum(c["supported"] for c in claims),
         "claims_tested": sum(c["p_value"] is not None for c in claims),
         "alpha": ALPHA,
