@@ -74,6 +74,12 @@ def model_card(
         lines.append(
             f"| {name} | {meta['steps']} | {meta['wall_s']} | {meta['hardware']} | {final:.4f} |"
         )
+    lines += checkpoint_lines(
+        {
+            name: read_checkpoint(CHECKPOINT_DIR / f"{name}.pt")["metadata"]
+            for name in ("deit_sc", "mae_sc", "path_sc")
+        }
+    )
     train = read_checkpoint(CHECKPOINT_DIR / "path_sc.pt")["metadata"]["train_config"]
     lines += [
         "",
@@ -129,6 +135,30 @@ def model_card(
                     )
         lines += ["", *quality_bars(at_12_db), ""]
     return "\n".join(lines)
+
+
+def checkpoint_lines(metadata: dict[str, dict]) -> list[str]:
+    """Per codec, the figures ``scripts/train.py`` recorded at each saved state: step, wall
+    time and PSNR on held-out tiles through 12 dB AWGN at each keep ratio measured."""
+    lines = ["", "### Held-out figures per checkpoint", ""]
+    for name, meta in metadata.items():
+        records = meta.get("checkpoints") or []
+        if not records:
+            lines += [f"{name}: not recorded (trained before checkpoints carried them).", ""]
+            continue
+        keeps = list(records[-1]["held_out_psnr_db"])
+        lines += [
+            f"{name}, held-out PSNR (dB) at 12 dB AWGN:",
+            "",
+            "| step | wall time (s) | " + " | ".join(f"δ = {k}" for k in keeps) + " |",
+            "|---|---|" + "---|" * len(keeps),
+        ]
+        for record in records:
+            psnr = record["held_out_psnr_db"]
+            cells = " | ".join(f"{psnr[k]:.2f}" if k in psnr else "" for k in keeps)
+            lines.append(f"| {record['step']} | {record['wall_s']} | {cells} |")
+        lines.append("")
+    return lines
 
 
 def quality_bars(agreement: dict[str, float]) -> list[str]:

@@ -31,6 +31,19 @@ class TrainConfig:
     )
     maps: int = setting(24, "synthetic training maps", low=1, high=10**5)
     real_share: float = setting(0.25, "share of tiles from real NEON imagery", low=0.0, high=1.0)
+    grey_share: float = setting(
+        0.0,
+        "share of training tiles made one-band (panchromatic), as a grey camera sees them",
+        low=0.0,
+        high=1.0,
+    )
+    jitter: float = setting(
+        0.0,
+        "colour jitter: each tile's brightness, contrast and saturation scaled by a factor "
+        "drawn from [1 - J, 1 + J]; 0: off",
+        low=0.0,
+        high=0.9,
+    )
     seed: int = setting(0, "seed of the map draws and the tile sampler", low=0, high=2**31 - 1)
     device: str = setting("cpu", "torch device: cpu or cuda")
     checkpoint_every: int = setting(250, "save a resumable state every N steps", low=1, high=10**7)

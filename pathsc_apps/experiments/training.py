@@ -47,19 +47,39 @@ from pathsc.codecs.checkpoints import load_modules, save_checkpoint
 from pathsc.codecs.semantic import MAE_KEEP, architecture
 from pathsc.codecs.symbols import normalise_and_quantise
 from pathsc.codecs.vit import EncoderOutput, ModelConfig, SemanticDecoder, SemanticEncoder
-from pathsc.maps import generate_map
-from pathsc_apps.experiments.map_sets import TRAIN_SEED_BASE, TRAINING_REAL_MAPS
+from pathsc.maps import generate_map, panchromatic
+from pathsc.seeds import derive_seed
+from pathsc_apps.experiments.map_sets import (
+    TRAIN_SEED_BASE,
+    TRAINING_REAL_MAPS,
+    calibration_seed,
+)
 from pathsc_apps.experiments.train_config import TrainConfig
 
 LOG = logging.getLogger(__name__)
 
 
 class TileSampler:
-    """Random 375 px windows from training maps (synthetic rural/urban, plus real NEON)."""
+    """Random 375 px windows from training maps (synthetic rural/urban, plus real NEON),
+    rotated and flipped; optionally colour-jittered (``jitter``) and made one-band
+    (``grey_share``), so that the codec meets the cameras and light it will be used with."""
 
-    def __init__(self, maps: int, tile: int, seed: int, real_share: float) -> None:
+    def __init__(
+        self,
+        maps: int,
+        tile: int,
+        seed: int,
+        real_share: float,
+        grey_share: float = 0.0,
+        jitter: float = 0.0,
+    ) -> None:
+        if not 0.0 <= grey_share <= 1.0 or not 0.0 <= jitter < 1.0:
+            raise ValueError(f"grey_share {grey_share} or jitter {jitter} outside its range")
         self.rng = np.random.default_rng(seed)
+        # A stream of its own, so that the windows drawn do not depend on the augmentations.
+        self.light_rng = np.random.default_rng([seed, 1])
         self.tile = tile
+        self.grey_share, self.jitter = grey_share, jitter
         presets = ["rural", "urban", "rural"]
         self.images = [
             generate_map(1500, seed=TRAIN_SEED_BASE + i, preset=presets[i % 3]).image
@@ -87,8 +107,39 @@ class TileSampler:
             tile = np.rot90(tile, self.rng.integers(4))
             if self.rng.random() < 0.5:
                 tile = tile[:, ::-1]
-            tiles.append(np.ascontiguousarray(tile))
+            tile = np.ascontiguousarray(tile)
+            if self.jitter > 0:
+                tile = self.jittered(tile)
+            if self.grey_share > 0 and self.light_rng.random() < self.grey_share:
+                tile = panchromatic(tile)
+            tiles.append(tile)
         return torch.from_numpy(np.stack(tiles)).permute(0, 3, 1, 2).float() / 255.0
+
+    def jittered(self, tile: np.ndarray) -> np.ndarray:
+        """Brightness, contrast (about the tile's mean) and saturation (about its grey),
+        each scaled by a factor drawn from [1 - jitter, 1 + jitter]."""
+        brightness, contrast, saturation = self.light_rng.uniform(
+            1 - self.jitter, 1 + self.jitter, 3
+        )
+        pixels = tile.astype(np.float32) * brightness
+        pixels = (pixels - pixels.mean()) * contrast + pixels.mean()
+        grey = pixels @ np.array([0.299, 0.587, 0.114], np.float32)
+        pixels = (pixels - grey[..., None]) * saturation + grey[..., None]
+        return np.clip(pixels + 0.5, 0, 255).astype(np.uint8)
+
+
+HELD_OUT_TILES = 8
+
+
+def held_out_tiles(tile: int, count: int = HELD_OUT_TILES) -> torch.Tensor:
+    """(count, 3, tile, tile) in [0, 1]: the top-left tiles of calibration-seed maps (held
+    out from training), rural and urban in turn."""
+    presets = ("rural", "urban")
+    images = [
+        generate_map(1500, seed=calibration_seed(i), preset=presets[i % 2]).image[:tile, :tile]
+        for i in range(count)
+    ]
+    return torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).float() / 255.0
 
 
 def simulate_channel(
@@ -206,7 +257,9 @@ class Trainer:
         self.step = 0
         self.wall_s = 0.0  # training time over all sessions, resumptions included
         self.history: list[dict] = []
+        self.checkpoints: list[dict] = []  # per saved state: step, wall time, held-out PSNR
         self.rng = torch.Generator().manual_seed(config.seed + 1)
+        self._held_out: torch.Tensor | None = None
 
     def _init_from_teacher(self, path: Path) -> None:
         teacher_config = architecture("deit_sc")
@@ -311,6 +364,50 @@ class Trainer:
         self.step += 1
         return parts
 
+    # -- held-out figures per checkpoint ----------------------------------------------
+
+    @torch.no_grad()
+    def held_out_psnr(self) -> dict[str, float]:
+        """PSNR (dB) over held-out tiles (calibration-seed maps, never trained on) through
+        12 dB AWGN, at each keep ratio the codec is used at; drawn from its own seeded stream
+        so that measuring leaves the training's random streams where they were."""
+        if self._held_out is None:
+            self._held_out = held_out_tiles(self.model_config.tile).to(self.config.device)
+        images = self._held_out
+        batch = images.shape[0]
+        keeps = {"path_sc": (0.25, 0.5, 1.0), "mae_sc": (MAE_KEEP,)}.get(self.config.codec, (1.0,))
+        self.encoder.eval()
+        self.decoder.eval()
+        figures = {}
+        with torch.random.fork_rng(devices=[]):
+            for keep in keeps:
+                torch.manual_seed(derive_seed("held-out-psnr", self.config.codec, keep))
+                delta = torch.full((batch,), keep, device=images.device)
+                out = self.encoder.forward_train(
+                    images,
+                    delta,
+                    random_keep=MAE_KEEP if self.config.codec == "mae_sc" else None,
+                    exact_count=True,
+                    noise=0.0,
+                )
+                sent = normalise_and_quantise(out.symbols, out.keep)
+                snr = torch.full((batch,), 12.0, device=images.device)
+                awgn = torch.zeros(batch, dtype=torch.bool, device=images.device)
+                received = simulate_channel(sent, out.keep, snr, awgn)
+                reconstruction = self.decoder(received, out.keep).clamp(0.0, 1.0)
+                mse = F.mse_loss(reconstruction, images).item()
+                figures[f"{keep:g}"] = 10.0 * math.log10(1.0 / max(mse, 1e-12))
+        return figures
+
+    def record_checkpoint(self) -> None:
+        self.checkpoints.append(
+            {
+                "step": self.step,
+                "wall_s": round(self.wall_s, 1),
+                "held_out_psnr_db": self.held_out_psnr(),
+            }
+        )
+
     # -- persistence -------------------------------------------------------------------
 
     @property
@@ -326,6 +423,7 @@ class Trainer:
                 "decoder": self.decoder.state_dict(),
                 "optimiser": self.optimiser.state_dict(),
                 "history": self.history,
+                "checkpoints": self.checkpoints,
                 "rng": self.rng.get_state(),
                 "wall_s": self.wall_s,
                 "config": asdict(self.config),
@@ -343,6 +441,7 @@ class Trainer:
         self.decoder.load_state_dict(state["decoder"])
         self.optimiser.load_state_dict(state["optimiser"])
         self.history, self.step = state["history"], state["step"]
+        self.checkpoints = state.get("checkpoints", [])
         self.wall_s = state.get("wall_s", 0.0)
         self.rng.set_state(state["rng"])
         return True
@@ -355,6 +454,7 @@ class Trainer:
             "hardware": hardware,
             "train_config": asdict(self.config),
             "final_loss": self.history[-1] if self.history else None,
+            "checkpoints": self.checkpoints,
         }
         save_checkpoint(
             path, self.model_config, {"encoder": self.encoder, "decoder": self.decoder}, metadata
@@ -372,7 +472,12 @@ def run_training(
     trainer = Trainer(config, run_dir, teacher_checkpoint)
     resumed = trainer.resume()
     sampler = TileSampler(
-        config.maps, trainer.model_config.tile, config.seed + trainer.step, config.real_share
+        config.maps,
+        trainer.model_config.tile,
+        config.seed + trainer.step,
+        config.real_share,
+        config.grey_share,
+        config.jitter,
     )
     start = time.perf_counter()
     spent_before = trainer.wall_s
@@ -390,6 +495,7 @@ def run_training(
         bar.update(1)
         trainer.wall_s = spent_before + time.perf_counter() - start
         if trainer.step % config.checkpoint_every == 0 or trainer.step == config.total_steps:
+            trainer.record_checkpoint()
             trainer.save_state()
     bar.close()
     wall = trainer.wall_s

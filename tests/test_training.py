@@ -1,0 +1,96 @@
+"""Training: the tile sampler's augmentations (one-band tiles, colour jitter) and the held-out
+figures recorded at each checkpoint."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pathsc_apps.experiments.training import TileSampler
+
+
+def _tiles(**options) -> np.ndarray:
+    sampler = TileSampler(maps=1, tile=64, seed=5, real_share=0.0, **options)
+    return (sampler.batch(32).permute(0, 2, 3, 1).numpy() * 255).round()
+
+
+def _chroma(tiles: np.ndarray) -> np.ndarray:
+    return (tiles.max(axis=-1) - tiles.min(axis=-1)).mean(axis=(1, 2))
+
+
+def test_grey_share_makes_that_share_of_tiles_one_band():
+    plain = _tiles()
+    assert np.all(_chroma(plain) > 1.0)  # the control: the synthetic map has colour
+    assert np.all(_chroma(_tiles(grey_share=1.0)) == 0.0)
+    some = _chroma(_tiles(grey_share=0.5)) == 0.0
+    assert 6 <= some.sum() <= 26  # Binomial(32, 0.5): outside this range p < 1e-3
+
+
+def test_jitter_moves_brightness_and_saturation_within_its_bounds():
+    plain, jittered = _tiles(), _tiles(jitter=0.3)
+    luminance = np.array([0.299, 0.587, 0.114])
+    # Same windows (the jitter has its own random stream), other light: the saturation
+    # keeps each pixel's luminance and the contrast its tile's mean, so the luminance moves
+    # by the brightness factor, up to the contrast's small shift and the clipping.
+    brightness = (jittered @ luminance).mean(axis=(1, 2)) / (plain @ luminance).mean(axis=(1, 2))
+    assert np.all((brightness > 0.7 - 0.05) & (brightness < 1.3 + 0.05))
+    assert np.std(brightness) > 0.05
+    assert not np.allclose(_chroma(jittered), _chroma(plain), rtol=0.02)
+
+
+def test_augmentation_options_outside_their_range_are_refused():
+    with pytest.raises(ValueError, match=r"grey_share 1\.5 or jitter 0\.0 outside its range"):
+        TileSampler(maps=1, tile=64, seed=0, real_share=0.0, grey_share=1.5)
+
+
+def test_held_out_figures_leave_the_training_streams_alone(tmp_path):
+    import torch
+
+    from pathsc_apps.experiments.training import TrainConfig, Trainer
+
+    config = TrainConfig(codec="deit_sc", steps=3, batch=2, lr=1e-3, maps=1, real_share=0.0)
+    sampler = TileSampler(maps=1, tile=375, seed=0, real_share=0.0)
+    images = sampler.batch(2)
+    measured, plain = Trainer(config, tmp_path / "a"), Trainer(config, tmp_path / "b")
+    figures = []
+    for trainer in (measured, plain):
+        torch.manual_seed(1)
+        for _ in range(3):
+            trainer.train_step(images)
+            if trainer is measured:
+                figures.append(trainer.held_out_psnr())
+    for a, b in zip(measured.decoder.parameters(), plain.decoder.parameters(), strict=True):
+        assert torch.equal(a, b)
+    assert [set(f) for f in figures] == [{"1"}] * 3
+    assert all(5.0 < f["1"] < 60.0 for f in figures)
+
+
+def test_checkpoint_records_survive_a_resumed_run_and_reach_the_export(tmp_path):
+    from pathsc.codecs.checkpoints import read_checkpoint
+    from pathsc_apps.experiments.training import TrainConfig, run_training
+
+    def train(steps: int) -> dict:
+        config = TrainConfig(
+            codec="deit_sc", steps=steps, batch=1, maps=1, real_share=0.0, checkpoint_every=2
+        )
+        run_training(config, tmp_path / "run", tmp_path / "deit_sc.pt", progress=False)
+        return read_checkpoint(tmp_path / "deit_sc.pt")["metadata"]
+
+    assert [c["step"] for c in train(2)["checkpoints"]] == [2]
+    records = train(4)["checkpoints"]  # resumes at step 2
+    assert [c["step"] for c in records] == [2, 4]
+    assert records[1]["wall_s"] >= records[0]["wall_s"] > 0
+    assert set(records[1]["held_out_psnr_db"]) == {"1"}
+
+
+def test_the_model_card_tabulates_each_checkpoints_records():
+    from pathsc_apps.experiments.model_card import checkpoint_lines
+
+    records = [
+        {"step": 250, "wall_s": 31.5, "held_out_psnr_db": {"0.25": 17.25, "1": 21.5}},
+        {"step": 500, "wall_s": 63.0, "held_out_psnr_db": {"0.25": 18.75, "1": 22.0}},
+    ]
+    lines = checkpoint_lines({"path_sc": {"checkpoints": records}, "mae_sc": {}})
+    assert "| 250 | 31.5 | 17.25 | 21.50 |" in lines
+    assert "| 500 | 63.0 | 18.75 | 22.00 |" in lines
+    assert "mae_sc: not recorded (trained before checkpoints carried them)." in lines
