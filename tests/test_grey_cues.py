@@ -74,7 +74,7 @@ def test_grey_cues_order_the_land_cover_like_the_labels(grey_rural):
 
 
 # The least AUC of τ (open ground against woodland) on the held-out rural map: measured
-# 0.994, 0.912 and 0.851 with the shipped model, against 0.902, 0.851 and 0.764 for the colour
+# 0.994, 0.913 and 0.852 with the shipped model, against 0.902, 0.851 and 0.764 for the colour
 # estimator on the same input.
 @pytest.mark.parametrize(
     ("variant", "least_auc"), [("blur_8px", 0.95), ("jpeg_10", 0.88), ("path_sc_0.17", 0.80)]

@@ -21,9 +21,8 @@ region-dispersion estimator with land-cover cues added:
 
 A greyscale (panchromatic) sensor (``sensor="grey"``) has no colour to read. Step 4 then
 takes the land-cover probabilities of a learned classifier on grey-level context
-(:mod:`pathsc.traversability.grey_cues`) and τ_cue = Σ_c P(c)·τ_c, the expected τ of the
-cell's class (open ground 1, woodland ``vegetation_tau``, water ``water_tau``, building
-``building_tau``). The received image is made grey first: a decoder trained on colour paints
+(:mod:`pathsc.traversability.grey_cues`): water where it is more probable than not, else the
+expected τ of the cell's class (:func:`grey_cue_tau`). The received image is made grey first: a decoder trained on colour paints
 colour onto a grey tile at low δ (a mean chroma of 21 levels at δ 0.1, as much as a real
 colour orthophoto), and that colour is the codec's guess, not the scene's. The sensor is a
 property of the fleet, so it is a setting, not guessed from the image.
@@ -58,7 +57,7 @@ class EstimatorParams:
     vegetation_tau: float = 0.3
     water_tau: float = 0.02
     shadow_tau: float = 0.05
-    building_tau: float = 0.02  # greyscale cues only: colour gives no roof cue
+    building_tau: float = 1.0  # greyscale cues: no cue, the texture judges roofs (see grey_cues)
     tau_floor: float = 0.01
 
     def class_tau(self) -> np.ndarray:
@@ -118,8 +117,9 @@ def estimate_traversability(
 
 def grey_cue_tau(probabilities: np.ndarray, params: EstimatorParams) -> np.ndarray:
     """τ_cue from (..., len(CLASSES)) class probabilities: a cell is non-traversable when a
-    non-traversable class (water, building) is more probable than not; otherwise τ_cue is
-    the expected τ over the traversable classes (open ground, woodland). The plain
+    non-traversable class (BLOCKED_CLASSES: water) is more probable than not; otherwise
+    τ_cue is the expected τ over the other classes (open ground 1, woodland
+    ``vegetation_tau``, building ``building_tau``, 1: left to the texture). The plain
     expectation Σ P(c)·τ_c would let a cell that is water with probability 0.8 pass as
     traversable (τ ≈ 0.2)."""
     tau_c = params.class_tau()

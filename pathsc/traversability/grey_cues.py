@@ -31,7 +31,10 @@ from pathsc.traversability.cells import cell_means
 
 SHIPPED_MODEL = Path(__file__).with_name("grey_cues.json")
 CLASSES = ("open", "woodland", "water", "building")
-BLOCKED_CLASSES = ("water", "building")  # non-traversable ground
+# Non-traversable ground the cues may declare. Not building: on real orthophotos the
+# classifier, fitted on synthetic roofs, called 8-17 % of forest crowns buildings (bright
+# blobs with sharp edges); roofs are left to the texture term, as with colour.
+BLOCKED_CLASSES = ("water",)
 FEATURES = (
     "mean",  # the cell's mean grey level in [0, 1]
     "mean_3",  # the mean of the cell means over 3x3 cells
