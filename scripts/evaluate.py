@@ -88,7 +88,7 @@ def main() -> int:
             pairs=2,
             epochs=2,
             # JPEG at quality 30 is 1.2 Mbit of LDPC decoding per map: the full run has it.
-            codecs=("path_sc", "deit_sc", "mae_sc", "jpeg_capacity_bound"),
+            codecs=("path_sc", "path_sc_risk", "deit_sc", "mae_sc", "jpeg_capacity_bound"),
             jpeg_conditions=(),
             ablation_conditions=(("awgn", 12.0),),
             budget_conditions=(("awgn", 0.0), ("awgn", 12.0)),

@@ -76,3 +76,16 @@ def test_grey_maps_stay_out_of_the_colour_tables():
     assert set(summary["by_map_group_awgn_12db"]) == {"synthetic", "synthetic_grey"}
     assert summary["maps"] == 2  # the colour maps only
     assert summary["by_condition"]["path_sc/awgn/12"]["weight_error"]["maps"] == 2
+
+
+def test_the_risk_aware_variant_is_compared_on_the_same_units():
+    risky = _rows(
+        "synthetic",
+        {**ERRORS, "path_sc_risk": [10.0, 5.0, 20.0, 5.0]},
+        {**USES, "path_sc_risk": 40.0},
+    )
+    goals = group_goals(risky)["synthetic"]
+    assert goals["mean_ratio_to_deit_sc"] == pytest.approx(1.5)  # the paper's cost, as before
+    assert goals["path_sc_risk"]["mean_ratio_to_deit_sc"] == pytest.approx(1.0)
+    assert goals["path_sc_risk"]["goal_met"]
+    assert "path_sc_risk" not in group_goals(_rows("synthetic", ERRORS, USES))["synthetic"]

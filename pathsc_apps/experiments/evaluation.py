@@ -79,7 +79,8 @@ CONDITIONS = (
 ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
-VARIANTS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "jpeg_capacity_bound")  # codec and link
+# codec and link; path_sc_risk: Path-SC's UGV on the risk-aware cost (RISK_Z, ours)
+VARIANTS = ("path_sc", "path_sc_risk", "deit_sc", "mae_sc", "jpeg", "jpeg_capacity_bound")
 ABLATIONS = ("path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
 VARIANT_CODEC = {
     "path_sc": "path_sc",
@@ -88,8 +89,12 @@ VARIANT_CODEC = {
     "jpeg": "jpeg",
     "jpeg_capacity_bound": "jpeg",
     "avif": "avif",
+    "path_sc_risk": "path_sc",
     **{a: "path_sc" for a in ABLATIONS},
 }
+# z of the risk-aware Path-SC variant (our extension): its UGV plans, and MC-LBC samples, on
+# τ̂ − z·σ_τ (pathsc.ugv); the same transmissions' epoch 0 as Path-SC's.
+RISK_Z = 1.0
 # Complex channel uses per map of the equal-budget sweep: about Path-SC's own cost at δ 0.5
 # (≈ 27 k) and DeiT-SC's (57.6 k).
 BUDGETS = (30_000,)
@@ -358,6 +363,9 @@ class MapEvaluation:
             if "path_sc" in self.config.codecs:
                 for pair in range(self.config.pairs):
                     rows += self.path_sc_rows(context, pair, link)
+            if "path_sc_risk" in self.config.codecs:
+                for pair in range(self.config.pairs):
+                    rows += self.path_sc_rows(context, pair, link, risk_z=RISK_Z)
             if (channel, float(snr)) in self.config.budget_conditions:
                 for budget in self.config.budgets:
                     rows += self.budget_rows({**context, "budget": budget}, link, budget)
@@ -369,6 +377,7 @@ class MapEvaluation:
         adaptive: bool,
         mean_delta: float | None = None,
         link: ChannelConfig | None = None,
+        risk_z: float = 0.0,
     ) -> UgvPlanner:
         """The UGV of one pair; an adaptive one's MC-LBC sampler is seeded by the run
         (map, pair, channel, SNR, mean δ), not by a stream shared with other runs."""
@@ -390,6 +399,7 @@ class MapEvaluation:
             seed=seed,
             allocation=allocation,
             sensor=self.spec.sensor,
+            risk_z=risk_z,
         )
         return UgvPlanner(self.grid, config)
 
@@ -471,12 +481,19 @@ class MapEvaluation:
         return self.sent_once_rows(context, variant, link)
 
     def path_sc_rows(
-        self, context: dict, pair: int, link: ChannelConfig, mean_delta: float | None = None
+        self,
+        context: dict,
+        pair: int,
+        link: ChannelConfig,
+        mean_delta: float | None = None,
+        risk_z: float = 0.0,
     ) -> list[dict]:
         """The closed MC-LBC loop over ``epochs`` epochs, its last epoch, and (without a
-        budget) the ablations re-sending that epoch's map at other δ of the same mean."""
+        budget or ``risk_z``) the ablations re-sending that epoch's map at other δ of the
+        same mean. ``risk_z`` > 0 is the risk-aware variant, ``path_sc_risk``."""
         epochs = self.config.epochs
-        planner = self.planner(pair, adaptive=True, mean_delta=mean_delta, link=link)
+        variant = "path_sc_risk" if risk_z else "path_sc"
+        planner = self.planner(pair, adaptive=True, mean_delta=mean_delta, link=link, risk_z=risk_z)
         first = 0.5 if mean_delta is None else mean_delta
         delta = np.full(self.grid.count, first)
         known = None  # p̂* the UGV had when it chose the δ of the last epoch
@@ -492,8 +509,8 @@ class MapEvaluation:
             if epoch == epochs - 2:
                 known = run[1].path.vertices
             delta_used, delta = delta, run[1].delta_next
-        rows = [self.row(context, "path_sc", pair, run, delta_used)]
-        if mean_delta is not None or not self.config.runs_at(ABLATIONS[0], link):
+        rows = [self.row(context, variant, pair, run, delta_used)]
+        if risk_z or mean_delta is not None or not self.config.runs_at(ABLATIONS[0], link):
             return rows
         known = run[1].path.vertices if known is None else known
         mean = float(np.mean(delta_used))  # every ablation spends what MC-LBC spent

@@ -216,7 +216,8 @@ def in_colour(row: dict) -> bool:
 
 def group_goals(rows: list[dict]) -> dict[str, dict]:
     """Per map group (synthetic, real, each in colour or grey), at Table I's condition:
-    Path-SC against DeiT-SC and MAE-SC on the same maps and pairs, and the goals."""
+    Path-SC against DeiT-SC and MAE-SC on the same maps and pairs, and the goals. The
+    risk-aware variant, where it ran, is compared on the same units under ``path_sc_risk``."""
     channel, snr = TABLE_I_CONDITION
     at = [
         r
@@ -231,16 +232,12 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
                 for r in at
                 if r.get("group") == group and r["codec"] == codec
             }
-            for codec in SEMANTIC
+            for codec in (*SEMANTIC, "path_sc_risk")
         }
-        units = sorted(set.intersection(*(set(v) for v in runs.values())))
+        units = sorted(set.intersection(*(set(runs[codec]) for codec in SEMANTIC)))
         if not units:
             continue
-
         error = {codec: _paired(runs[codec], units, "weight_error") for codec in SEMANTIC}
-        uses = {codec: _paired(runs[codec], units, "channel_uses") for codec in SEMANTIC}
-        crossings = _paired(runs["path_sc"], units, "non_traversable_traversals")
-        deit_mean, deit_median = error["deit_sc"].mean(), np.median(error["deit_sc"])
         row = {
             "maps": len({u[0] for u in units}),
             "pair_units": len(units),
@@ -248,30 +245,44 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
             **{
                 f"{codec}_weight_error_median": float(np.median(error[codec])) for codec in SEMANTIC
             },
-            "mean_ratio_to_deit_sc": _ratio(error["path_sc"].mean(), deit_mean),
-            "median_ratio_to_deit_sc": _ratio(float(np.median(error["path_sc"])), deit_median),
-            "channel_use_ratio_to_deit_sc": _ratio(uses["path_sc"].mean(), uses["deit_sc"].mean()),
-            "path_sc_crossing_share": float(np.mean(crossings > 0)),
-            "below_mae_sc": bool(
-                error["path_sc"].mean() < error["mae_sc"].mean()
-                and np.median(error["path_sc"]) <= np.median(error["mae_sc"])
-            ),
-            "ratio_goal": GROUP_RATIO_GOALS.get(group),
+            **_against_baselines(runs, units, "path_sc", GROUP_RATIO_GOALS.get(group)),
         }
-        goal = row["ratio_goal"]
-        row["goal_met"] = bool(
-            goal is not None
-            and row["mean_ratio_to_deit_sc"] is not None
-            and row["median_ratio_to_deit_sc"] is not None
-            and row["mean_ratio_to_deit_sc"] <= goal
-            and row["median_ratio_to_deit_sc"] <= goal
-            and row["channel_use_ratio_to_deit_sc"] is not None
-            and row["channel_use_ratio_to_deit_sc"] <= GROUP_CHANNEL_USE_GOAL
-            and row["below_mae_sc"]
-            and row["path_sc_crossing_share"] <= GROUP_CROSSING_GOAL
-        )
+        if set(units) <= set(runs["path_sc_risk"]):
+            row["path_sc_risk"] = _against_baselines(
+                runs, units, "path_sc_risk", GROUP_RATIO_GOALS.get(group)
+            )
         out[group] = row
     return out
+
+
+def _against_baselines(
+    runs: dict[str, dict[tuple, dict]], units: list[tuple], variant: str, goal: float | None
+) -> dict:
+    """One Path-SC variant's ratios to DeiT-SC, its crossings, its order against MAE-SC and
+    whether the goals hold, on the (map, pair) units."""
+    error = {c: _paired(runs[c], units, "weight_error") for c in (variant, "deit_sc", "mae_sc")}
+    uses = {c: _paired(runs[c], units, "channel_uses") for c in (variant, "deit_sc")}
+    crossings = _paired(runs[variant], units, "non_traversable_traversals")
+    mine, deit, mae = error[variant], error["deit_sc"], error["mae_sc"]
+    row = {
+        "mean_ratio_to_deit_sc": _ratio(mine.mean(), deit.mean()),
+        "median_ratio_to_deit_sc": _ratio(float(np.median(mine)), float(np.median(deit))),
+        "channel_use_ratio_to_deit_sc": _ratio(uses[variant].mean(), uses["deit_sc"].mean()),
+        "path_sc_crossing_share": float(np.mean(crossings > 0)),
+        "below_mae_sc": bool(mine.mean() < mae.mean() and np.median(mine) <= np.median(mae)),
+        "ratio_goal": goal,
+    }
+    ratios = [row[k] for k in ("mean_ratio_to_deit_sc", "median_ratio_to_deit_sc")]
+    uses_ratio = row["channel_use_ratio_to_deit_sc"]
+    row["goal_met"] = bool(
+        goal is not None
+        and all(r is not None and r <= goal for r in ratios)
+        and uses_ratio is not None
+        and uses_ratio <= GROUP_CHANNEL_USE_GOAL
+        and row["below_mae_sc"]
+        and row["path_sc_crossing_share"] <= GROUP_CROSSING_GOAL
+    )
+    return row
 
 
 def _paired(runs: dict[tuple, dict], units: list[tuple], metric: str) -> np.ndarray:
