@@ -75,6 +75,11 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert conditions == {("awgn", 0.0), ("awgn", 12.0), ("rayleigh_block", 12.0)}
     assert (summary["maps"], summary["independent_units"], summary["pair_units"]) == (2, 2, 4)
     assert summary["runs"] == len(rows)
+    # One row per map, pair, condition and variant: the closed loops are not sent once more.
+    units = [
+        (r["map"], r["pair"], r["channel"], r["snr_db"], r["codec"], r["budget"]) for r in rows
+    ]
+    assert len(units) == len(set(units))
     cell = summary["by_condition"]["path_sc/awgn/12"]["weight_error"]
     assert set(cell) == {"mean", "median", "p90", "ci_low", "ci_high", "runs", "maps"}
     assert (cell["runs"], cell["maps"]) == (4, 2)

@@ -95,6 +95,7 @@ VARIANT_CODEC = {
 # z of the risk-aware Path-SC variant (our extension): its UGV plans, and MC-LBC samples, on
 # τ̂ − z·σ_τ (pathsc.ugv); the same transmissions' epoch 0 as Path-SC's.
 RISK_Z = 1.0
+CLOSED_LOOP = ("path_sc", "path_sc_risk")  # run by path_sc_rows, not sent once per map
 # Complex channel uses per map of the equal-budget sweep: about Path-SC's own cost at δ 0.5
 # (≈ 27 k) and DeiT-SC's (57.6 k).
 BUDGETS = (30_000,)
@@ -358,7 +359,7 @@ class MapEvaluation:
                 budget=None,
             )
             for variant in self.config.codecs:
-                if variant != "path_sc" and self.config.runs_at(variant, link):
+                if variant not in CLOSED_LOOP and self.config.runs_at(variant, link):
                     rows += self.fixed_ratio_rows(context, variant, link)
             if "path_sc" in self.config.codecs:
                 for pair in range(self.config.pairs):
