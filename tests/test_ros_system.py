@@ -171,6 +171,30 @@ def test_a_delta_command_reaches_exactly_its_uav(ros_context, executor):
     assert len(seen[3][-1].kept_indices) == round(0.1 * 225)
 
 
+def test_a_grey_camera_uav_sends_its_tile_in_one_band(ros_context, executor):
+    from pathsc_msgs.msg import SemanticPacket
+
+    from pathsc.codecs import load_transceiver
+    from pathsc.maps import panchromatic
+    from uav_encoder_node.node import UavEncoderNode
+
+    observer = _observer(ros_context, executor)
+    seen: list = []
+    observer.create_subscription(SemanticPacket, "/uav_1/packet", seen.append, 10)
+    overrides = {"uav_id": 1, "grid_n": 2, "map_size": 750, "pacing": "rate", "rate_hz": 4.0}
+    uav = UavEncoderNode(
+        overrides={**overrides, "sensor": "grey"}, namespace="/uav_1", context=ros_context
+    )
+    executor.add_node(uav)
+    assert spin_until(executor, lambda: seen, timeout_s=20)
+    tile = TileGrid(750, 750, 2).split(generate_map(750, seed=0, preset="rural").image)[1]
+    codec = load_transceiver("path_sc")
+    packet = seen[0]
+    grey = codec.encode(panchromatic(tile), 0.5, (packet.epoch, 1)).kept_indices
+    colour = codec.encode(tile, 0.5, (packet.epoch, 1)).kept_indices
+    assert list(packet.kept_indices) == list(grey) != list(colour)
+
+
 def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, executor):
     import array
 
