@@ -22,10 +22,11 @@ region-dispersion estimator with land-cover cues added:
 A greyscale (panchromatic) sensor (``sensor="grey"``) has no colour to read. Step 4 then
 takes the land-cover probabilities of a learned classifier on grey-level context
 (:mod:`pathsc.traversability.grey_cues`): water where it is more probable than not, else the
-expected τ of the cell's class (:func:`grey_cue_tau`). The received image is made grey first: a decoder trained on colour paints
-colour onto a grey tile at low δ (a mean chroma of 21 levels at δ 0.1, as much as a real
-colour orthophoto), and that colour is the codec's guess, not the scene's. The sensor is a
-property of the fleet, so it is a setting, not guessed from the image.
+expected τ of the cell's class (:func:`grey_cue_tau`). The received image is made grey
+first: a decoder trained on colour paints colour onto a grey tile at low δ (a mean chroma
+of 21 levels at δ 0.1, as much as a real colour orthophoto), and that colour is the codec's
+guess, not the scene's. The sensor is a property of the fleet, so it is a setting, not
+guessed from the image.
 
 A cell with τ < τ_min is non-traversable (see :mod:`pathsc.planning`).
 """
@@ -84,14 +85,7 @@ def estimate_traversability(
         raise ValueError(f"unknown sensor {sensor!r}: expected one of {SENSORS}")
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {image.dtype} {image.shape}")
-    out_shape = grid_shape(image.shape, cell_px)
-    # Analyse at a reduced scale, on a whole number of analysis pixels per cell.
-    cell = max(1, round(cell_px * params.analysis_scale))
-    padded = pad_to_cells(image, cell_px)
-    analysis = cv2.resize(
-        padded, (out_shape[1] * cell, out_shape[0] * cell), interpolation=cv2.INTER_AREA
-    )
-
+    analysis, cell = analysis_image(image, cell_px, params)
     raw_grey = cv2.cvtColor(analysis, cv2.COLOR_RGB2GRAY)
     grey = cv2.bilateralFilter(
         raw_grey,
@@ -113,6 +107,17 @@ def estimate_traversability(
         level = raw_grey.astype(np.float32) / 255.0
         tau_cue = grey_cue_tau(load_grey_cues().probabilities(level, cell), params)
     return np.maximum(np.minimum(tau_texture, tau_cue), params.tau_floor).astype(np.float32)
+
+
+def analysis_image(
+    image: np.ndarray, cell_px: int, params: EstimatorParams
+) -> tuple[np.ndarray, int]:
+    """The image at ``analysis_scale``, padded to whole cells and resized to a whole number
+    of analysis pixels per cell, and that number."""
+    rows, cols = grid_shape(image.shape, cell_px)
+    cell = max(1, round(cell_px * params.analysis_scale))
+    padded = pad_to_cells(image, cell_px)
+    return cv2.resize(padded, (cols * cell, rows * cell), interpolation=cv2.INTER_AREA), cell
 
 
 def grey_cue_tau(probabilities: np.ndarray, params: EstimatorParams) -> np.ndarray:

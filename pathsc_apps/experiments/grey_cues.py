@@ -23,14 +23,14 @@ import numpy as np
 from pathsc.channels import ChannelConfig
 from pathsc.codecs import load_transceiver
 from pathsc.link import Uplink
-from pathsc.maps import generate_map
+from pathsc.maps import generate_map, panchromatic
 from pathsc.maps.base import LandCover
 from pathsc.pipeline import send_map
 from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import EstimatorParams, estimate_traversability
 from pathsc.traversability.cells import cell_means, pad_to_cells
-from pathsc.traversability.estimator import grey_cue_tau
+from pathsc.traversability.estimator import analysis_image, grey_cue_tau
 from pathsc.traversability.grey_cues import (
     CLASSES,
     FEATURES,
@@ -63,12 +63,6 @@ VARIANTS: tuple[tuple[str, str | None, float], ...] = (
     ("deit_sc_1", "deit_sc", 1.0),
 )
 LINK = ChannelConfig("awgn", 12.0)
-
-
-def to_grey(image: np.ndarray) -> np.ndarray:
-    """An RGB image as a panchromatic sensor would deliver it: one band, in three channels."""
-    grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
-    return np.repeat(grey[..., None], 3, axis=2)
 
 
 def degrade(grey: np.ndarray, variant: str, map_label: str, codecs: dict) -> np.ndarray:
@@ -109,12 +103,8 @@ class Samples:
     colour_tau: list[np.ndarray]  # the colour estimator's τ on the same grey input
 
     def add(self, image: np.ndarray, classes: np.ndarray, variant: str) -> None:
-        params = EstimatorParams()
-        cell = max(1, round(CELL_PX * params.analysis_scale))
-        rows, cols = classes.shape
-        analysis = cv2.resize(
-            pad_to_cells(image, CELL_PX), (cols * cell, rows * cell), interpolation=cv2.INTER_AREA
-        )
+        # The estimator's own analysis image, so the features are those it will read.
+        analysis, cell = analysis_image(image, CELL_PX, EstimatorParams())
         level = cv2.cvtColor(analysis, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
         self.features.append(cell_features(level, cell).reshape(-1, len(FEATURES)))
         self.classes.append(classes.ravel())
@@ -130,7 +120,7 @@ def collect(seeds: Iterable[tuple[str, int]], progress: Callable[[str], None] = 
         aerial = generate_map(1500, seed=seed, preset=preset)
         assert aerial.labels is not None
         classes = cell_classes(aerial.labels)
-        grey = to_grey(aerial.image)
+        grey = panchromatic(aerial.image)
         label = f"{preset}-{seed}"
         t0 = time.perf_counter()
         for variant, _, _ in VARIANTS:
