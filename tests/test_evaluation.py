@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
 import subprocess
 import sys
@@ -20,15 +21,27 @@ pytestmark = pytest.mark.skipif(
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    out = tmp_path_factory.mktemp("eval")
-    result = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--quick", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert result.returncode == 0, result.stderr[-3000:]
+def quick(tmp_path_factory, worker_id):
+    # One sweep per test session: under xdist the first worker to need it runs it into the
+    # session's shared folder and the others wait for it, instead of each running its own.
+    base = tmp_path_factory.getbasetemp()
+    out = (base.parent if worker_id != "master" else base) / "quick-eval"
+    with open(f"{out}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (out / "summary.json").exists():
+            result = subprocess.run(
+                [
+                    sys.executable,
+                    str(ROOT / "scripts" / "evaluate.py"),
+                    "--quick",
+                    "--out",
+                    str(out),
+                ],
+                capture_output=True,
+                text=True,
+                timeout=600,
+            )
+            assert result.returncode == 0, result.stderr[-3000:]
     with (out / "runs.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     return out, rows, json.loads((out / "summary.json").read_text())

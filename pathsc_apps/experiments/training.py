@@ -132,11 +132,11 @@ HELD_OUT_TILES = 8
 
 
 def held_out_tiles(tile: int, count: int = HELD_OUT_TILES) -> torch.Tensor:
-    """(count, 3, tile, tile) in [0, 1]: the top-left tiles of calibration-seed maps (held
-    out from training), rural and urban in turn."""
+    """(count, 3, tile, tile) in [0, 1]: calibration-seed maps (held out from training),
+    rural and urban in turn, generated at the tile's size (16x cheaper than a 1500 px map)."""
     presets = ("rural", "urban")
     images = [
-        generate_map(1500, seed=calibration_seed(i), preset=presets[i % 2]).image[:tile, :tile]
+        generate_map(tile, seed=calibration_seed(i), preset=presets[i % 2]).image
         for i in range(count)
     ]
     return torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).float() / 255.0
