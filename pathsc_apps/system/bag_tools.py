@@ -90,6 +90,7 @@ def replay(args: argparse.Namespace) -> int:
     from pathsc_msgs.msg import PlanStats
     from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
     from pathsc_ros.qos import LATEST, STREAM
 
@@ -162,6 +163,11 @@ def replay(args: argparse.Namespace) -> int:
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C, SIGTERM: say what went
         pass
+    except _rclpy.RCLError:
+        # The signal's shutdown can land between two spins; the next call on a publisher
+        # then fails on the invalid context. That is the same Ctrl-C, not a failure.
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
