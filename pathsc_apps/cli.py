@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import re
 from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import Any, NoReturn
 
 from pathsc.config import ConfigError, Setting, SystemConfig, parse_cell, settings
@@ -134,3 +135,35 @@ def system_config(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
         return SystemConfig(**values)
     except ConfigError as error:
         parser.error(str(error))
+
+
+def cue_fit_parser(
+    prog: str, doc: str | None, *, maps: int, held_out: int, hidden: int, out: Path
+) -> argparse.ArgumentParser:
+    """The command line of a learned cue's fit (``scripts/fit_*``): how many training and
+    held-out maps, the hidden width, the model file, and re-measuring a fitted model."""
+    parser = make_parser(prog, doc)
+    parser.add_argument(
+        "--maps",
+        type=in_range(int, 1, 1000),
+        metavar="N",
+        default=maps,
+        help="training maps (seeds 10000+, the transceivers' training maps)",
+    )
+    parser.add_argument(
+        "--held-out",
+        type=in_range(int, 1, 100),
+        metavar="N",
+        default=held_out,
+        help="held-out maps the figures are measured on (calibration seeds 300+)",
+    )
+    parser.add_argument(
+        "--hidden", type=in_range(int, 1, 1024), metavar="H", default=hidden, help="hidden units"
+    )
+    parser.add_argument("--out", type=Path, default=out, help="model file to write")
+    parser.add_argument(
+        "--measure-only",
+        action="store_true",
+        help="keep the model in --out and measure its held-out figures again",
+    )
+    return parser

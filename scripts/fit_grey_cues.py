@@ -13,38 +13,16 @@ from __future__ import annotations
 import json
 import sys
 import time
-from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
 from pathsc.traversability.grey_cues import SHIPPED_MODEL, load_grey_cues
-from pathsc_apps.cli import in_range, make_parser
+from pathsc_apps.cli import cue_fit_parser
 
 
 def main() -> int:
-    parser = make_parser("scripts/fit_grey_cues.py", __doc__)
-    parser.add_argument(
-        "--maps",
-        type=in_range(int, 1, 1000),
-        metavar="N",
-        default=12,
-        help="training maps (seeds 10000+, the transceivers' training maps)",
-    )
-    parser.add_argument(
-        "--held-out",
-        type=in_range(int, 1, 100),
-        metavar="N",
-        default=6,
-        help="held-out maps the figures are measured on (calibration seeds 300+)",
-    )
-    parser.add_argument(
-        "--hidden", type=in_range(int, 1, 1024), metavar="H", default=32, help="hidden units"
-    )
-    parser.add_argument("--out", type=Path, default=SHIPPED_MODEL, help="model file to write")
-    parser.add_argument(
-        "--measure-only",
-        action="store_true",
-        help="keep the model in --out and measure its held-out figures again",
+    parser = cue_fit_parser(
+        "scripts/fit_grey_cues.py", __doc__, maps=12, held_out=6, hidden=32, out=SHIPPED_MODEL
     )
     args = parser.parse_args()
 
@@ -55,9 +33,8 @@ def main() -> int:
         collect,
         fit,
         held_out_figures,
-        held_out_seeds,
-        training_seeds,
     )
+    from pathsc_apps.experiments.map_sets import held_out_seeds, training_seeds
 
     torch.set_num_threads(2)
     t0 = time.perf_counter()

@@ -24,8 +24,8 @@ from pathsc_apps.experiments.grey_cues import (
     degrade,
     fit,
     held_out_figures,
-    roc_auc,
 )
+from pathsc_apps.experiments.mlp_fit import roc_auc
 
 TAU_MIN = 0.1
 OPEN, WOODLAND, WATER = 0, 1, 2  # indices into grey_cues.CLASSES

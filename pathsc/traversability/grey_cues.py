@@ -27,6 +27,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from pathsc.mlp import TanhMlp
 from pathsc.traversability.cells import cell_means
 
 SHIPPED_MODEL = Path(__file__).with_name("grey_cues.json")
@@ -92,14 +93,10 @@ def expand_features(features: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class GreyCueModel:
-    """The fitted classifier: standardisation, one tanh hidden layer, softmax over CLASSES."""
+    """The fitted classifier: a :class:`~pathsc.mlp.TanhMlp` on the expanded features, with a
+    softmax over CLASSES."""
 
-    mean: np.ndarray  # (D,) of the expanded features
-    scale: np.ndarray  # (D,)
-    hidden_weight: np.ndarray  # (H, D)
-    hidden_bias: np.ndarray  # (H,)
-    out_weight: np.ndarray  # (len(CLASSES), H)
-    out_bias: np.ndarray  # (len(CLASSES),)
+    network: TanhMlp
 
     def probabilities(self, grey: np.ndarray, cell: int) -> np.ndarray:
         """(R·cell, C·cell) float32 grey in [0, 1] -> (R, C, len(CLASSES)) class probabilities."""
@@ -107,24 +104,13 @@ class GreyCueModel:
 
     def classify(self, features: np.ndarray) -> np.ndarray:
         """(..., len(FEATURES)) cell features -> (..., len(CLASSES)) class probabilities."""
-        z = (expand_features(features) - self.mean) / self.scale
-        hidden = np.tanh(z @ self.hidden_weight.T + self.hidden_bias)
-        logits = hidden @ self.out_weight.T + self.out_bias
+        logits = self.network.logits(expand_features(features))
         logits -= logits.max(axis=-1, keepdims=True)
         weights = np.exp(logits)
         return (weights / weights.sum(axis=-1, keepdims=True)).astype(np.float32)
 
     def as_dict(self) -> dict:
-        return {
-            "classes": list(CLASSES),
-            "features": list(FEATURES),
-            "mean": self.mean.tolist(),
-            "scale": self.scale.tolist(),
-            "hidden_weight": self.hidden_weight.tolist(),
-            "hidden_bias": self.hidden_bias.tolist(),
-            "out_weight": self.out_weight.tolist(),
-            "out_bias": self.out_bias.tolist(),
-        }
+        return {"classes": list(CLASSES), "features": list(FEATURES), **self.network.as_dict()}
 
     @classmethod
     def from_dict(cls, data: dict) -> GreyCueModel:
@@ -133,26 +119,8 @@ class GreyCueModel:
                 f"the model's classes {data.get('classes')} and features {data.get('features')} "
                 f"are not this code's {list(CLASSES)} and {list(FEATURES)}: refit it"
             )
-        arrays = {
-            key: np.asarray(data[key], np.float32)
-            for key in ("mean", "scale", "hidden_weight", "hidden_bias", "out_weight", "out_bias")
-        }
-        model = cls(**arrays)
         width = expand_features(np.zeros((1, len(FEATURES)), np.float32)).shape[-1]
-        hidden = model.hidden_bias.shape[0]
-        expected = {
-            "mean": (width,),
-            "scale": (width,),
-            "hidden_weight": (hidden, width),
-            "out_weight": (len(CLASSES), hidden),
-            "out_bias": (len(CLASSES),),
-        }
-        for key, shape in expected.items():
-            if arrays[key].shape != shape:
-                raise GreyCuesError(f"{key} has shape {arrays[key].shape}, expected {shape}")
-        if not np.all(model.scale > 0):
-            raise GreyCuesError("feature scales must be positive")
-        return model
+        return cls(TanhMlp.from_dict(data, width, len(CLASSES), GreyCuesError))
 
 
 def load_grey_cues(path: Path = SHIPPED_MODEL) -> GreyCueModel:

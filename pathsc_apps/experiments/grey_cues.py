@@ -38,9 +38,8 @@ from pathsc.traversability.grey_cues import (
     cell_features,
     expand_features,
 )
-from pathsc_apps.experiments.map_sets import TRAIN_SEED_BASE, calibration_seed
+from pathsc_apps.experiments.mlp_fit import fit_tanh_mlp, roc_auc
 
-PRESETS = ("rural", "urban", "mixed")
 CELL_PX = 10
 # Each class's land-cover labels; a cell takes the class that covers most of it.
 CLASS_LABELS = {
@@ -129,58 +128,14 @@ def collect(seeds: Iterable[tuple[str, int]], progress: Callable[[str], None] = 
     return samples
 
 
-def training_seeds(count: int) -> list[tuple[str, int]]:
-    return [(PRESETS[i % 3], TRAIN_SEED_BASE + i) for i in range(count)]
-
-
-def held_out_seeds(count: int) -> list[tuple[str, int]]:
-    return [(PRESETS[i % 3], calibration_seed(i)) for i in range(count)]
-
-
 def fit(samples: Samples, hidden: int = 32, seed: int = 0, iterations: int = 300) -> GreyCueModel:
-    """Cross-entropy with a small L2 penalty, full batch, L-BFGS, in float64 (deterministic)."""
-    import torch
-
-    x = expand_features(np.concatenate(samples.features)).astype(np.float64)
-    y = torch.from_numpy(np.concatenate(samples.classes).astype(np.int64))
-    mean, scale = x.mean(axis=0), x.std(axis=0) + 1e-6
-    inputs = torch.from_numpy((x - mean) / scale)
-    torch.manual_seed(derive_seed("grey-cues-fit", seed))
-    model = torch.nn.Sequential(
-        torch.nn.Linear(inputs.shape[1], hidden), torch.nn.Tanh(), torch.nn.Linear(hidden, 4)
-    ).double()
-    optimiser = torch.optim.LBFGS(
-        model.parameters(), max_iter=iterations, line_search_fn="strong_wolfe"
+    """Cross-entropy over CLASSES with a small L2 penalty (:func:`fit_tanh_mlp`)."""
+    inputs = expand_features(np.concatenate(samples.features))
+    targets = np.concatenate(samples.classes)
+    network = fit_tanh_mlp(
+        inputs, targets, hidden, len(CLASSES), ("grey-cues", seed), iterations=iterations
     )
-
-    def closure() -> torch.Tensor:
-        optimiser.zero_grad()
-        penalty = sum((p * p).sum() for p in model.parameters())
-        loss = torch.nn.functional.cross_entropy(model(inputs), y) + 1e-4 * penalty
-        loss.backward()
-        return loss
-
-    optimiser.step(closure)
-    first, last = model[0], model[2]
-    return GreyCueModel(
-        mean=mean.astype(np.float32),
-        scale=scale.astype(np.float32),
-        hidden_weight=first.weight.detach().numpy().astype(np.float32),
-        hidden_bias=first.bias.detach().numpy().astype(np.float32),
-        out_weight=last.weight.detach().numpy().astype(np.float32),
-        out_bias=last.bias.detach().numpy().astype(np.float32),
-    )
-
-
-def roc_auc(positive: np.ndarray, negative: np.ndarray) -> float | None:
-    """P(score of a positive > score of a negative), ties counted half (Mann-Whitney U)."""
-    from scipy.stats import rankdata
-
-    if len(positive) == 0 or len(negative) == 0:
-        return None
-    ranks = rankdata(np.concatenate([positive, negative]))
-    n = len(positive)
-    return float((ranks[:n].sum() - n * (n + 1) / 2) / (n * len(negative)))
+    return GreyCueModel(network)
 
 
 def held_out_figures(model: GreyCueModel, samples: Samples) -> dict:

@@ -40,3 +40,17 @@ def calibration_seed(index: int) -> int:
             f"calibration has {len(CALIBRATION_SEEDS)} reserved maps; map {index} is out of range"
         )
     return CALIBRATION_SEEDS[index]
+
+
+# The cue fits' maps (scripts/fit_grey_cues.py, scripts/fit_hidden_obstacles.py): presets in turn.
+FIT_PRESETS = ("rural", "urban", "mixed")
+
+
+def training_seeds(count: int) -> list[tuple[str, int]]:
+    """(preset, seed) of the first ``count`` training-seed maps, presets in turn."""
+    return [(FIT_PRESETS[i % 3], TRAIN_SEED_BASE + i) for i in range(count)]
+
+
+def held_out_seeds(count: int) -> list[tuple[str, int]]:
+    """(preset, seed) of the first ``count`` calibration-seed maps, presets in turn."""
+    return [(FIT_PRESETS[i % 3], calibration_seed(i)) for i in range(count)]
