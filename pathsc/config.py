@@ -296,6 +296,12 @@ class SystemConfig:
         low=0.0,
         high=10.0,
     )
+    obstacle_risk: bool = setting(
+        PlannerConfig.obstacle_risk,
+        "expected-cost planning (our extension): price each cell by the learned chance that "
+        "the received map hid an obstacle there (pathsc/allocation/hidden_obstacles.json)",
+        nodes=("planner",),
+    )
     budget: float = setting(
         -1.0, "target mean δ_k; negative: no budget", nodes=("planner",), low=-1.0, high=1.0
     )
@@ -370,6 +376,7 @@ class SystemConfig:
             endpoint_seed=self.seed,
             seed=self.seed,
             risk_z=self.risk_z,
+            obstacle_risk=self.obstacle_risk,
             sensor=self.sensor,
         )
 

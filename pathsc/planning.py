@@ -38,14 +38,18 @@ class CostModel:
         if self.kappa <= 0 or not 0 < self.tau_min <= 1 or self.blocked_factor < 1:
             raise ValueError(f"invalid cost model {self}")
 
+    @property
+    def blocked_cost(self) -> float:
+        """The prohibitive cost of a non-traversable vertex."""
+        return self.blocked_factor * (self.kappa / self.tau_min) ** 2
+
     def vertex_costs(self, tau: np.ndarray) -> np.ndarray:
         """c = (κ/τ)² for traversable vertices, the prohibitive cost for the others."""
         tau = np.asarray(tau, dtype=np.float64)
         if tau.ndim != 2 or not np.all(np.isfinite(tau)) or np.any(tau <= 0) or np.any(tau > 1):
             raise ValueError("τ must be a finite 2-D array with every value in (0, 1]")
         costs = (self.kappa / tau) ** 2
-        blocked = self.blocked_factor * (self.kappa / self.tau_min) ** 2
-        return np.where(tau < self.tau_min, blocked, costs)
+        return np.where(tau < self.tau_min, self.blocked_cost, costs)
 
     def traversable(self, tau: np.ndarray) -> np.ndarray:
         return np.asarray(tau) >= self.tau_min

@@ -8,6 +8,12 @@ tile was sent (δ_k, SNR, channel) and the calibrated σ_τ² that this perturbs
 on the lower confidence bound τ̂ − z·σ_τ instead of τ̂, so that a cell a low-δ reconstruction
 smoothed into "open ground" costs what it might really cost; MC-LBC samples on the same
 costs. ``risk_z`` = 0 is the paper's plain cost (κ/τ̂)².
+
+Expected-cost planning (``obstacle_risk``, our extension): a low-δ reconstruction can erase
+an obstacle outright, a bias that σ_τ does not model. The UGV then plans, and MC-LBC samples,
+on E[c] = (1 − p)·c + p·c_blocked, p the learned probability that the cell is an obstacle on
+the ground given what was received (:mod:`pathsc.allocation.hidden_obstacles`). Both
+extensions may be combined; both off is the paper's planner.
 """
 
 from __future__ import annotations
@@ -23,6 +29,11 @@ from pathsc.allocation import (
     EpochInputs,
     LinkState,
     MCLBCAllocator,
+)
+from pathsc.allocation.hidden_obstacles import (
+    HiddenObstacleModel,
+    expected_costs,
+    load_hidden_obstacles,
 )
 from pathsc.allocation.perturbation import PerturbationModel, default_perturbation
 from pathsc.allocation.sampler import load_kernels
@@ -45,6 +56,7 @@ class PlannerConfig:
     endpoint_seed: int = 0
     seed: int = 0
     risk_z: float = 0.0  # plan on τ̂ − z·σ_τ (0: the paper's plain cost)
+    obstacle_risk: bool = False  # plan on the expected cost given hidden obstacles
     sensor: str = "rgb"  # the UAVs' camera: which land-cover cues the estimator reads
 
 
@@ -79,6 +91,9 @@ class UgvPlanner:
         if not 0 <= self.config.risk_z <= 10:
             raise ValueError(f"risk_z must be in [0, 10], not {self.config.risk_z}")
         self.perturbation = perturbation or default_perturbation()
+        self.hidden_obstacles: HiddenObstacleModel | None = (
+            load_hidden_obstacles() if self.config.obstacle_risk else None
+        )
         self.allocator = MCLBCAllocator(
             grid,
             self.config.cost,
@@ -108,8 +123,13 @@ class UgvPlanner:
         tau[unknown] = c.unknown_tau
         t1 = time.perf_counter()
         timings["traversability"] = (t1 - t0) * 1e3
-        planned_tau = self.risk_bound(tau, delta_sent, link, unknown) if c.risk_z else tau
+        sigma = self.cell_sigma(delta_sent, link, tau.shape)
+        planned_tau = self.risk_bound(tau, sigma, unknown) if c.risk_z else tau
         costs = c.cost.vertex_costs(planned_tau)
+        if self.hidden_obstacles is not None:
+            p_blocked = self.hidden_obstacles.probability(tau, sigma, c.cost.tau_min, c.sensor)
+            p_blocked[unknown] = 0.0  # unseen ground is priced by unknown_tau alone
+            costs = expected_costs(costs, p_blocked, c.cost.blocked_cost)
         graph = grid_graph(costs)
         t2 = time.perf_counter()
         timings["graph"] = (t2 - t1) * 1e3
@@ -129,7 +149,9 @@ class UgvPlanner:
             )
             self.allocator.reseed([c.seed, epoch])
             allocation = self.allocator.online(
-                EpochInputs(planned_tau, self.start, self.goal, sent, link, optimal=path)
+                EpochInputs(
+                    planned_tau, self.start, self.goal, sent, link, optimal=path, costs=costs
+                )
             )
             delta_next, importance = allocation.delta, allocation.tile_importance
             timings["allocation"] = (time.perf_counter() - t3) * 1e3
@@ -137,13 +159,16 @@ class UgvPlanner:
             epoch, tau, path, self.start, self.goal, delta_next, importance, allocation, timings
         )
 
-    def risk_bound(
-        self, tau: np.ndarray, delta_sent: np.ndarray, link: LinkState, unknown: np.ndarray
+    def cell_sigma(
+        self, delta_sent: np.ndarray, link: LinkState, shape: tuple[int, int]
     ) -> np.ndarray:
-        """τ̂ − z·σ_τ per cell, σ_τ of its tile as sent (cells of missing tiles keep
-        ``unknown_tau``), kept in (0, 1] for the cost model."""
+        """σ_τ per cell: that of its tile as sent (tiles that did not arrive: as at δ = 1)."""
         sent = np.where(np.isfinite(delta_sent), delta_sent, 1.0)
         sigma = np.sqrt(self.perturbation.tau_variance(link.codec, sent, link.snr_db, link.channel))
-        owners = self.grid.cell_owners(*tau.shape)
-        bound = np.clip(tau - self.config.risk_z * sigma[owners], 1e-3, 1.0)
+        return sigma[self.grid.cell_owners(*shape)]
+
+    def risk_bound(self, tau: np.ndarray, sigma: np.ndarray, unknown: np.ndarray) -> np.ndarray:
+        """τ̂ − z·σ_τ per cell (cells of missing tiles keep ``unknown_tau``), kept in (0, 1]
+        for the cost model."""
+        bound = np.clip(tau - self.config.risk_z * sigma, 1e-3, 1.0)
         return np.where(unknown, tau, bound)

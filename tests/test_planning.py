@@ -185,7 +185,8 @@ def test_risk_aware_planning_avoids_ground_a_low_delta_tile_may_only_seem_open()
 
     def route(risk_z):
         planner = UgvPlanner(grid, PlannerConfig(risk_z=risk_z), perturbation=_SigmaByDelta())
-        planned = planner.risk_bound(tau, delta_sent, link, unknown) if risk_z else tau
+        sigma = planner.cell_sigma(delta_sent, link, tau.shape)
+        planned = planner.risk_bound(tau, sigma, unknown) if risk_z else tau
         return planned, shortest_path(CostModel().vertex_costs(planned), (9, 0), (9, 19))
 
     _, plain = route(0.0)

@@ -97,6 +97,8 @@ class EpochInputs:
     delta: np.ndarray  # (n²,) the δ_k each tile was sent at
     link: LinkState
     optimal: PlannedPath | None = None  # p̂*_t when the caller has it already
+    # The vertex costs the UGV plans on, when not the paper's (κ/τ̂)² of ``tau`` (grid shape)
+    costs: np.ndarray | None = None
 
     def frontier_view(self) -> EpochLink:
         return EpochLink(np.array(self.tau, np.float32), np.asarray(self.delta, float), self.link)
@@ -215,7 +217,12 @@ class MCLBCAllocator:
             raise ValueError(
                 f"delta must have one value per UAV ({self.tiles.count}), got shape {delta.shape}"
             )
-        costs = self.cost_model.vertex_costs(tau)
+        if inputs.costs is None:
+            costs = self.cost_model.vertex_costs(tau)
+        elif inputs.costs.shape != tau.shape:
+            raise ValueError(f"costs have shape {inputs.costs.shape}, τ̂ has {tau.shape}")
+        else:
+            costs = np.asarray(inputs.costs, np.float64)
         owners = self.tiles.cell_owners(*tau.shape)
         tau_variance = self.perturbation.tau_variance(link.codec, delta, link.snr_db, link.channel)[
             owners

@@ -1,0 +1,217 @@
+"""Fit the hidden-obstacle model of :mod:`pathsc.allocation.hidden_obstacles`.
+
+The data are synthetic maps received through the shipped Path-SC as the UGV would receive
+them (:data:`RECEPTIONS`: one δ for every tile, or δ drawn per tile from a mix, over 12 dB
+AWGN and a 6 dB AWGN and a 12 dB block-Rayleigh link), with a colour and a grey camera. Each
+cell that the received map calls traversable is a sample; its target is whether the estimator
+on the original (same camera) calls it an obstacle. The model is fitted per camera on
+training-seed maps and measured on held-out calibration-seed maps: the hidden-obstacle rate,
+the AUC, the calibration (mean p against the observed rate in bands of p) and what it does to
+routes: per received map, four start/goal pairs planned on the plain and on the expected cost,
+weighed on the original graph.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pathsc.allocation.hidden_obstacles import (
+    HiddenObstacleModel,
+    expected_costs,
+    model_inputs,
+    obstacle_features,
+)
+from pathsc.allocation.perturbation import default_perturbation
+from pathsc.channels import ChannelConfig
+from pathsc.codecs import load_transceiver
+from pathsc.link import Uplink
+from pathsc.maps import generate_map, panchromatic
+from pathsc.metrics import compare_paths
+from pathsc.pipeline import send_map
+from pathsc.planning import CostModel, choose_endpoints, shortest_path
+from pathsc.seeds import derive_seed
+from pathsc.tiling import TileGrid
+from pathsc.traversability import estimate_traversability
+from pathsc_apps.experiments.mlp_fit import fit_tanh_mlp, roc_auc
+
+CELL_PX = 10
+CODEC = "path_sc"
+SENSORS = ("rgb", "grey")
+MIX = (0.1, 0.17, 0.3, 0.5, 0.75, 1.0)
+# (name, the δ a tile may be sent at, drawn uniformly per tile, the link)
+RECEPTIONS: tuple[tuple[str, tuple[float, ...], ChannelConfig], ...] = (
+    *((f"awgn12_{d}", (d,), ChannelConfig("awgn", 12.0)) for d in (0.1, 0.17, 0.3, 0.5, 1.0)),
+    ("awgn12_mix", MIX, ChannelConfig("awgn", 12.0)),
+    ("awgn6_mix", MIX, ChannelConfig("awgn", 6.0)),
+    ("rayleigh12_mix", MIX, ChannelConfig("rayleigh_block", 12.0)),
+)
+PAIRS = 4  # start/goal pairs per held-out received map
+# The fit keeps every hidden obstacle and this share of the other cells, weighted by its
+# inverse, so the likelihood is that of all cells (p stays calibrated) at a fifth of the data.
+NEGATIVE_SHARE = 0.2
+
+
+@dataclass
+class Received:
+    """One map as one camera saw it and as it arrived through one reception."""
+
+    map_label: str
+    sensor: str
+    reception: str
+    tau: np.ndarray  # (R, C) τ̂ on the received map
+    reference: np.ndarray  # (R, C) τ on the original, same camera
+    sigma_tau: np.ndarray  # (R, C) σ_τ of each cell's tile as sent
+
+
+@dataclass
+class Collection:
+    received: list[Received] = field(default_factory=list)
+
+    def samples(self, sensor: str, tau_min: float) -> tuple[np.ndarray, np.ndarray]:
+        """(inputs, targets) of every cell the received maps of ``sensor`` call traversable."""
+        inputs, targets = [], []
+        for r in self.received:
+            if r.sensor != sensor:
+                continue
+            features = model_inputs(obstacle_features(r.tau, r.sigma_tau, tau_min))
+            open_ = r.tau >= tau_min
+            inputs.append(features[open_])
+            targets.append((r.reference < tau_min)[open_])
+        return np.concatenate(inputs), np.concatenate(targets).astype(np.float64)
+
+
+def collect(
+    seeds: Iterable[tuple[str, int]],
+    cost: CostModel | None = None,
+    progress: Callable[[str], None] = print,
+    size: int = 1500,
+) -> Collection:
+    """Every reception of each (preset, seed) map, for each camera."""
+    cost = cost or CostModel()
+    codec = load_transceiver(CODEC)
+    perturbation = default_perturbation()
+    collection = Collection()
+    for preset, seed in seeds:
+        t0 = time.perf_counter()
+        aerial = generate_map(size, seed=seed, preset=preset)
+        label = f"{preset}-{seed}"
+        grid = TileGrid(size, size, 4)
+        for sensor in SENSORS:
+            image = aerial.image if sensor == "rgb" else panchromatic(aerial.image)
+            reference = estimate_traversability(image, CELL_PX, sensor=sensor)
+            owners = grid.cell_owners(*reference.shape)
+            for name, levels, link in RECEPTIONS:
+                rng = np.random.default_rng(derive_seed("hidden-obstacles", label, sensor, name))
+                delta = rng.choice(levels, grid.count)
+                uplink = Uplink(link, "ldpc", derive_seed("hidden-obstacles-link", label, name))
+                sent = send_map(codec, grid, image, delta, uplink, key=(label, sensor, name))
+                tau = estimate_traversability(sent.assembled.image, CELL_PX, sensor=sensor)
+                sigma = np.sqrt(perturbation.tau_variance(CODEC, delta, link.snr_db, link.model))
+                collection.received.append(
+                    Received(label, sensor, name, tau, reference, sigma[owners])
+                )
+        progress(
+            f"  {label}: {len(SENSORS) * len(RECEPTIONS)} receptions in "
+            f"{time.perf_counter() - t0:.1f} s"
+        )
+    return collection
+
+
+def fit(
+    collection: Collection, hidden: int = 16, cost: CostModel | None = None, seed: int = 0
+) -> HiddenObstacleModel:
+    """One logistic-output network per camera (:func:`fit_tanh_mlp`, binary cross-entropy)."""
+    cost = cost or CostModel()
+    networks = {}
+    for sensor in SENSORS:
+        inputs, targets = collection.samples(sensor, cost.tau_min)
+        rng = np.random.default_rng(derive_seed("hidden-obstacles-subsample", sensor, seed))
+        kept = (targets > 0) | (rng.random(len(targets)) < NEGATIVE_SHARE)
+        weights = np.where(targets[kept] > 0, 1.0, 1.0 / NEGATIVE_SHARE)
+        networks[sensor] = fit_tanh_mlp(
+            inputs[kept],
+            targets[kept],
+            hidden,
+            1,
+            ("hidden-obstacles", sensor, seed),
+            penalty=1e-5,
+            weights=weights,
+        )
+    return HiddenObstacleModel(networks)
+
+
+def held_out_figures(
+    model: HiddenObstacleModel, collection: Collection, cost: CostModel | None = None
+) -> dict:
+    """Per camera and reception: the cells' figures and the routes' (plain against expected)."""
+    cost = cost or CostModel()
+    blocked_cost = cost.blocked_cost
+    figures: dict = {}
+    for sensor in SENSORS:
+        for name, _, _ in RECEPTIONS:
+            group = [r for r in collection.received if r.sensor == sensor and r.reception == name]
+            if not group:
+                continue
+            p_cells, hidden = [], []
+            weights: dict[str, list[float]] = {"plain": [], "expected": []}
+            crossings = {"plain": 0, "expected": 0}
+            for r in group:
+                p = model.probability(r.tau, r.sigma_tau, cost.tau_min, sensor)
+                open_ = r.tau >= cost.tau_min
+                p_cells.append(p[open_])
+                hidden.append((r.reference < cost.tau_min)[open_])
+                original, blocked = cost.vertex_costs(r.reference), ~cost.traversable(r.reference)
+                plain = cost.vertex_costs(r.tau)
+                planned = {"plain": plain, "expected": expected_costs(plain, p, blocked_cost)}
+                for pair in range(PAIRS):
+                    pair_seed = derive_seed("hidden-obstacles-pair", r.map_label, pair)
+                    s, g = choose_endpoints(~blocked, pair_seed)
+                    best = shortest_path(original, s, g).vertices
+                    for rule, costs in planned.items():
+                        route = shortest_path(costs, s, g).vertices
+                        row = compare_paths(original, blocked, best, route).as_dict()
+                        weights[rule].append(float(row["weight_error"]))
+                        crossings[rule] += int(row["non_traversable_traversals"] > 0)
+            p_all, y = np.concatenate(p_cells), np.concatenate(hidden)
+            runs = len(weights["plain"])
+            figures[f"{sensor}/{name}"] = {
+                "cells": len(y),
+                "hidden_rate": float(y.mean()),
+                "mean_p": float(p_all.mean()),
+                "auc": roc_auc(p_all[y], p_all[~y]),
+                "calibration": calibration(p_all, y),
+                "runs": runs,
+                **{
+                    f"{rule}_{stat}": value
+                    for rule in ("plain", "expected")
+                    for stat, value in (
+                        ("weight_error_mean", float(np.mean(weights[rule]))),
+                        ("weight_error_median", float(np.median(weights[rule]))),
+                        ("crossing_share", crossings[rule] / runs),
+                    )
+                },
+            }
+    return figures
+
+
+def calibration(p: np.ndarray, hidden: np.ndarray) -> list[dict]:
+    """Mean p against the observed hidden rate, in bands of p cut at its quantiles."""
+    edges = np.quantile(p, [0.0, 0.5, 0.8, 0.9, 0.95, 0.99, 1.0])
+    bands = []
+    for low, high in itertools.pairwise(edges):
+        member = (p >= low) & (p <= high)
+        bands.append(
+            {
+                "p_from": float(low),
+                "p_to": float(high),
+                "cells": int(member.sum()),
+                "mean_p": float(p[member].mean()),
+                "observed": float(hidden[member].mean()),
+            }
+        )
+    return bands
