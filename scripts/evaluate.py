@@ -46,6 +46,12 @@ def main() -> int:
         help="also evaluate every map as a one-band (panchromatic) camera sees it; reported "
         "per map group, apart from Table I",
     )
+    parser.add_argument(
+        "--goal-condition",
+        action="store_true",
+        help="only the per-group goals' condition: 12 dB AWGN, Path-SC and its planner "
+        "extensions, DeiT-SC and MAE-SC, no ablations, budgets or JPEG",
+    )
     parser.add_argument("--out", type=Path, default=Path("out/eval"), help="output folder")
     parser.add_argument(
         "--workers", type=in_range(int, 1, 64), metavar="N", default=2, help="processes"
@@ -74,6 +80,7 @@ def main() -> int:
         write_figures,
         write_outputs,
     )
+    from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS
 
     try:
         extra = user_maps(args.map_folder, args.landcover_ai)
@@ -88,12 +95,30 @@ def main() -> int:
             pairs=2,
             epochs=2,
             # JPEG at quality 30 is 1.2 Mbit of LDPC decoding per map: the full run has it.
-            codecs=("path_sc", "path_sc_risk", "deit_sc", "mae_sc", "jpeg_capacity_bound"),
+            codecs=(
+                "path_sc",
+                "path_sc_risk",
+                "path_sc_expected",
+                "deit_sc",
+                "mae_sc",
+                "jpeg_capacity_bound",
+            ),
             jpeg_conditions=(),
             ablation_conditions=(("awgn", 12.0),),
             budget_conditions=(("awgn", 0.0), ("awgn", 12.0)),
             workers=args.workers,
             ablations=not args.no_ablations,
+        )
+    elif args.goal_condition:
+        config = SweepConfig(
+            maps=maps,
+            conditions=(("awgn", 12.0),),
+            codecs=("path_sc", *EXTENSION_VARIANTS, "deit_sc", "mae_sc"),
+            ablation_conditions=(),
+            jpeg_conditions=(),
+            budget_conditions=(),
+            ablations=False,
+            workers=args.workers,
         )
     else:
         config = SweepConfig(maps=maps, workers=args.workers, ablations=not args.no_ablations)
@@ -127,6 +152,15 @@ def main() -> int:
             f"{goals['path_sc_crossing_share']:.3f} of runs, below MAE-SC {goals['below_mae_sc']}: "
             f"goal {'met' if goals['goal_met'] else 'missed'}"
         )
+        for variant in EXTENSION_VARIANTS:
+            if variant in goals:
+                other = goals[variant]
+                print(
+                    f"  {variant}: mean {other['mean_ratio_to_deit_sc']}, median "
+                    f"{other['median_ratio_to_deit_sc']}, crossings "
+                    f"{other['path_sc_crossing_share']:.3f}: goal "
+                    f"{'met' if other['goal_met'] else 'missed'}"
+                )
     if args.results_page:
         import shutil
 

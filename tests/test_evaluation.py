@@ -68,6 +68,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert main == {
         "path_sc",
         "path_sc_risk",
+        "path_sc_expected",
         "deit_sc",
         "mae_sc",
         "jpeg_capacity_bound",
@@ -100,7 +101,8 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert "| DeiT-SC |" in (out / "table_i.md").read_text()
     groups = summary["by_map_group_awgn_12db"]
     assert set(groups) == {"synthetic"} and groups["synthetic"]["pair_units"] == 4
-    assert set(groups["synthetic"]["path_sc_risk"]) >= {"mean_ratio_to_deit_sc", "goal_met"}
+    for extension in ("path_sc_risk", "path_sc_expected"):
+        assert set(groups["synthetic"][extension]) >= {"mean_ratio_to_deit_sc", "goal_met"}
     assert set(summary["budget_sweep"]) == {
         f"{codec}/awgn/{snr}/30000"
         for codec in ("path_sc", "mae_sc", "jpeg", "avif")

@@ -60,6 +60,7 @@ from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
 from pathsc.ugv import PlannerConfig, PlanResult, UgvPlanner
+from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS
 from pathsc_apps.experiments.map_sets import EVALUATION_SEEDS, evaluation_real_maps
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
@@ -79,8 +80,16 @@ CONDITIONS = (
 ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
-# codec and link; path_sc_risk: Path-SC's UGV on the risk-aware cost (RISK_Z, ours)
-VARIANTS = ("path_sc", "path_sc_risk", "deit_sc", "mae_sc", "jpeg", "jpeg_capacity_bound")
+# codec and link; path_sc_risk and path_sc_expected: Path-SC's UGV on our extensions' costs
+VARIANTS = (
+    "path_sc",
+    "path_sc_risk",
+    "path_sc_expected",
+    "deit_sc",
+    "mae_sc",
+    "jpeg",
+    "jpeg_capacity_bound",
+)
 ABLATIONS = ("path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
 VARIANT_CODEC = {
     "path_sc": "path_sc",
@@ -90,12 +99,18 @@ VARIANT_CODEC = {
     "jpeg_capacity_bound": "jpeg",
     "avif": "avif",
     "path_sc_risk": "path_sc",
+    "path_sc_expected": "path_sc",
     **{a: "path_sc" for a in ABLATIONS},
 }
 # z of the risk-aware Path-SC variant (our extension): its UGV plans, and MC-LBC samples, on
 # τ̂ − z·σ_τ (pathsc.ugv); the same transmissions' epoch 0 as Path-SC's.
 RISK_Z = 1.0
-CLOSED_LOOP = ("path_sc", "path_sc_risk")  # run by path_sc_rows, not sent once per map
+# Path-SC's closed loop with our planner extensions (PlannerConfig options, pathsc.ugv): the
+# same loop, sampler seeds and epoch-0 transmission as path_sc, so they compare paired.
+EXTENSIONS: dict[str, dict[str, float | bool]] = dict(
+    zip(EXTENSION_VARIANTS, ({"risk_z": RISK_Z}, {"obstacle_risk": True}), strict=True)
+)
+CLOSED_LOOP = ("path_sc", *EXTENSIONS)  # run by path_sc_rows, not sent once per map
 # Complex channel uses per map of the equal-budget sweep: about Path-SC's own cost at δ 0.5
 # (≈ 27 k) and DeiT-SC's (57.6 k).
 BUDGETS = (30_000,)
@@ -236,14 +251,13 @@ class SweepConfig:
 
 @functools.cache
 def model_fingerprint() -> str:
-    """SHA-256 of the shipped checkpoints, σ² table, frontier noise levels and MCS
-    thresholds, as the sweep loads them."""
-    from pathsc.allocation.frontier import SHIPPED_NOISE_TABLE
-    from pathsc.allocation.perturbation import SHIPPED_TABLE
+    """SHA-256 of the shipped checkpoints and of every fitted table and model the algorithms
+    read (the σ² table, the frontier's noise levels, the MCS thresholds, the grey cues, the
+    hidden-obstacle model: every JSON file of ``pathsc``)."""
+    import pathsc
     from pathsc.codecs.base import CHECKPOINT_DIR
-    from pathsc.digital.mcs import SHIPPED_THRESHOLDS
 
-    tables = [SHIPPED_TABLE, SHIPPED_NOISE_TABLE, SHIPPED_THRESHOLDS]
+    tables = sorted(Path(pathsc.__file__).parent.rglob("*.json"))
     return _files_digest([*sorted(CHECKPOINT_DIR.glob("*.pt")), *tables])
 
 
@@ -361,12 +375,10 @@ class MapEvaluation:
             for variant in self.config.codecs:
                 if variant not in CLOSED_LOOP and self.config.runs_at(variant, link):
                     rows += self.fixed_ratio_rows(context, variant, link)
-            if "path_sc" in self.config.codecs:
-                for pair in range(self.config.pairs):
-                    rows += self.path_sc_rows(context, pair, link)
-            if "path_sc_risk" in self.config.codecs:
-                for pair in range(self.config.pairs):
-                    rows += self.path_sc_rows(context, pair, link, risk_z=RISK_Z)
+            for variant in CLOSED_LOOP:
+                if variant in self.config.codecs:
+                    for pair in range(self.config.pairs):
+                        rows += self.path_sc_rows(context, pair, link, variant=variant)
             if (channel, float(snr)) in self.config.budget_conditions:
                 for budget in self.config.budgets:
                     rows += self.budget_rows({**context, "budget": budget}, link, budget)
@@ -378,7 +390,7 @@ class MapEvaluation:
         adaptive: bool,
         mean_delta: float | None = None,
         link: ChannelConfig | None = None,
-        risk_z: float = 0.0,
+        variant: str = "path_sc",
     ) -> UgvPlanner:
         """The UGV of one pair; an adaptive one's MC-LBC sampler is seeded by the run
         (map, pair, channel, SNR, mean δ), not by a stream shared with other runs."""
@@ -400,7 +412,7 @@ class MapEvaluation:
             seed=seed,
             allocation=allocation,
             sensor=self.spec.sensor,
-            risk_z=risk_z,
+            **EXTENSIONS.get(variant, {}),  # type: ignore[arg-type]
         )
         return UgvPlanner(self.grid, config)
 
@@ -487,14 +499,13 @@ class MapEvaluation:
         pair: int,
         link: ChannelConfig,
         mean_delta: float | None = None,
-        risk_z: float = 0.0,
+        variant: str = "path_sc",
     ) -> list[dict]:
-        """The closed MC-LBC loop over ``epochs`` epochs, its last epoch, and (without a
-        budget or ``risk_z``) the ablations re-sending that epoch's map at other δ of the
-        same mean. ``risk_z`` > 0 is the risk-aware variant, ``path_sc_risk``."""
+        """The closed MC-LBC loop over ``epochs`` epochs, its last epoch, and (for plain
+        ``path_sc`` without a budget) the ablations re-sending that epoch's map at other δ of
+        the same mean. ``variant`` is path_sc or one of EXTENSIONS."""
         epochs = self.config.epochs
-        variant = "path_sc_risk" if risk_z else "path_sc"
-        planner = self.planner(pair, adaptive=True, mean_delta=mean_delta, link=link, risk_z=risk_z)
+        planner = self.planner(pair, True, mean_delta=mean_delta, link=link, variant=variant)
         first = 0.5 if mean_delta is None else mean_delta
         delta = np.full(self.grid.count, first)
         known = None  # p̂* the UGV had when it chose the δ of the last epoch
@@ -511,7 +522,9 @@ class MapEvaluation:
                 known = run[1].path.vertices
             delta_used, delta = delta, run[1].delta_next
         rows = [self.row(context, variant, pair, run, delta_used)]
-        if risk_z or mean_delta is not None or not self.config.runs_at(ABLATIONS[0], link):
+        if variant != "path_sc" or mean_delta is not None:
+            return rows
+        if not self.config.runs_at(ABLATIONS[0], link):
             return rows
         known = run[1].path.vertices if known is None else known
         mean = float(np.mean(delta_used))  # every ablation spends what MC-LBC spent

@@ -19,6 +19,7 @@ from pathsc_apps.experiments.evaluation_summary import summarise
 LABELS = {
     "path_sc": "Path-SC (MC-LBC)",
     "path_sc_risk": "Path-SC, risk-aware (z = 1, ours)",
+    "path_sc_expected": "Path-SC, expected cost (ours)",
     "deit_sc": "DeiT-SC",
     "mae_sc": "MAE-SC",
     "jpeg": "JPEG q30 (LDPC + QAM)",
@@ -28,7 +29,15 @@ LABELS = {
     "path_sc_path_only": "Path-SC, path-only δ",
     "path_sc_oracle": "Path-SC, oracle δ",
 }
-MAIN = ("deit_sc", "path_sc", "path_sc_risk", "mae_sc", "jpeg", "jpeg_capacity_bound")
+MAIN = (
+    "deit_sc",
+    "path_sc",
+    "path_sc_risk",
+    "path_sc_expected",
+    "mae_sc",
+    "jpeg",
+    "jpeg_capacity_bound",
+)
 BUDGET_LABELS = {**LABELS, "jpeg": "JPEG (LDPC + QAM)"}  # fitted to the budget, not q30
 BUDGET_CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "avif")
 ABLATION = ("path_sc", "path_sc_uniform", "path_sc_path_only", "path_sc_oracle")

@@ -36,6 +36,8 @@ METRICS = (
 BUDGET_METRICS = ("weight_error", "non_traversable_traversals", "channel_uses", "data_kb")
 TABLE_I_CONDITION = ("awgn", 12.0)
 SEMANTIC = ("path_sc", "deit_sc", "mae_sc")
+# Path-SC's closed loop with our planner extensions (pathsc_apps.experiments.evaluation)
+EXTENSION_VARIANTS = ("path_sc_risk", "path_sc_expected")
 DIGITAL = ("jpeg", "avif")
 
 
@@ -216,8 +218,8 @@ def in_colour(row: dict) -> bool:
 
 def group_goals(rows: list[dict]) -> dict[str, dict]:
     """Per map group (synthetic, real, each in colour or grey), at Table I's condition:
-    Path-SC against DeiT-SC and MAE-SC on the same maps and pairs, and the goals. The
-    risk-aware variant, where it ran, is compared on the same units under ``path_sc_risk``."""
+    Path-SC against DeiT-SC and MAE-SC on the same maps and pairs, and the goals. Each
+    planner extension that ran is compared on the same units under its own name."""
     channel, snr = TABLE_I_CONDITION
     at = [
         r
@@ -232,7 +234,7 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
                 for r in at
                 if r.get("group") == group and r["codec"] == codec
             }
-            for codec in (*SEMANTIC, "path_sc_risk")
+            for codec in (*SEMANTIC, *EXTENSION_VARIANTS)
         }
         units = sorted(set.intersection(*(set(runs[codec]) for codec in SEMANTIC)))
         if not units:
@@ -247,10 +249,11 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
             },
             **_against_baselines(runs, units, "path_sc", GROUP_RATIO_GOALS.get(group)),
         }
-        if set(units) <= set(runs["path_sc_risk"]):
-            row["path_sc_risk"] = _against_baselines(
-                runs, units, "path_sc_risk", GROUP_RATIO_GOALS.get(group)
-            )
+        for variant in EXTENSION_VARIANTS:
+            if set(units) <= set(runs[variant]):
+                row[variant] = _against_baselines(
+                    runs, units, variant, GROUP_RATIO_GOALS.get(group)
+                )
         out[group] = row
     return out
 
