@@ -89,3 +89,16 @@ def test_the_risk_aware_variant_is_compared_on_the_same_units():
     assert goals["path_sc_risk"]["mean_ratio_to_deit_sc"] == pytest.approx(1.0)
     assert goals["path_sc_risk"]["goal_met"]
     assert "path_sc_risk" not in group_goals(_rows("synthetic", ERRORS, USES))["synthetic"]
+
+
+def test_the_mean_ratio_interval_resamples_whole_maps():
+    goals = group_goals(_rows("synthetic", ERRORS, USES))["synthetic"]
+    # Map 0: Path-SC 10 against DeiT-SC 15; map 1: 50 against 25. Two maps drawn with
+    # replacement give 20/30, 60/40 or 100/50; the outer draws have probability 1/4 each.
+    low, high = goals["mean_ratio_ci"]
+    assert low == pytest.approx(2 / 3) and high == pytest.approx(2.0)
+    assert low <= goals["mean_ratio_to_deit_sc"] <= high
+    assert goals["deit_sc_crossing_share"] == 0.0 and goals["mae_sc_crossing_share"] == 0.0
+    # One map only: nothing to resample, the interval is the point.
+    one = _rows("synthetic", {c: v[:2] for c, v in ERRORS.items()}, USES)
+    assert group_goals(one)["synthetic"]["mean_ratio_ci"] == pytest.approx([10 / 15, 10 / 15])

@@ -13,7 +13,15 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from pathsc_apps.experiments.statistics import ALPHA, describe, holm, paired_test
+from pathsc.seeds import derive_seed
+from pathsc_apps.experiments.statistics import (
+    ALPHA,
+    LEVEL,
+    RESAMPLES,
+    describe,
+    holm,
+    paired_test,
+)
 
 METRICS = (
     "weight_error",
@@ -247,6 +255,12 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
             **{
                 f"{codec}_weight_error_median": float(np.median(error[codec])) for codec in SEMANTIC
             },
+            **{
+                f"{codec}_crossing_share": float(
+                    np.mean(_paired(runs[codec], units, "non_traversable_traversals") > 0)
+                )
+                for codec in ("deit_sc", "mae_sc")
+            },
             **_against_baselines(runs, units, "path_sc", GROUP_RATIO_GOALS.get(group)),
         }
         for variant in EXTENSION_VARIANTS:
@@ -271,6 +285,7 @@ def _against_baselines(
         "mean_ratio_to_deit_sc": _ratio(mine.mean(), deit.mean()),
         "median_ratio_to_deit_sc": _ratio(float(np.median(mine)), float(np.median(deit))),
         "channel_use_ratio_to_deit_sc": _ratio(uses[variant].mean(), uses["deit_sc"].mean()),
+        "mean_ratio_ci": _map_resampled_ratio(mine, deit, [u[0] for u in units], variant),
         "path_sc_crossing_share": float(np.mean(crossings > 0)),
         "below_mae_sc": bool(mine.mean() < mae.mean() and np.median(mine) <= np.median(mae)),
         "ratio_goal": goal,
@@ -286,6 +301,24 @@ def _against_baselines(
         and row["path_sc_crossing_share"] <= GROUP_CROSSING_GOAL
     )
     return row
+
+
+def _map_resampled_ratio(
+    mine: np.ndarray, baseline: np.ndarray, maps: list[str], name: str
+) -> list[float] | None:
+    """95 % percentile interval of Σ mine / Σ baseline when whole maps are drawn with
+    replacement (the map is the independent unit), seeded by the variant's name."""
+    labels, index = np.unique(np.asarray(maps), return_inverse=True)
+    a = np.bincount(index, weights=mine, minlength=labels.size)
+    b = np.bincount(index, weights=baseline, minlength=labels.size)
+    rng = np.random.default_rng(derive_seed("group-ratio", name, labels.size))
+    draws = rng.integers(0, labels.size, (RESAMPLES, labels.size))
+    denominators = b[draws].sum(axis=1)
+    if np.any(denominators == 0):
+        return None
+    ratios = a[draws].sum(axis=1) / denominators
+    tail = (1.0 - LEVEL) / 2.0
+    return [float(q) for q in np.quantile(ratios, [tail, 1.0 - tail])]
 
 
 def _paired(runs: dict[tuple, dict], units: list[tuple], metric: str) -> np.ndarray:
