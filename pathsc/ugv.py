@@ -123,8 +123,11 @@ class UgvPlanner:
         tau[unknown] = c.unknown_tau
         t1 = time.perf_counter()
         timings["traversability"] = (t1 - t0) * 1e3
-        sigma = self.cell_sigma(delta_sent, link, tau.shape)
-        planned_tau = self.risk_bound(tau, sigma, unknown) if c.risk_z else tau
+        planned_tau = tau
+        if c.risk_z or self.hidden_obstacles is not None:  # only the extensions read σ_τ
+            sigma = self.cell_sigma(delta_sent, link, tau.shape)
+        if c.risk_z:
+            planned_tau = self.risk_bound(tau, sigma, unknown)
         costs = c.cost.vertex_costs(planned_tau)
         if self.hidden_obstacles is not None:
             p_blocked = self.hidden_obstacles.probability(tau, sigma, c.cost.tau_min, c.sensor)

@@ -412,7 +412,7 @@ class MapEvaluation:
             seed=seed,
             allocation=allocation,
             sensor=self.spec.sensor,
-            **EXTENSIONS.get(variant, {}),  # type: ignore[arg-type]
+            **EXTENSIONS.get(variant, {}),
         )
         return UgvPlanner(self.grid, config)
 
@@ -522,9 +522,8 @@ class MapEvaluation:
                 known = run[1].path.vertices
             delta_used, delta = delta, run[1].delta_next
         rows = [self.row(context, variant, pair, run, delta_used)]
-        if variant != "path_sc" or mean_delta is not None:
-            return rows
-        if not self.config.runs_at(ABLATIONS[0], link):
+        plain_loop = variant == "path_sc" and mean_delta is None
+        if not plain_loop or not self.config.runs_at(ABLATIONS[0], link):
             return rows
         known = run[1].path.vertices if known is None else known
         mean = float(np.mean(delta_used))  # every ablation spends what MC-LBC spent

@@ -87,12 +87,10 @@ class Collection:
 
 def collect(
     seeds: Iterable[tuple[str, int]],
-    cost: CostModel | None = None,
     progress: Callable[[str], None] = print,
     size: int = 1500,
 ) -> Collection:
     """Every reception of each (preset, seed) map, for each camera."""
-    cost = cost or CostModel()
     codec = load_transceiver(CODEC)
     perturbation = default_perturbation()
     collection = Collection()
