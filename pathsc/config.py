@@ -302,6 +302,12 @@ class SystemConfig:
         "the received map hid an obstacle there (pathsc/allocation/hidden_obstacles.json)",
         nodes=("planner",),
     )
+    fuse_epochs: bool = setting(
+        PlannerConfig.fuse_epochs,
+        "fused planning (our extension): plan on τ̂ fused over the epochs received, each "
+        "weighted by its tiles' calibrated σ_τ², scene changes restarting the cells they touch",
+        nodes=("planner",),
+    )
     budget: float = setting(
         -1.0, "target mean δ_k; negative: no budget", nodes=("planner",), low=-1.0, high=1.0
     )
@@ -377,6 +383,7 @@ class SystemConfig:
             seed=self.seed,
             risk_z=self.risk_z,
             obstacle_risk=self.obstacle_risk,
+            fuse_epochs=self.fuse_epochs,
             sensor=self.sensor,
         )
 

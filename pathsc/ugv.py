@@ -14,6 +14,10 @@ an obstacle outright, a bias that σ_τ does not model. The UGV then plans, and 
 on E[c] = (1 − p)·c + p·c_blocked, p the learned probability that the cell is an obstacle on
 the ground given what was received (:mod:`pathsc.allocation.hidden_obstacles`). Both
 extensions may be combined; both off is the paper's planner.
+
+Fused planning (``fuse_epochs``, our extension): the UGV plans on τ̂ fused over the epochs
+it received (:mod:`pathsc.traversability.fusion`), each epoch weighted by its tiles' σ_τ²,
+changes of the scene restarting the cells they touch; MC-LBC reads the same fused map.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from pathsc.allocation import (
     LinkState,
     MCLBCAllocator,
 )
+from pathsc.allocation.frontier import refreshed_tiles
 from pathsc.allocation.hidden_obstacles import (
     HiddenObstacleModel,
     expected_costs,
@@ -40,6 +45,7 @@ from pathsc.allocation.sampler import load_kernels
 from pathsc.planning import CostModel, PlannedPath, choose_endpoints, grid_graph, shortest_path
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
+from pathsc.traversability.fusion import TraversabilityFusion
 
 Cell = tuple[int, int]
 
@@ -57,6 +63,7 @@ class PlannerConfig:
     seed: int = 0
     risk_z: float = 0.0  # plan on τ̂ − z·σ_τ (0: the paper's plain cost)
     obstacle_risk: bool = False  # plan on the expected cost given hidden obstacles
+    fuse_epochs: bool = False  # plan on τ̂ fused over the epochs received so far
     sensor: str = "rgb"  # the UAVs' camera: which land-cover cues the estimator reads
 
 
@@ -102,6 +109,8 @@ class UgvPlanner:
             seed=self.config.seed,
         )
         self.start, self.goal = self.config.start, self.config.goal
+        self.fusion: TraversabilityFusion | None = None
+        self._commanded: np.ndarray | None = None  # the δ_k the last epoch asked for
         if self.config.adaptive:
             load_kernels()  # the sampler's compiled walks: loaded now, not in the first epoch
 
@@ -119,7 +128,11 @@ class UgvPlanner:
         t0 = time.perf_counter()
         tau = estimate_traversability(image, c.cell_px, sensor=c.sensor)
         owners = self.grid.cell_owners(*tau.shape)
-        unknown = ~np.asarray(received, bool)[owners]
+        arrived = np.asarray(received, bool)
+        unknown = ~arrived[owners]
+        if c.fuse_epochs:
+            tau = self.fuse(tau, arrived, delta_sent, link)
+            unknown = np.isnan(tau)  # cells no epoch has delivered yet
         tau[unknown] = c.unknown_tau
         t1 = time.perf_counter()
         timings["traversability"] = (t1 - t0) * 1e3
@@ -157,10 +170,26 @@ class UgvPlanner:
                 )
             )
             delta_next, importance = allocation.delta, allocation.tile_importance
+            self._commanded = delta_next.copy()
             timings["allocation"] = (time.perf_counter() - t3) * 1e3
         return PlanResult(
             epoch, tau, path, self.start, self.goal, delta_next, importance, allocation, timings
         )
+
+    def fuse(
+        self, tau: np.ndarray, arrived: np.ndarray, delta_sent: np.ndarray, link: LinkState
+    ) -> np.ndarray:
+        """This epoch's τ̂ fused with the earlier ones (NaN where no epoch delivered). A tile
+        sent above the δ this planner commanded restarts: its UAV reported a changed capture."""
+        owners = self.grid.cell_owners(*tau.shape)
+        if self.fusion is None or self.fusion.owners.shape != owners.shape:
+            self.fusion = TraversabilityFusion(owners, self.grid.count)
+        sent = np.where(np.isfinite(delta_sent), delta_sent, 1.0)
+        variance = self.perturbation.tau_variance(link.codec, sent, link.snr_db, link.channel)
+        restart = None
+        if self._commanded is not None:
+            restart = arrived & refreshed_tiles(sent, self._commanded)
+        return self.fusion.update(tau, np.maximum(variance, 1e-8), arrived, restart)
 
     def cell_sigma(
         self, delta_sent: np.ndarray, link: LinkState, shape: tuple[int, int]

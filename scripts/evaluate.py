@@ -50,7 +50,15 @@ def main() -> int:
         "--goal-condition",
         action="store_true",
         help="only the per-group goals' condition: 12 dB AWGN, Path-SC and its planner "
-        "extensions, DeiT-SC and MAE-SC, no ablations, budgets or JPEG",
+        "extensions, DeiT-SC (sent once, and every epoch with fusion as its control) and "
+        "MAE-SC, no ablations, budgets or JPEG",
+    )
+    parser.add_argument(
+        "--extensions",
+        nargs="*",
+        metavar="VARIANT",
+        help="with --goal-condition: only these Path-SC planner extensions (path_sc_risk, "
+        "path_sc_expected, path_sc_fused; none: Path-SC alone); default: all of them",
     )
     parser.add_argument("--out", type=Path, default=Path("out/eval"), help="output folder")
     parser.add_argument(
@@ -80,8 +88,13 @@ def main() -> int:
         write_figures,
         write_outputs,
     )
-    from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS
+    from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS, FUSED_CONTROL
 
+    extensions = EXTENSION_VARIANTS if args.extensions is None else tuple(args.extensions)
+    if unknown := sorted(set(extensions) - set(EXTENSION_VARIANTS)):
+        parser.error(
+            f"--extensions: unknown {', '.join(unknown)}; choose from {EXTENSION_VARIANTS}"
+        )
     try:
         extra = user_maps(args.map_folder, args.landcover_ai)
     except (OSError, ValueError) as error:
@@ -99,7 +112,9 @@ def main() -> int:
                 "path_sc",
                 "path_sc_risk",
                 "path_sc_expected",
+                "path_sc_fused",
                 "deit_sc",
+                "deit_sc_fused",
                 "mae_sc",
                 "jpeg_capacity_bound",
             ),
@@ -113,7 +128,7 @@ def main() -> int:
         config = SweepConfig(
             maps=maps,
             conditions=(("awgn", 12.0),),
-            codecs=("path_sc", *EXTENSION_VARIANTS, "deit_sc", "mae_sc"),
+            codecs=("path_sc", *extensions, "deit_sc", FUSED_CONTROL, "mae_sc"),
             ablation_conditions=(),
             jpeg_conditions=(),
             budget_conditions=(),
@@ -161,6 +176,13 @@ def main() -> int:
                     f"{other['path_sc_crossing_share']:.3f}: goal "
                     f"{'met' if other['goal_met'] else 'missed'}"
                 )
+        if f"{FUSED_CONTROL}_crossing_share" in goals:
+            print(
+                f"  {FUSED_CONTROL} (control): mean "
+                f"{goals[f'{FUSED_CONTROL}_mean_ratio_to_deit_sc']}, median "
+                f"{goals[f'{FUSED_CONTROL}_median_ratio_to_deit_sc']} of DeiT-SC sent once, "
+                f"crossings {goals[f'{FUSED_CONTROL}_crossing_share']:.3f}"
+            )
     if args.results_page:
         import shutil
 

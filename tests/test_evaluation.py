@@ -69,7 +69,9 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc",
         "path_sc_risk",
         "path_sc_expected",
+        "path_sc_fused",
         "deit_sc",
+        "deit_sc_fused",
         "mae_sc",
         "jpeg_capacity_bound",
         "path_sc_uniform",
@@ -101,8 +103,9 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert "| DeiT-SC |" in (out / "table_i.md").read_text()
     groups = summary["by_map_group_awgn_12db"]
     assert set(groups) == {"synthetic"} and groups["synthetic"]["pair_units"] == 4
-    for extension in ("path_sc_risk", "path_sc_expected"):
+    for extension in ("path_sc_risk", "path_sc_expected", "path_sc_fused"):
         assert set(groups["synthetic"][extension]) >= {"mean_ratio_to_deit_sc", "goal_met"}
+    assert "median" in groups["synthetic"]["path_sc_fused_ratios_to_deit_sc_fused"]
     assert set(summary["budget_sweep"]) == {
         f"{codec}/awgn/{snr}/30000"
         for codec in ("path_sc", "mae_sc", "jpeg", "avif")

@@ -102,3 +102,24 @@ def test_the_mean_ratio_interval_resamples_whole_maps():
     # One map only: nothing to resample, the interval is the point.
     one = _rows("synthetic", {c: v[:2] for c, v in ERRORS.items()}, USES)
     assert group_goals(one)["synthetic"]["mean_ratio_ci"] == pytest.approx([10 / 15, 10 / 15])
+
+
+def test_the_fused_control_is_reported_beside_deit_sc_sent_once():
+    errors = {
+        **ERRORS,
+        "path_sc_fused": [5.0, 5.0, 10.0, 20.0],
+        "deit_sc_fused": [10.0, 5.0, 10.0, 5.0],
+    }
+    uses = {**USES, "path_sc_fused": 40.0, "deit_sc_fused": 100.0}
+    goals = group_goals(_rows("synthetic", errors, uses))["synthetic"]
+    assert goals["deit_sc_fused_mean_ratio_to_deit_sc"] == pytest.approx(7.5 / 10.0)
+    assert goals["deit_sc_fused_median_ratio_to_deit_sc"] == pytest.approx(7.5 / 7.5)
+    ratios = goals["path_sc_fused_ratios_to_deit_sc_fused"]
+    assert ratios == {"mean": pytest.approx(10.0 / 7.5), "median": pytest.approx(7.5 / 7.5)}
+    assert goals["path_sc_ratios_to_deit_sc_fused"]["mean"] == pytest.approx(15.0 / 7.5)
+    assert goals["path_sc_fused"]["mean_ratio_to_deit_sc"] == pytest.approx(10.0 / 10.0)
+    # Without the control's runs nothing about it is reported (the control of this test).
+    assert (
+        "deit_sc_fused_crossing_share"
+        not in group_goals(_rows("synthetic", ERRORS, USES))["synthetic"]
+    )

@@ -80,12 +80,15 @@ CONDITIONS = (
 ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
-# codec and link; path_sc_risk and path_sc_expected: Path-SC's UGV on our extensions' costs
+# codec and link; path_sc_risk, path_sc_expected, path_sc_fused: Path-SC's UGV with our
+# planner extensions; deit_sc_fused: fused planning's control (DeiT-SC sent every epoch)
 VARIANTS = (
     "path_sc",
     "path_sc_risk",
     "path_sc_expected",
+    "path_sc_fused",
     "deit_sc",
+    "deit_sc_fused",
     "mae_sc",
     "jpeg",
     "jpeg_capacity_bound",
@@ -100,6 +103,8 @@ VARIANT_CODEC = {
     "avif": "avif",
     "path_sc_risk": "path_sc",
     "path_sc_expected": "path_sc",
+    "path_sc_fused": "path_sc",
+    "deit_sc_fused": "deit_sc",
     **{a: "path_sc" for a in ABLATIONS},
 }
 # z of the risk-aware Path-SC variant (our extension): its UGV plans, and MC-LBC samples, on
@@ -108,9 +113,18 @@ RISK_Z = 1.0
 # Path-SC's closed loop with our planner extensions (PlannerConfig options, pathsc.ugv): the
 # same loop, sampler seeds and epoch-0 transmission as path_sc, so they compare paired.
 EXTENSIONS: dict[str, dict[str, float | bool]] = dict(
-    zip(EXTENSION_VARIANTS, ({"risk_z": RISK_Z}, {"obstacle_risk": True}), strict=True)
+    zip(
+        EXTENSION_VARIANTS,
+        ({"risk_z": RISK_Z}, {"obstacle_risk": True}, {"fuse_epochs": True}),
+        strict=True,
+    )
 )
 CLOSED_LOOP = ("path_sc", *EXTENSIONS)  # run by path_sc_rows, not sent once per map
+# Fused planning's control: a fixed-ratio codec sent at every epoch of the loop (fresh channel
+# draws, the same δ) and planned on the fused map, to tell what fusing gives a codec whose
+# reconstruction does not change between epochs from what Path-SC's changing δ_k give.
+FUSED_CONTROLS = {"deit_sc_fused": "deit_sc"}
+PLANNER_OPTIONS = {**EXTENSIONS, **{v: {"fuse_epochs": True} for v in FUSED_CONTROLS}}
 # Complex channel uses per map of the equal-budget sweep: about Path-SC's own cost at δ 0.5
 # (≈ 27 k) and DeiT-SC's (57.6 k).
 BUDGETS = (30_000,)
@@ -373,7 +387,9 @@ class MapEvaluation:
                 budget=None,
             )
             for variant in self.config.codecs:
-                if variant not in CLOSED_LOOP and self.config.runs_at(variant, link):
+                if variant in FUSED_CONTROLS:
+                    rows += self.fused_control_rows(context, variant, link)
+                elif variant not in CLOSED_LOOP and self.config.runs_at(variant, link):
                     rows += self.fixed_ratio_rows(context, variant, link)
             for variant in CLOSED_LOOP:
                 if variant in self.config.codecs:
@@ -412,7 +428,7 @@ class MapEvaluation:
             seed=seed,
             allocation=allocation,
             sensor=self.spec.sensor,
-            **EXTENSIONS.get(variant, {}),
+            **PLANNER_OPTIONS.get(variant, {}),
         )
         return UgvPlanner(self.grid, config)
 
@@ -492,6 +508,21 @@ class MapEvaluation:
     def fixed_ratio_rows(self, context: dict, variant: str, link: ChannelConfig) -> list[dict]:
         """DeiT-SC (δ = 1), MAE-SC (its own ratio) and JPEG (quality 30), sent once."""
         return self.sent_once_rows(context, variant, link)
+
+    def fused_control_rows(self, context: dict, variant: str, link: ChannelConfig) -> list[dict]:
+        """A fixed-ratio codec sent at each of the loop's epochs (epoch 0 is the sent-once
+        variant's transmission), every pair planned on the fused map of the last epoch."""
+        codec = FUSED_CONTROLS[variant]
+        sends = [
+            self.send(codec, np.ones(self.grid.count), epoch, link)
+            for epoch in range(self.config.epochs)
+        ]
+        rows = []
+        for pair in range(self.config.pairs):
+            planner = self.planner(pair, False, variant=variant)
+            plans = [self.plan(sent, codec, link, planner) for sent in sends]
+            rows.append(self.row(context, variant, pair, (sends[-1], plans[-1])))
+        return rows
 
     def path_sc_rows(
         self,

@@ -45,7 +45,9 @@ BUDGET_METRICS = ("weight_error", "non_traversable_traversals", "channel_uses", 
 TABLE_I_CONDITION = ("awgn", 12.0)
 SEMANTIC = ("path_sc", "deit_sc", "mae_sc")
 # Path-SC's closed loop with our planner extensions (pathsc_apps.experiments.evaluation)
-EXTENSION_VARIANTS = ("path_sc_risk", "path_sc_expected")
+EXTENSION_VARIANTS = ("path_sc_risk", "path_sc_expected", "path_sc_fused")
+# DeiT-SC sent at every epoch and planned on the fused map: fused planning's control
+FUSED_CONTROL = "deit_sc_fused"
 DIGITAL = ("jpeg", "avif")
 
 
@@ -242,7 +244,7 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
                 for r in at
                 if r.get("group") == group and r["codec"] == codec
             }
-            for codec in (*SEMANTIC, *EXTENSION_VARIANTS)
+            for codec in (*SEMANTIC, *EXTENSION_VARIANTS, FUSED_CONTROL)
         }
         units = sorted(set.intersection(*(set(runs[codec]) for codec in SEMANTIC)))
         if not units:
@@ -268,6 +270,8 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
                 row[variant] = _against_baselines(
                     runs, units, variant, GROUP_RATIO_GOALS.get(group)
                 )
+        if set(units) <= set(runs[FUSED_CONTROL]):
+            row.update(_against_fused_control(runs, units))
         out[group] = row
     return out
 
@@ -300,6 +304,30 @@ def _against_baselines(
         and row["below_mae_sc"]
         and row["path_sc_crossing_share"] <= GROUP_CROSSING_GOAL
     )
+    return row
+
+
+def _against_fused_control(runs: dict[str, dict[tuple, dict]], units: list[tuple]) -> dict:
+    """DeiT-SC sent at every epoch and fused: its crossings, its ratios to DeiT-SC sent once
+    (what fusion gives a codec whose reconstruction does not change) and every Path-SC
+    variant's ratios to it."""
+    control = _paired(runs[FUSED_CONTROL], units, "weight_error")
+    crossings = _paired(runs[FUSED_CONTROL], units, "non_traversable_traversals")
+    deit = _paired(runs["deit_sc"], units, "weight_error")
+    row: dict = {
+        f"{FUSED_CONTROL}_crossing_share": float(np.mean(crossings > 0)),
+        f"{FUSED_CONTROL}_mean_ratio_to_deit_sc": _ratio(control.mean(), deit.mean()),
+        f"{FUSED_CONTROL}_median_ratio_to_deit_sc": _ratio(
+            float(np.median(control)), float(np.median(deit))
+        ),
+    }
+    for variant in ("path_sc", *EXTENSION_VARIANTS):
+        if set(units) <= set(runs[variant]):
+            mine = _paired(runs[variant], units, "weight_error")
+            row[f"{variant}_ratios_to_{FUSED_CONTROL}"] = {
+                "mean": _ratio(mine.mean(), control.mean()),
+                "median": _ratio(float(np.median(mine)), float(np.median(control))),
+            }
     return row
 
 
