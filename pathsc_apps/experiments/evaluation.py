@@ -10,7 +10,10 @@ Variants: ``path_sc`` runs the MC-LBC loop closed over ``epochs`` epochs (epoch 
 ``oracle`` (the same with p* of the original map); ``deit_sc``, ``mae_sc`` and ``jpeg`` (the
 paper's JPEG at quality 30 over the coded LDPC link at link adaptation's MCS) are sent once
 per map and every pair is planned on that received map; ``jpeg_capacity_bound`` sends the
-same bytes over an ideal code at capacity (an upper bound, not a baseline).
+same bytes over an ideal code at capacity (an upper bound, not a baseline). Our planner
+extensions run Path-SC's same closed loop (``EXTENSIONS``): ``path_sc_risk``,
+``path_sc_expected`` and ``path_sc_fused`` (τ̂ fused over the epochs received);
+``deit_sc_fused`` is fusion's control, DeiT-SC sent at every epoch and planned on the fused map.
 
 Equal-budget sweep (``budgets``, complex channel uses per map): at every channel, SNR and
 budget, each codec fitted to the budget (:mod:`pathsc.budget`): Path-SC by its allocator's
