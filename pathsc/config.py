@@ -311,6 +311,14 @@ class SystemConfig:
     budget: float = setting(
         -1.0, "target mean δ_k; negative: no budget", nodes=("planner",), low=-1.0, high=1.0
     )
+    route_delta: float = setting(
+        -1.0,
+        "route-first δ (our extension): the least δ_k of the tiles the planned route crosses; "
+        "negative: off (the paper's eq. 19 alone)",
+        nodes=("planner",),
+        low=-1.0,
+        high=1.0,
+    )
     metres_per_pixel: float = setting(
         0.25, "ground resolution, m/px", nodes=("planner",), low=1e-4, high=100.0
     )
@@ -374,6 +382,7 @@ class SystemConfig:
                 delta_min=self.delta_min,
                 delta_max=self.delta_max,
                 budget=None if self.budget < 0 else self.budget,
+                route_delta=None if self.route_delta < 0 else self.route_delta,
                 frontier_rule=self.frontier_rule,
             ),
             adaptive=adaptive,

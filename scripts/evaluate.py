@@ -58,7 +58,8 @@ def main() -> int:
         nargs="*",
         metavar="VARIANT",
         help="with --goal-condition: only these Path-SC planner extensions (path_sc_risk, "
-        "path_sc_expected, path_sc_fused; none: Path-SC alone); default: all of them",
+        "path_sc_expected, path_sc_fused, path_sc_fused_route; none: Path-SC alone); default: "
+        "all of them",
     )
     parser.add_argument("--out", type=Path, default=Path("out/eval"), help="output folder")
     parser.add_argument(
@@ -113,6 +114,7 @@ def main() -> int:
                 "path_sc_risk",
                 "path_sc_expected",
                 "path_sc_fused",
+                "path_sc_fused_route",
                 "deit_sc",
                 "deit_sc_fused",
                 "mae_sc",

@@ -70,6 +70,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_risk",
         "path_sc_expected",
         "path_sc_fused",
+        "path_sc_fused_route",
         "deit_sc",
         "deit_sc_fused",
         "mae_sc",
@@ -103,7 +104,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert "| DeiT-SC |" in (out / "table_i.md").read_text()
     groups = summary["by_map_group_awgn_12db"]
     assert set(groups) == {"synthetic"} and groups["synthetic"]["pair_units"] == 4
-    for extension in ("path_sc_risk", "path_sc_expected", "path_sc_fused"):
+    for extension in ("path_sc_risk", "path_sc_expected", "path_sc_fused", "path_sc_fused_route"):
         assert set(groups["synthetic"][extension]) >= {"mean_ratio_to_deit_sc", "goal_met"}
     assert "median" in groups["synthetic"]["path_sc_fused_ratios_to_deit_sc_fused"]
     assert set(summary["budget_sweep"]) == {

@@ -17,6 +17,11 @@ Per epoch, on the received traversability τ̂_t:
    depends on how a tile compares with the others, not on the number of paths or on κ.
    δ is clipped to [δ_min, δ_max]. With a budget (target mean δ̄), Ψ_h is instead the value
    (found by bisection) at which the mean clipped δ equals δ̄, which bounds the data volume.
+6. Route first (``route_delta``, our extension, off by default): the tiles p̂*_t crosses are
+   sent at least at ``route_delta``, whatever eq. (19) gave them, so that the route the UGV
+   is about to drive is seen at (near) full fidelity in the next epoch. Without a budget the
+   other tiles keep eq. (19)'s δ, so the data volume grows; with one, they share what the
+   budget leaves (bisection again), clipped at δ_min (the mean then exceeds the budget).
 
 Offline/online (Algorithm 1): ``offline`` samples over the whole map of a prior snapshot and
 stores ψ^off. ``online`` at epoch t builds the corridor C_t (vertices within r_c of p̂*_t),
@@ -73,6 +78,7 @@ class AllocationParams:
     steepness: float = 2.0  # ϱ · std(s)
     budget: float | None = None  # target mean δ, or None
     paper_variance: bool = True  # σ²_{p*} + σ²_{pj} (eq. 7); False: shared vertices cancel
+    route_delta: float | None = None  # least δ of the tiles p̂*_t crosses, or None
 
     def __post_init__(self) -> None:
         if not 0 < self.delta_min <= self.delta_max <= 1:
@@ -83,6 +89,12 @@ class AllocationParams:
             raise ValueError(f"budget {self.budget} outside [δ_min, δ_max]")
         if self.n_paths < 1:
             raise ValueError("n_paths must be positive")
+        route = self.route_delta
+        if route is not None and not self.delta_min <= route <= self.delta_max:
+            raise ValueError(
+                f"route_delta {self.route_delta} outside [δ_min, δ_max] = "
+                f"[{self.delta_min}, {self.delta_max}]"
+            )
         if self.frontier_rule not in FRONTIER_RULES:
             raise ValueError(f"frontier_rule must be one of {FRONTIER_RULES}")
 
@@ -289,8 +301,14 @@ class MCLBCAllocator:
         importance = np.bincount(
             context.owners.ravel(), weights=psi.ravel(), minlength=self.tiles.count
         )
+        delta = delta_from_importance(importance, self.params)
+        if self.params.route_delta is not None:
+            vertices = context.optimal.vertices
+            on_route = np.zeros(self.tiles.count, dtype=bool)
+            on_route[context.owners[vertices[:, 0], vertices[:, 1]]] = True
+            delta = route_first_delta(delta, importance, on_route, self.params)
         return AllocationResult(
-            delta=delta_from_importance(importance, self.params),
+            delta=delta,
             tile_importance=importance,
             psi=psi,
             shortest_path=context.optimal,
@@ -346,3 +364,20 @@ def delta_from_importance(importance: np.ndarray, params: AllocationParams) -> n
         else:
             hi = mid
     return allocate(0.5 * (lo + hi))
+
+
+def route_first_delta(
+    delta: np.ndarray, importance: np.ndarray, on_route: np.ndarray, params: AllocationParams
+) -> np.ndarray:
+    """Step 6 of the module docstring: the route's tiles at least ``params.route_delta``; with
+    a budget, the other tiles re-allocated by eq. (19) to what it leaves."""
+    if params.route_delta is None:
+        return np.asarray(delta, float)
+    out = np.asarray(delta, float).copy()
+    out[on_route] = np.maximum(out[on_route], params.route_delta)
+    others = ~on_route
+    if params.budget is not None and others.any():
+        left = (out.size * params.budget - out[on_route].sum()) / others.sum()
+        share = float(np.clip(left, params.delta_min, params.delta_max))
+        out[others] = delta_from_importance(importance[others], replace(params, budget=share))
+    return out

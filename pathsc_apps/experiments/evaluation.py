@@ -12,7 +12,8 @@ paper's JPEG at quality 30 over the coded LDPC link at link adaptation's MCS) ar
 per map and every pair is planned on that received map; ``jpeg_capacity_bound`` sends the
 same bytes over an ideal code at capacity (an upper bound, not a baseline). Our planner
 extensions run Path-SC's same closed loop (``EXTENSIONS``): ``path_sc_risk``,
-``path_sc_expected`` and ``path_sc_fused`` (τ̂ fused over the epochs received);
+``path_sc_expected``, ``path_sc_fused`` (τ̂ fused over the epochs received) and
+``path_sc_fused_route`` (the same, with the route's tiles sent at δ_max: route first);
 ``deit_sc_fused`` is fusion's control, DeiT-SC sent at every epoch and planned on the fused map.
 
 Equal-budget sweep (``budgets``, complex channel uses per map): at every channel, SNR and
@@ -90,6 +91,7 @@ VARIANTS = (
     "path_sc_risk",
     "path_sc_expected",
     "path_sc_fused",
+    "path_sc_fused_route",
     "deit_sc",
     "deit_sc_fused",
     "mae_sc",
@@ -107,6 +109,7 @@ VARIANT_CODEC = {
     "path_sc_risk": "path_sc",
     "path_sc_expected": "path_sc",
     "path_sc_fused": "path_sc",
+    "path_sc_fused_route": "path_sc",
     "deit_sc_fused": "deit_sc",
     **{a: "path_sc" for a in ABLATIONS},
 }
@@ -118,7 +121,12 @@ RISK_Z = 1.0
 EXTENSIONS: dict[str, dict[str, float | bool]] = dict(
     zip(
         EXTENSION_VARIANTS,
-        ({"risk_z": RISK_Z}, {"obstacle_risk": True}, {"fuse_epochs": True}),
+        (
+            {"risk_z": RISK_Z},
+            {"obstacle_risk": True},
+            {"fuse_epochs": True},
+            {"fuse_epochs": True},
+        ),
         strict=True,
     )
 )
@@ -127,6 +135,12 @@ CLOSED_LOOP = ("path_sc", *EXTENSIONS)  # run by path_sc_rows, not sent once per
 # draws, the same δ) and planned on the fused map, to tell what fusing gives a codec whose
 # reconstruction does not change between epochs from what Path-SC's changing δ_k give.
 FUSED_CONTROLS = {"deit_sc_fused": "deit_sc"}
+# A variant's allocation options (AllocationParams): the fused route-first variant sends the
+# tiles its route crosses at δ_max
+ROUTE_DELTA = 1.0
+ALLOCATION_OPTIONS: dict[str, dict[str, float]] = {
+    "path_sc_fused_route": {"route_delta": ROUTE_DELTA}
+}
 PLANNER_OPTIONS = {**EXTENSIONS, **{v: {"fuse_epochs": True} for v in FUSED_CONTROLS}}
 # Complex channel uses per map of the equal-budget sweep: about Path-SC's own cost at δ 0.5
 # (≈ 27 k) and DeiT-SC's (57.6 k).
@@ -414,7 +428,7 @@ class MapEvaluation:
         """The UGV of one pair; an adaptive one's MC-LBC sampler is seeded by the run
         (map, pair, channel, SNR, mean δ), not by a stream shared with other runs."""
         start, goal = self.pairs[pair]
-        allocation = AllocationParams(budget=mean_delta)
+        allocation = AllocationParams(budget=mean_delta, **ALLOCATION_OPTIONS.get(variant, {}))
         identity = (None, None) if link is None else (link.model, float(link.snr_db))
         seed = derive_seed(
             self.config.seed,
