@@ -18,8 +18,9 @@ from pathsc.allocation import (
     priority,
     uniform_delta,
 )
-from pathsc.allocation.mclbc import delta_from_importance
+from pathsc.allocation.mclbc import delta_from_importance, route_first_delta
 from pathsc.allocation.sampler import Region, sample_paths
+from pathsc.config import SystemConfig
 from pathsc.maps import generate_map
 from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.tiling import TileGrid
@@ -368,3 +369,46 @@ def test_the_compiled_cost_to_go_equals_scipys_dijkstra_inside_a_region():
     assert np.array_equal(np.isinf(h), np.isinf(expected))
     finite = np.isfinite(expected)
     assert np.allclose(h[finite], expected[finite], rtol=1e-12)
+
+
+def test_route_first_sends_the_route_tiles_at_the_floor_and_leaves_the_rest(scene):
+    tau, start, goal = scene
+    _, plain = _allocate(tau, start, goal)
+    _, routed = _allocate(tau, start, goal, AllocationParams(route_delta=1.0))
+    owners = TILES.cell_owners(*tau.shape)
+    vertices = routed.shortest_path.vertices
+    on_route = np.zeros(16, dtype=bool)
+    on_route[owners[vertices[:, 0], vertices[:, 1]]] = True
+    assert plain.delta[on_route].min() < 1.0  # the control: eq. 19 alone does not do it
+    np.testing.assert_array_equal(routed.delta[on_route], 1.0)
+    np.testing.assert_allclose(routed.delta[~on_route], plain.delta[~on_route])
+
+
+def test_route_first_under_a_budget_takes_from_the_other_tiles():
+    importance = np.array([4.0, 3.0, 2.0, 1.0, 0.5, 0.2, 0.1, 0.0])
+    on_route = np.array([0, 0, 0, 1, 0, 0, 0, 0], bool)  # a low-importance tile on the route
+    params = AllocationParams(budget=0.4, route_delta=1.0)
+    delta = route_first_delta(
+        delta_from_importance(importance, params), importance, on_route, params
+    )
+    assert delta[3] == 1.0
+    assert delta.mean() == pytest.approx(0.4, abs=1e-6)  # the budget holds
+    # The others keep eq. 19's order at the budget's remainder.
+    assert np.all(np.diff(delta[~on_route]) <= 0)
+    # A budget the route alone exceeds: the others fall to δ_min, the mean above the budget.
+    tight = AllocationParams(budget=0.1, route_delta=1.0)
+    wide_route = np.array([1, 1, 1, 1, 0, 0, 0, 0], bool)
+    delta = route_first_delta(np.full(8, 0.1), importance, wide_route, tight)
+    np.testing.assert_allclose(delta, [1, 1, 1, 1, 0.1, 0.1, 0.1, 0.1])
+
+
+def test_route_delta_outside_the_delta_range_is_refused():
+    with pytest.raises(ValueError, match=r"route_delta 1\.5 outside \[δ_min, δ_max\]"):
+        AllocationParams(route_delta=1.5)
+    with pytest.raises(ValueError, match=r"route_delta 0\.05 outside"):
+        AllocationParams(route_delta=0.05)
+
+
+def test_the_route_first_setting_reaches_the_allocator():
+    assert SystemConfig(route_delta=0.9).planner_config().allocation.route_delta == 0.9
+    assert SystemConfig().planner_config().allocation.route_delta is None
