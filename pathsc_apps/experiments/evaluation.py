@@ -71,7 +71,8 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
 
 CHANNELS = ("awgn", "rayleigh_block")
 # The default grid (channel, SNR dB), chosen so that 104 maps x 4 pairs fit 90 minutes on two
-# workers (README, "Evaluation"): the main variants on every condition; the ablations, the
+# workers with the variants of 2026-12-14 (the planner extensions and the fused control added
+# since lengthen it; not measured again): the main variants on every condition; the ablations, the
 # coded JPEG q30 (1.2 Mbit of LDPC decoding per map) and the equal-budget sweep only where the
 # page's claims are tested.
 CONDITIONS = (
