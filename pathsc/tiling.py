@@ -86,6 +86,12 @@ class TileGrid:
         """
         return _cell_owners(self, grid_rows, grid_cols)
 
+    def crossed_by(self, path: np.ndarray, grid_rows: int, grid_cols: int) -> np.ndarray:
+        """(n²,) bool: the tiles that hold a cell of ``path`` ((k, 2) grid cells)."""
+        crossed = np.zeros(self.count, dtype=bool)
+        crossed[self.cell_owners(grid_rows, grid_cols)[path[:, 0], path[:, 1]]] = True
+        return crossed
+
 
 @lru_cache(maxsize=16)
 def _cell_owners(grid: TileGrid, grid_rows: int, grid_cols: int) -> np.ndarray:

@@ -155,7 +155,7 @@ class UgvPlanner:
         t3 = time.perf_counter()
         timings["dijkstra"] = (t3 - t2) * 1e3
         allocation = None
-        delta_next = np.where(np.isfinite(delta_sent), delta_sent, 1.0)
+        delta_next = _full_where_missing(delta_sent)
         importance = np.zeros(self.grid.count)
         if c.adaptive:
             sent = np.where(
@@ -184,7 +184,7 @@ class UgvPlanner:
         owners = self.grid.cell_owners(*tau.shape)
         if self.fusion is None or self.fusion.owners.shape != owners.shape:
             self.fusion = TraversabilityFusion(owners, self.grid.count)
-        sent = np.where(np.isfinite(delta_sent), delta_sent, 1.0)
+        sent = _full_where_missing(delta_sent)
         variance = self.perturbation.tau_variance(link.codec, sent, link.snr_db, link.channel)
         restart = None
         if self._commanded is not None:
@@ -195,7 +195,7 @@ class UgvPlanner:
         self, delta_sent: np.ndarray, link: LinkState, shape: tuple[int, int]
     ) -> np.ndarray:
         """σ_τ per cell: that of its tile as sent (tiles that did not arrive: as at δ = 1)."""
-        sent = np.where(np.isfinite(delta_sent), delta_sent, 1.0)
+        sent = _full_where_missing(delta_sent)
         sigma = np.sqrt(self.perturbation.tau_variance(link.codec, sent, link.snr_db, link.channel))
         return sigma[self.grid.cell_owners(*shape)]
 
@@ -204,3 +204,8 @@ class UgvPlanner:
         for the cost model."""
         bound = np.clip(tau - self.config.risk_z * sigma, 1e-3, 1.0)
         return np.where(unknown, tau, bound)
+
+
+def _full_where_missing(delta_sent: np.ndarray) -> np.ndarray:
+    """δ as sent, with tiles that did not arrive (NaN) read as sent at δ = 1."""
+    return np.where(np.isfinite(delta_sent), delta_sent, 1.0)

@@ -77,6 +77,7 @@ def main() -> int:
     args = parser.parse_args()
 
     from pathsc_apps.experiments.evaluation import (
+        VARIANTS,
         SweepConfig,
         default_maps,
         quick_maps,
@@ -109,17 +110,7 @@ def main() -> int:
             pairs=2,
             epochs=2,
             # JPEG at quality 30 is 1.2 Mbit of LDPC decoding per map: the full run has it.
-            codecs=(
-                "path_sc",
-                "path_sc_risk",
-                "path_sc_expected",
-                "path_sc_fused",
-                "path_sc_fused_route",
-                "deit_sc",
-                "deit_sc_fused",
-                "mae_sc",
-                "jpeg_capacity_bound",
-            ),
+            codecs=tuple(v for v in VARIANTS if v != "jpeg"),
             jpeg_conditions=(),
             ablation_conditions=(("awgn", 12.0),),
             budget_conditions=(("awgn", 0.0), ("awgn", 12.0)),

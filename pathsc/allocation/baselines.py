@@ -24,9 +24,7 @@ def path_only_delta(
     priority at that mean δ (the comparison with MC-LBC is at equal spend): the crossed tiles
     get what the mean allows up to δ_max, and only then do the other tiles rise above δ_min.
     """
-    owners = tiles.cell_owners(*grid_shape)
-    crossed = np.zeros(tiles.count, bool)
-    crossed[np.unique(owners[path[:, 0], path[:, 1]])] = True
+    crossed = tiles.crossed_by(path, *grid_shape)
     delta = np.where(crossed, float(delta_max), float(delta_min))
     if mean is None:
         return delta

@@ -303,9 +303,7 @@ class MCLBCAllocator:
         )
         delta = delta_from_importance(importance, self.params)
         if self.params.route_delta is not None:
-            vertices = context.optimal.vertices
-            on_route = np.zeros(self.tiles.count, dtype=bool)
-            on_route[context.owners[vertices[:, 0], vertices[:, 1]]] = True
+            on_route = self.tiles.crossed_by(context.optimal.vertices, *context.costs.shape)
             delta = route_first_delta(delta, importance, on_route, self.params)
         return AllocationResult(
             delta=delta,

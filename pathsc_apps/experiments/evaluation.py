@@ -85,8 +85,9 @@ CONDITIONS = (
 ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
-# codec and link; path_sc_risk, path_sc_expected, path_sc_fused: Path-SC's UGV with our
-# planner extensions; deit_sc_fused: fused planning's control (DeiT-SC sent every epoch)
+# codec and link; path_sc_risk, path_sc_expected, path_sc_fused, path_sc_fused_route:
+# Path-SC's UGV with our extensions; deit_sc_fused: fused planning's control (DeiT-SC sent
+# every epoch)
 VARIANTS = (
     "path_sc",
     "path_sc_risk",
