@@ -35,6 +35,20 @@ def non_traversable_entries(blocked: np.ndarray, vertices: np.ndarray) -> tuple[
     return entries, int(on_path.sum())
 
 
+def crossed_cells(blocked: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """(K, 2) the vertices of a path that are non-traversable in G, in path order."""
+    return vertices[blocked[vertices[:, 0], vertices[:, 1]]]
+
+
+def blocked_read_open(blocked: np.ndarray, traversable_received: np.ndarray) -> float | None:
+    """The share of G's non-traversable cells that a received map reads as traversable: the
+    obstacles the reception lost, wherever the route goes (None when G has none)."""
+    total = int(blocked.sum())
+    if total == 0:
+        return None
+    return float((blocked & traversable_received).sum() / total)
+
+
 def mean_deviation(a: np.ndarray, b: np.ndarray) -> float:
     """Mean over both paths of each vertex's distance (cells) to the other path."""
     to_b, _ = cKDTree(b).query(a)

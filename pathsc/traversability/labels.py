@@ -39,3 +39,21 @@ def label_traversability(
         CLASS_TRAVERSABILITY[LandCover.BUILDING], CLASS_TRAVERSABILITY[LandCover.WATER]
     )
     return np.asarray(np.where(blocked_fraction > blocked_share, blocked_tau, tau), np.float32)
+
+
+# Codes of :func:`blocking_cover`.
+NOT_BLOCKING, BLOCKED_BY_BUILDING, BLOCKED_BY_WATER = 0, 1, 2
+
+
+def blocking_cover(labels: np.ndarray, cell_px: int = 10) -> np.ndarray:
+    """Per cell, the non-traversable land cover it holds most of: BLOCKED_BY_WATER or
+    BLOCKED_BY_BUILDING, NOT_BLOCKING where it holds neither. It names what a route that
+    crosses a cell blocked on the original map ran into (the estimator's τ, not the labels,
+    decides whether the cell is blocked)."""
+    shares = [
+        cell_means(pad_to_cells((labels == cover).astype(np.float32), cell_px), cell_px)
+        for cover in (LandCover.BUILDING, LandCover.WATER)
+    ]
+    building, water = shares
+    cover = np.where(water >= building, BLOCKED_BY_WATER, BLOCKED_BY_BUILDING)
+    return np.where(np.maximum(building, water) > 0, cover, NOT_BLOCKING).astype(np.int8)

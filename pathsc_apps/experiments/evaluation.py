@@ -57,12 +57,17 @@ from pathsc.codecs.image import ImageTransceiver, TileBudget
 from pathsc.digital.mcs import LinkAdaptation
 from pathsc.link import Uplink
 from pathsc.maps.base import panchromatic
-from pathsc.metrics import compare_paths
+from pathsc.metrics import blocked_read_open, compare_paths, crossed_cells
 from pathsc.pipeline import SentMap, send_map
 from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
+from pathsc.traversability.labels import (
+    BLOCKED_BY_BUILDING,
+    BLOCKED_BY_WATER,
+    blocking_cover,
+)
 from pathsc.ugv import PlannerConfig, PlanResult, UgvPlanner
 from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS
 from pathsc_apps.experiments.map_sets import EVALUATION_SEEDS, evaluation_real_maps
@@ -184,28 +189,34 @@ class MapSpec:
         return self.kind not in ("real", "file", "landcover")
 
     def load(self) -> np.ndarray:
-        image = self._load_colour()
-        return image if self.sensor == "rgb" else panchromatic(image)
+        return self.load_with_labels()[0]
 
-    def _load_colour(self) -> np.ndarray:
+    def load_with_labels(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """The image as the camera sees it, and the land-cover labels of a synthetic map
+        (None for real imagery: the project reads no labels for it)."""
+        image, labels = self._load_colour()
+        return (image if self.sensor == "rgb" else panchromatic(image)), labels
+
+    def _load_colour(self) -> tuple[np.ndarray, np.ndarray | None]:
         if self.kind == "real":
             from pathsc.maps.real import real_map
 
-            return real_map(self.name, size=1500).image
+            return real_map(self.name, size=1500).image, None
         if self.kind == "file":
             from pathsc.maps.files import load_image_map
 
-            return load_image_map(self.path, size=1500).image
+            return load_image_map(self.path, size=1500).image, None
         if self.kind == "landcover":
             from pathsc.maps.files import landcover_ai_maps
 
             for aerial in landcover_ai_maps(self.path):
                 if aerial.name == self.name:
-                    return aerial.image
+                    return aerial.image, None
             raise ValueError(f"no window {self.name!r} in the LandCover.ai checkout {self.path}")
         from pathsc.maps import generate_map
 
-        return generate_map(1500, seed=self.seed, preset=self.kind).image
+        aerial = generate_map(1500, seed=self.seed, preset=self.kind)
+        return aerial.image, aerial.labels
 
 
 @dataclass(frozen=True)
@@ -374,12 +385,14 @@ class MapEvaluation:
 
     def __init__(self, spec: MapSpec, config: SweepConfig) -> None:
         self.spec, self.config = spec, config
-        self.image = spec.load()
+        self.image, labels = spec.load_with_labels()
         self.grid = TileGrid(self.image.shape[0], self.image.shape[1], 4)
-        model = CostModel()
+        self.cost_model = model = CostModel()
         self.tau = estimate_traversability(self.image, 10, sensor=spec.sensor)
         traversable = model.traversable(self.tau)
         self.costs, self.blocked = model.vertex_costs(self.tau), ~traversable
+        # What blocks each cell on the ground, where labels exist (crossing anatomy)
+        self.cover = None if labels is None else blocking_cover(labels, 10)
         label = spec.label
         self.pairs = [
             choose_endpoints(traversable, seed=derive_seed(config.seed, label, "pair", i))
@@ -498,7 +511,7 @@ class MapEvaluation:
         delta: np.ndarray | None = None,
     ) -> dict:
         sent, plan = run
-        return _row(
+        row = _row(
             context,
             variant,
             pair,
@@ -509,6 +522,43 @@ class MapEvaluation:
             self.references[pair],
             delta,
         )
+        return {**row, **self.crossing_anatomy(sent, plan)}
+
+    def crossing_anatomy(self, sent: SentMap, plan: PlanResult) -> dict:
+        """What the planning map lost and what the route ran into.
+
+        ``blocked_read_open``: the share of G's obstacles the planning τ̂ reads as
+        traversable; ``..._route_tiles``: the same within the tiles the planned route
+        crosses (those an adaptive codec sends best). For a route that crosses an obstacle:
+        the lowest δ its crossed cells' tiles were sent at in this epoch (None if one was
+        lost), the highest τ on G among those cells (near τ_min: a marginal obstacle) and,
+        on synthetic maps, how many were water and how many buildings."""
+        path = plan.path.vertices
+        crossed = crossed_cells(self.blocked, path)
+        read_open = self.cost_model.traversable(plan.tau)
+        owners = self.grid.cell_owners(*self.tau.shape)
+        route_tiles = self.grid.crossed_by(path, *self.tau.shape)[owners]
+        row: dict = {
+            "blocked_read_open": blocked_read_open(self.blocked, read_open),
+            "blocked_read_open_route_tiles": blocked_read_open(
+                self.blocked & route_tiles, read_open
+            ),
+            "crossed_tile_delta_min": None,
+            "crossed_tau_original_max": None,
+            "crossed_water": None,
+            "crossed_building": None,
+        }
+        if not len(crossed):
+            return row
+        sent_delta = sent.assembled.delta[owners[crossed[:, 0], crossed[:, 1]]]
+        if np.all(np.isfinite(sent_delta)):
+            row["crossed_tile_delta_min"] = float(sent_delta.min())
+        row["crossed_tau_original_max"] = float(self.tau[crossed[:, 0], crossed[:, 1]].max())
+        if self.cover is not None:
+            cover = self.cover[crossed[:, 0], crossed[:, 1]]
+            row["crossed_water"] = int(np.sum(cover == BLOCKED_BY_WATER))
+            row["crossed_building"] = int(np.sum(cover == BLOCKED_BY_BUILDING))
+        return row
 
     def sent_once_rows(
         self, context: dict, variant: str, link: ChannelConfig, codec: Transceiver | None = None
