@@ -186,6 +186,7 @@ def test_one_run_recomputed_directly():
     from pathsc.channels import ChannelConfig
     from pathsc.codecs import load_transceiver
     from pathsc.link import Uplink
+    from pathsc.maps import LandCover, generate_map
     from pathsc.metrics import compare_paths
     from pathsc.pipeline import send_map
     from pathsc.planning import CostModel, choose_endpoints, shortest_path
@@ -233,6 +234,22 @@ def test_one_run_recomputed_directly():
     assert row["weight_error"] == pytest.approx(expected.weight_error)
     assert row["non_traversable_traversals"] == expected.non_traversable_traversals
     assert row["data_kb"] == pytest.approx(sent.assembled.data_bits / 1e3)
+    # The crossing anatomy, recomputed from the labels and the two maps' τ
+    received_tau = estimate_traversability(sent.assembled.image)
+    blocked = ~model.traversable(tau)
+    lost = blocked & model.traversable(received_tau)
+    assert row["blocked_read_open"] == pytest.approx(lost.sum() / blocked.sum())
+    crossed = planned[blocked[planned[:, 0], planned[:, 1]]]
+    assert len(crossed) == row["non_traversable_vertices"] > 0  # MAE-SC at 6 dB crosses here
+    labels = generate_map(1500, seed=2000, preset="urban").labels
+    counts = [
+        ((cell == LandCover.WATER).sum(), (cell == LandCover.BUILDING).sum())
+        for cell in (labels[r * 10 : r * 10 + 10, c * 10 : c * 10 + 10] for r, c in crossed)
+    ]
+    assert row["crossed_water"] == sum(w > 0 and w >= b for w, b in counts)
+    assert row["crossed_building"] == sum(b > w for w, b in counts)
+    assert row["crossed_tau_original_max"] == pytest.approx(tau[crossed[:, 0], crossed[:, 1]].max())
+    assert row["crossed_tile_delta_min"] == pytest.approx(0.3)  # MAE-SC's keep ratio
 
 
 def test_each_map_meets_its_own_channel_and_every_codec_on_it_the_same():

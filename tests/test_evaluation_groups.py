@@ -123,3 +123,40 @@ def test_the_fused_control_is_reported_beside_deit_sc_sent_once():
         "deit_sc_fused_crossing_share"
         not in group_goals(_rows("synthetic", ERRORS, USES))["synthetic"]
     )
+
+
+def test_the_crossing_anatomy_is_counted_from_the_rows_by_hand():
+    rows = _rows("synthetic", ERRORS, USES)
+    anatomy = {  # (codec, map, pair): the fields a crossing run carries
+        ("path_sc", "synthetic-0", 0): dict(vertices=3, delta=0.9, tau=0.08, water=3, building=0),
+        ("path_sc", "synthetic-1", 1): dict(vertices=1, delta=0.2, tau=0.02, water=0, building=1),
+        ("deit_sc", "synthetic-1", 1): dict(vertices=2, delta=1.0, tau=0.03, water=2, building=0),
+    }
+    for row in rows:
+        fields = anatomy.get((row["codec"], row["map"], row["pair"]))
+        row["blocked_read_open"] = {"path_sc": 0.5, "deit_sc": 0.1}.get(row["codec"], 0.8)
+        row["blocked_read_open_route_tiles"] = 0.2 if row["pair"] else 0.4
+        row["non_traversable_traversals"] = int(fields is not None)
+        row["non_traversable_vertices"] = fields["vertices"] if fields else 0
+        row["crossed_tile_delta_min"] = fields["delta"] if fields else None
+        row["crossed_tau_original_max"] = fields["tau"] if fields else None
+        row["crossed_water"] = fields["water"] if fields else None
+        row["crossed_building"] = fields["building"] if fields else None
+    crossings = group_goals(rows)["synthetic"]["crossings"]
+    mine, deit, mae = crossings["path_sc"], crossings["deit_sc"], crossings["mae_sc"]
+    assert mine["blocked_read_open"] == pytest.approx(0.5)
+    assert mine["blocked_read_open_route_tiles"] == pytest.approx(0.3)
+    assert mine["crossing_runs"] == 2 and deit["crossing_runs"] == 1
+    # DeiT-SC crosses on (synthetic-1, 1) too: only the other run is Path-SC's own.
+    assert mine["crossing_runs_deit_sc_does_not_share"] == 1
+    assert mine["crossed_at_high_delta_share"] == pytest.approx(0.5)  # 0.9 of 0.9 and 0.2
+    assert mine["crossed_marginal_share"] == pytest.approx(0.5)  # τ 0.08 of 0.08 and 0.02
+    assert mine["crossed_water_share"] == pytest.approx(3 / 4)
+    assert mine["crossed_building_share"] == pytest.approx(1 / 4)
+    assert deit["crossed_water_share"] == pytest.approx(1.0)
+    # No crossings: nothing to dissect, and the shares say so rather than 0.
+    assert mae["crossing_runs"] == 0 and mae["crossed_water_share"] is None
+    assert mae["crossed_at_high_delta_share"] is None
+    # Rows of older sweeps lack the fields: None, not an error.
+    old = group_goals(_rows("synthetic", ERRORS, USES))["synthetic"]["crossings"]["path_sc"]
+    assert old["blocked_read_open"] is None and old["crossing_runs"] == 0

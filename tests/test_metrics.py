@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pathsc.metrics import compare_paths, discrete_frechet, mean_deviation, non_traversable_entries
+from pathsc.metrics import (
+    blocked_read_open,
+    compare_paths,
+    crossed_cells,
+    discrete_frechet,
+    mean_deviation,
+    non_traversable_entries,
+)
 from pathsc.planning import CostModel, shortest_path
 
 MODEL = CostModel(kappa=1.0, tau_min=0.1)
@@ -73,3 +80,17 @@ def test_geometric_distances_on_parallel_paths():
     assert mean_deviation(a, b) == pytest.approx(3.0)
     assert discrete_frechet(a, b) == pytest.approx(3.0)
     assert discrete_frechet(a, a[::-1]) == pytest.approx(7.0)
+
+
+def test_crossed_cells_and_the_obstacles_a_reception_lost():
+    blocked = np.zeros((3, 6), dtype=bool)
+    blocked[0, [2, 4]] = True
+    blocked[2, 0] = True
+    path = _straight(0, 6)
+    assert crossed_cells(blocked, path).tolist() == [[0, 2], [0, 4]]
+    assert crossed_cells(blocked, _straight(1, 6)).shape == (0, 2)
+    read_open = np.ones((3, 6), dtype=bool)
+    read_open[0, 2] = False  # the reception kept one of the three obstacles
+    assert blocked_read_open(blocked, read_open) == pytest.approx(2 / 3)
+    assert blocked_read_open(blocked, ~blocked) == 0.0  # a faithful reception: the control
+    assert blocked_read_open(np.zeros((3, 6), dtype=bool), read_open) is None

@@ -13,6 +13,12 @@ from pathsc.traversability import (
     grid_shape,
     label_traversability,
 )
+from pathsc.traversability.labels import (
+    BLOCKED_BY_BUILDING,
+    BLOCKED_BY_WATER,
+    NOT_BLOCKING,
+    blocking_cover,
+)
 
 TAU_MIN = 0.1
 
@@ -95,3 +101,18 @@ def test_texture_alone_would_fail_on_a_blurred_forest(rural):
     woodland = _majority_class(rural.labels) == LandCover.WOODLAND
     assert np.median(estimate_traversability(blurred, params=no_colour)[woodland]) > 0.6
     assert np.median(estimate_traversability(blurred)[woodland]) < 0.45
+
+
+def test_blocking_cover_names_the_obstacle_each_cell_holds_most_of():
+    labels = np.full((20, 30), LandCover.BACKGROUND, np.uint8)  # 2 x 3 cells of 10 px
+    labels[0:10, 0:3] = LandCover.WATER  # 30 water pixels
+    labels[0:10, 3:5] = LandCover.BUILDING  # 20 building pixels: water wins
+    labels[0:10, 10:12] = LandCover.WATER
+    labels[0:10, 12:16] = LandCover.BUILDING  # building wins
+    labels[10:20, 10:15] = LandCover.WOODLAND  # woodland blocks nothing
+    labels[10:20, 20:25] = LandCover.WATER
+    labels[10:20, 25:30] = LandCover.BUILDING  # a tie: water
+    assert blocking_cover(labels, 10).tolist() == [
+        [BLOCKED_BY_WATER, BLOCKED_BY_BUILDING, NOT_BLOCKING],
+        [NOT_BLOCKING, NOT_BLOCKING, BLOCKED_BY_WATER],
+    ]

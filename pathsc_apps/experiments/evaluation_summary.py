@@ -49,6 +49,11 @@ EXTENSION_VARIANTS = ("path_sc_risk", "path_sc_expected", "path_sc_fused", "path
 # DeiT-SC sent at every epoch and planned on the fused map: fused planning's control
 FUSED_CONTROL = "deit_sc_fused"
 DIGITAL = ("jpeg", "avif")
+# Crossing anatomy: a crossed tile sent at δ >= HIGH_DELTA was sent about as well as the
+# codec sends anything; a crossed cell with τ >= MARGINAL_TAU on G lies near τ_min (0.1), an
+# obstacle the original itself barely calls one.
+HIGH_DELTA = 0.75
+MARGINAL_TAU = 0.05
 
 
 @dataclass(frozen=True)
@@ -272,6 +277,11 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
                 )
         if set(units) <= set(runs[FUSED_CONTROL]):
             row.update(_against_fused_control(runs, units))
+        row["crossings"] = {
+            codec: crossing_anatomy(runs, units, codec)
+            for codec in (*SEMANTIC, *EXTENSION_VARIANTS, FUSED_CONTROL)
+            if set(units) <= set(runs[codec])
+        }
         out[group] = row
     return out
 
@@ -329,6 +339,57 @@ def _against_fused_control(runs: dict[str, dict[tuple, dict]], units: list[tuple
                 "median": _ratio(float(np.median(mine)), float(np.median(control))),
             }
     return row
+
+
+def crossing_anatomy(runs: dict[str, dict[tuple, dict]], units: list[tuple], codec: str) -> dict:
+    """Why ``codec``'s routes cross obstacles, from the rows' anatomy fields
+    (``MapEvaluation.crossing_anatomy``) on the (map, pair) units: the obstacles its planning
+    maps read as open (mean over units, whole map and the route's tiles), its crossing runs,
+    how many of them DeiT-SC does not share, the share whose crossed tiles were all sent at
+    δ >= HIGH_DELTA, the share that crossed a marginal cell, and the crossed cells' land
+    cover where labels exist. None where no row carries the field (rows of older sweeps)."""
+    rows = [runs[codec][unit] for unit in units]
+    crossing = [(u, r) for u, r in zip(units, rows, strict=True) if r["non_traversable_traversals"]]
+    deit = runs["deit_sc"]
+
+    def mean_of(field: str, among: list[dict]) -> float | None:
+        values = [float(r[field]) for r in among if r.get(field) is not None]
+        return float(np.mean(values)) if values else None
+
+    def share(values: list[bool]) -> float | None:
+        return float(np.mean(values)) if values else None
+
+    crossed = [r for _, r in crossing]
+    labelled = [r for r in crossed if r.get("crossed_water") is not None]
+    cells = sum(int(r["non_traversable_vertices"]) for r in labelled)
+    return {
+        "blocked_read_open": mean_of("blocked_read_open", rows),
+        "blocked_read_open_route_tiles": mean_of("blocked_read_open_route_tiles", rows),
+        "crossing_runs": len(crossing),
+        "crossing_runs_deit_sc_does_not_share": sum(
+            1 for u, _ in crossing if not deit[u]["non_traversable_traversals"]
+        ),
+        "crossed_at_high_delta_share": share(
+            [
+                float(r["crossed_tile_delta_min"]) >= HIGH_DELTA
+                for r in crossed
+                if r.get("crossed_tile_delta_min") is not None
+            ]
+        ),
+        "crossed_marginal_share": share(
+            [
+                float(r["crossed_tau_original_max"]) >= MARGINAL_TAU
+                for r in crossed
+                if r.get("crossed_tau_original_max") is not None
+            ]
+        ),
+        "crossed_water_share": sum(int(r["crossed_water"]) for r in labelled) / cells
+        if cells
+        else None,
+        "crossed_building_share": sum(int(r["crossed_building"]) for r in labelled) / cells
+        if cells
+        else None,
+    }
 
 
 def _map_resampled_ratio(
