@@ -55,6 +55,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "fig6_urban.png",
         "ablation_allocators.png",
         "claims_forest.png",
+        "crossing_anatomy.png",
         "budget_weight_error.png",
         "budget_non_traversable.png",
         "budget_cells.md",
@@ -107,6 +108,15 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     for extension in ("path_sc_risk", "path_sc_expected", "path_sc_fused", "path_sc_fused_route"):
         assert set(groups["synthetic"][extension]) >= {"mean_ratio_to_deit_sc", "goal_met"}
     assert "median" in groups["synthetic"]["path_sc_fused_ratios_to_deit_sc_fused"]
+    # Every codec of the group has its crossing anatomy, read from the rows' fields
+    anatomy = groups["synthetic"]["crossings"]
+    assert set(anatomy) == {"path_sc", "deit_sc", "mae_sc", "deit_sc_fused"} | {
+        "path_sc_risk",
+        "path_sc_expected",
+        "path_sc_fused",
+        "path_sc_fused_route",
+    }
+    assert all(a["blocked_read_open"] is not None for a in anatomy.values())
     assert set(summary["budget_sweep"]) == {
         f"{codec}/awgn/{snr}/30000"
         for codec in ("path_sc", "mae_sc", "jpeg", "avif")

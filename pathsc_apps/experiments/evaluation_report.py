@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc_apps.experiments.evaluation_summary import summarise
+from pathsc_apps.experiments.evaluation_summary import TABLE_I_CONDITION, summarise
 
 LABELS = {
     "path_sc": "Path-SC (MC-LBC)",
@@ -54,6 +54,7 @@ FIGURES = (
     "fig6_urban.png",
     "ablation_allocators.png",
     "claims_forest.png",
+    "crossing_anatomy.png",
 )
 BUDGET_FIGURES = ("budget_weight_error.png", "budget_non_traversable.png")
 
@@ -85,6 +86,7 @@ def write_figures(summary: dict, out: Path) -> None:
         "fig6_urban.png": _urban(summary),
         "ablation_allocators.png": _ablation(summary),
         "claims_forest.png": _forest(summary),
+        "crossing_anatomy.png": _crossings(summary),
         "budget_weight_error.png": _versus_budget(summary, "weight_error", "total weight error"),
         "budget_non_traversable.png": _versus_budget(
             summary, "non_traversable_traversals", "non-traversable traversals", log=False
@@ -227,6 +229,51 @@ def _bars(axis, names: list[str], stats: list[dict], log: bool = True) -> None:
     if log:
         axis.set_yscale("log")
     axis.grid(alpha=0.3, axis="y")
+
+
+def _crossings(summary: dict):
+    """Per map group at Table I's condition: for each codec, the share of the original's
+    obstacles its planning maps read as open (whole map, and the tiles its route crosses)
+    beside the share of its runs whose route crosses one."""
+    groups = summary.get("by_map_group_awgn_12db", {})
+    order = ("synthetic", "synthetic_grey", "real", "real_grey")
+    groups = {
+        name: groups[name]["crossings"]
+        for name in sorted(groups, key=lambda g: (order.index(g) if g in order else 4, g))
+        if "crossings" in groups[name]
+    }
+    if not groups:
+        return None
+    plt = _plt()
+    figure, axes = plt.subplots(
+        1, len(groups), figsize=(4.2 * len(groups), 3.8), squeeze=False, sharey=True
+    )
+    measures = (
+        ("blocked_read_open", "obstacles read open (map)"),
+        ("blocked_read_open_route_tiles", "obstacles read open (route's tiles)"),
+        ("crossing_share", "runs crossing an obstacle"),
+    )
+    for axis, (group, by_codec) in zip(axes[0], groups.items(), strict=True):
+        codecs = [c for c in LABELS if c in by_codec]
+        positions = np.arange(len(codecs))
+        width = 0.8 / len(measures)
+        for index, (key, label) in enumerate(measures):
+            values = [by_codec[c][key] for c in codecs]
+            axis.bar(
+                positions + (index - 1) * width,
+                [np.nan if v is None else v for v in values],
+                width,
+                label=label,
+            )
+        axis.set_xticks(positions, [LABELS[c] for c in codecs], fontsize=7, rotation=25, ha="right")
+        axis.set_title(group.replace("_", ", "), fontsize=9)
+        axis.set_ylim(0, 1)
+        axis.grid(alpha=0.3, axis="y")
+    axes[0][0].set_ylabel("share")
+    axes[0][0].legend(fontsize=7)
+    figure.suptitle(f"{_condition(*TABLE_I_CONDITION)}: what the received maps lost", fontsize=8)
+    figure.tight_layout()
+    return figure
 
 
 def _ablation(summary: dict):

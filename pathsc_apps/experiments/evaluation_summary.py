@@ -366,6 +366,7 @@ def crossing_anatomy(runs: dict[str, dict[tuple, dict]], units: list[tuple], cod
         "blocked_read_open": mean_of("blocked_read_open", rows),
         "blocked_read_open_route_tiles": mean_of("blocked_read_open_route_tiles", rows),
         "crossing_runs": len(crossing),
+        "crossing_share": len(crossing) / len(units),
         "crossing_runs_deit_sc_does_not_share": sum(
             1 for u, _ in crossing if not deit[u]["non_traversable_traversals"]
         ),
