@@ -143,7 +143,9 @@ class UgvPlanner:
             planned_tau = self.risk_bound(tau, sigma, unknown)
         costs = c.cost.vertex_costs(planned_tau)
         if self.hidden_obstacles is not None:
-            p_blocked = self.hidden_obstacles.probability(tau, sigma, c.cost.tau_min, c.sensor)
+            p_blocked = self.hidden_obstacles.probability(
+                tau, sigma, image, c.cost.tau_min, c.sensor, c.cell_px
+            )
             p_blocked[unknown] = 0.0  # unseen ground is priced by unknown_tau alone
             costs = expected_costs(costs, p_blocked, c.cost.blocked_cost)
         graph = grid_graph(costs)

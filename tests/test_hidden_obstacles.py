@@ -1,7 +1,8 @@
-"""Expected-cost planning: the hidden-obstacle model's features against brute force, the shipped
-model on a held-out received map (ranking the obstacles the plain reading hides, with τ̂ itself
-as the control), routes on the expected cost against plain routes on the same map, the
-planner and MC-LBC on the same costs, and the model file's failure paths."""
+"""Expected-cost planning: the hidden-obstacle model's features against brute force (those of
+τ̂ and those of the received image's colour), the shipped model on a held-out received map
+(ranking the obstacles the plain reading hides, with τ̂ itself as the control), routes on the
+expected cost against plain routes on the same nine maps, the planner and MC-LBC on the same
+costs, and the failure paths of the model file and of the image features."""
 
 from __future__ import annotations
 
@@ -15,9 +16,11 @@ from pathsc.allocation import AllocationParams, EpochInputs, LinkState, MCLBCAll
 from pathsc.allocation.hidden_obstacles import (
     DISTANCE_CAP,
     FEATURES,
+    IMAGE_FEATURES,
     SHIPPED_MODEL,
     HiddenObstaclesError,
     expected_costs,
+    image_features,
     load_hidden_obstacles,
     obstacle_features,
 )
@@ -36,6 +39,7 @@ from pathsc_apps.experiments.mlp_fit import roc_auc
 
 COST = CostModel()
 LINK = LinkState("path_sc", 12.0, "awgn")
+GREY_FIELD = np.full((300, 400, 3), 128, np.uint8)  # a received image of 30 x 40 cells
 
 
 def column(name: str) -> int:
@@ -47,7 +51,7 @@ def test_features_match_brute_force():
     tau = rng.uniform(0.2, 1.0, (30, 40))
     tau[5, 7] = tau[20, 30] = 0.05  # two cells read as obstacles
     sigma = np.full(tau.shape, 0.25)
-    features = obstacle_features(tau, sigma, COST.tau_min)
+    features = obstacle_features(tau, sigma, GREY_FIELD, COST.tau_min)
     assert features.shape == (30, 40, len(FEATURES))
     r, c = 12, 9
     nearest = min(np.hypot(r - 5, c - 7), np.hypot(r - 20, c - 30))
@@ -64,8 +68,49 @@ def test_features_match_brute_force():
     assert features[r, c, column("std_tau_5")] == pytest.approx(window.std(), abs=1e-7)
     assert features[r, c, column("log_sigma_tau")] == pytest.approx(np.log(0.25))
     # No obstacle in sight: the distance is capped, not infinite.
-    clear = obstacle_features(np.full((8, 8), 0.7), np.full((8, 8), 0.25), COST.tau_min)
+    clear = obstacle_features(
+        np.full((8, 8), 0.7), np.full((8, 8), 0.25), GREY_FIELD[:80, :80], COST.tau_min
+    )
     assert np.all(clear[..., column("log_distance")] == np.log1p(DISTANCE_CAP))
+
+
+def test_image_features_read_each_cells_colour_and_its_neighbours():
+    # A field of one colour with a pond of another in one 10 px cell, and a dark cell below it.
+    image = np.full((100, 120, 3), (120, 140, 60), np.uint8)
+    image[30:40, 50:60] = (40, 60, 90)  # cell (3, 5): dark blue water
+    image[70:80, 50:60] = (20, 20, 20)  # cell (7, 5): a shadow
+    features = image_features(image, (10, 12))
+    assert features.shape == (10, 12, len(IMAGE_FEATURES))
+
+    def at(cell: tuple[int, int], name: str) -> float:
+        return float(features[cell][IMAGE_FEATURES.index(name)])
+
+    water, field = np.array([40, 60, 90]) / 255, np.array([120, 140, 60]) / 255
+    assert at((3, 5), "brightness") == pytest.approx(water.mean(), abs=1e-6)
+    blue = (2 * water[2] - water[0] - water[1]) / water.sum()
+    assert at((3, 5), "excess_blue") == pytest.approx(blue, abs=1e-6)
+    green = (2 * field[1] - field[0] - field[2]) / field.sum()
+    assert at((0, 0), "excess_green") == pytest.approx(green, abs=1e-6)
+    assert at((3, 7), "excess_blue_max_3") == pytest.approx(
+        (2 * field[2] - field[0] - field[1]) / field.sum(), abs=1e-6
+    )  # two cells off: the control
+    assert at((4, 6), "excess_blue_max_3") == pytest.approx(blue, abs=1e-6)
+    assert at((6, 4), "brightness_min_3") == pytest.approx(20 / 255, abs=1e-6)
+    expected_mean_5 = (23 * field.mean() + water.mean() + 20 / 255) / 25
+    assert at((5, 5), "brightness_mean_5") == pytest.approx(expected_mean_5, abs=1e-6)
+    # A grey camera has no colour to read, whatever colour the decoder painted.
+    grey = image_features(image, (10, 12), sensor="grey")
+    assert np.all(grey[..., IMAGE_FEATURES.index("excess_blue")] == 0.0)
+    assert grey[3, 5, 0] == pytest.approx((0.299 * 40 + 0.587 * 60 + 0.114 * 90) / 255, abs=1 / 255)
+
+
+def test_image_features_refuse_an_image_of_other_cells_than_the_map():
+    with pytest.raises(ValueError, match=r"has \(10, 12\) cells of 10 px, τ̂ has \(10, 10\)"):
+        image_features(np.zeros((100, 120, 3), np.uint8), (10, 10))
+    with pytest.raises(ValueError, match="expected an \\(H, W, 3\\) uint8 image"):
+        image_features(np.zeros((100, 120), np.uint8), (10, 12))
+    with pytest.raises(ValueError, match="unknown sensor 'ir'"):
+        image_features(np.zeros((100, 120, 3), np.uint8), (10, 12), sensor="ir")
 
 
 def test_expected_cost_by_hand():
@@ -96,14 +141,9 @@ def received_low_delta():
     return receive(0.17)
 
 
-@pytest.fixture(scope="module")
-def received_mid_delta():
-    return receive(0.5)
-
-
 def test_the_model_ranks_the_obstacles_a_low_delta_map_hides(received_low_delta):
-    _, tau, reference, sigma, _, _ = received_low_delta
-    p = load_hidden_obstacles().probability(tau, sigma, COST.tau_min)
+    _, tau, reference, sigma, _, image = received_low_delta
+    p = load_hidden_obstacles().probability(tau, sigma, image, COST.tau_min)
     open_ = tau >= COST.tau_min
     hidden = (reference < COST.tau_min)[open_]
     assert hidden.sum() >= 50  # the map does hide obstacles at this δ
@@ -116,32 +156,45 @@ def test_the_model_ranks_the_obstacles_a_low_delta_map_hides(received_low_delta)
     assert 0.6 * hidden.sum() <= p[open_].sum() <= 1.4 * hidden.sum()
 
 
-def test_expected_cost_routes_cross_fewer_hidden_obstacles_than_plain_ones(received_mid_delta):
-    # At δ 0.5 (at δ 0.17 every route of this map crosses the hidden river on either cost:
-    # the held-out figures in hidden_obstacles.json show the same at δ ≤ 0.17).
-    _, tau, reference, sigma, _, _ = received_mid_delta
-    p = load_hidden_obstacles().probability(tau, sigma, COST.tau_min)
-    original, blocked = COST.vertex_costs(reference), ~COST.traversable(reference)
-    plain = COST.vertex_costs(tau)
-    careful = expected_costs(plain, p, COST.blocked_cost)
-    crossings = {"plain": 0, "expected": 0}
+def test_expected_cost_routes_cross_fewer_hidden_obstacle_cells_than_plain_ones():
+    # Nine benchmark maps (neither training nor calibration maps), each tile at a δ drawn
+    # from the fit's mix, 12 dB AWGN, 4 pairs each. The Bayes choice for the mean weight
+    # avoids deep crossings, not every one: on these maps it crossed single edge cells in
+    # 7 runs against the plain cost's 5, but 7 cells against 25, at a third of the mean error.
+    codec = load_transceiver("path_sc")
+    model = load_hidden_obstacles()
+    cells = {"plain": 0, "expected": 0}
     errors: dict[str, list[float]] = {"plain": [], "expected": []}
-    for pair in range(6):
-        s, g = choose_endpoints(~blocked, 100 + pair)
-        best = shortest_path(original, s, g).vertices
-        for rule, costs in (("plain", plain), ("expected", careful)):
-            row = compare_paths(original, blocked, best, shortest_path(costs, s, g).vertices)
-            crossings[rule] += int(row.as_dict()["non_traversable_traversals"] > 0)
-            errors[rule].append(float(row.as_dict()["weight_error"]))
-    assert crossings["plain"] == 6  # the control: every plain route crosses here
-    assert crossings["expected"] <= 4
-    assert np.mean(errors["expected"]) < 0.8 * np.mean(errors["plain"])
+    for k in range(9):
+        preset, seed = ("rural", "urban", "mixed")[k % 3], 7 + 10 * k
+        aerial = generate_map(1500, seed=seed, preset=preset)
+        grid = TileGrid(1500, 1500, 4)
+        delta = np.random.default_rng(seed).choice((0.1, 0.17, 0.3, 0.5, 0.75, 1.0), grid.count)
+        uplink = Uplink(ChannelConfig("awgn", 12.0), "ldpc", seed)
+        image = send_map(codec, grid, aerial.image, delta, uplink, key=(seed,)).assembled.image
+        tau = estimate_traversability(image, 10)
+        reference = estimate_traversability(aerial.image, 10)
+        sigma = UgvPlanner(grid, PlannerConfig(adaptive=False)).cell_sigma(delta, LINK, tau.shape)
+        p = model.probability(tau, sigma, image, COST.tau_min)
+        original, blocked = COST.vertex_costs(reference), ~COST.traversable(reference)
+        plain = COST.vertex_costs(tau)
+        careful = expected_costs(plain, p, COST.blocked_cost)
+        for pair in range(4):
+            s, g = choose_endpoints(~blocked, 100 + pair)
+            best = shortest_path(original, s, g).vertices
+            for rule, costs in (("plain", plain), ("expected", careful)):
+                row = compare_paths(original, blocked, best, shortest_path(costs, s, g).vertices)
+                cells[rule] += row.non_traversable_vertices
+                errors[rule].append(row.weight_error)
+    assert cells["plain"] >= 15  # the control: the plain reading walks into hidden obstacles
+    assert cells["expected"] <= 0.5 * cells["plain"]
+    assert np.mean(errors["expected"]) < 0.5 * np.mean(errors["plain"])
 
 
 def test_the_planner_and_mclbc_plan_on_the_same_expected_costs(received_low_delta):
     grid, tau, reference, sigma, delta, image = received_low_delta
     start, goal = choose_endpoints(COST.traversable(reference), 3)
-    p = load_hidden_obstacles().probability(tau, sigma, COST.tau_min)
+    p = load_hidden_obstacles().probability(tau, sigma, image, COST.tau_min)
     careful = expected_costs(COST.vertex_costs(tau), p, COST.blocked_cost)
     expected_route = shortest_path(careful, start, goal)
     plain_route = shortest_path(COST.vertex_costs(tau), start, goal)
@@ -218,4 +271,6 @@ def test_missing_or_malformed_model_files_raise_hidden_obstacle_errors(tmp_path)
         load_hidden_obstacles(empty)
     colour_only = load_hidden_obstacles(variant("colour", lambda m: m["networks"].pop("grey")))
     with pytest.raises(HiddenObstaclesError, match="no hidden-obstacle model for sensor 'grey'"):
-        colour_only.probability(np.full((4, 4), 0.5), np.full((4, 4), 0.2), 0.1, "grey")
+        colour_only.probability(
+            np.full((4, 4), 0.5), np.full((4, 4), 0.2), GREY_FIELD[:40, :40], 0.1, "grey"
+        )

@@ -8,14 +8,20 @@ obstacle reads as confidently open, a bias and not a variance (measured in the 2
 pilot, ``docs/results/pilot_map_groups.json``).
 
 What the UGV can read is where such misses happen: near the obstacles it still sees (the rest
-of the river, the shore), where τ̂ is low or uneven around the cell, and in tiles sent with a
-large σ_τ (low δ_k, poor link). A small learned model (:class:`~pathsc.mlp.TanhMlp`, one
-logistic output) gives, per cell, P(blocked on the original | what was received), from
-:data:`FEATURES` of the received τ̂ map and the cell's tile's σ_τ under the calibrated
-perturbation model. ``scripts/fit_hidden_obstacles.py`` fits it on training-seed synthetic
-maps received through the shipped Path-SC at mixed δ over the AWGN and Rayleigh links, one
-model per camera (colour and grey), and measures it on held-out calibration-seed maps; the
-weights and figures are in ``hidden_obstacles.json`` beside this module.
+of the river, the shore), where τ̂ is low or uneven around the cell, in tiles sent with a
+large σ_τ (low δ_k, poor link), and in what is left of the water's colour: on the
+held-out synthetic maps nearly every crossed obstacle was water
+(``docs/results/map_groups_anatomy_awgn12.json``), which a decoder returns a little brighter
+and less blue than the estimator's cue needs, but still darker and bluer than the fields
+around. A small learned model (:class:`~pathsc.mlp.TanhMlp`,
+one logistic output) gives, per cell, P(blocked on the original | what was received), from
+:data:`FEATURES`: of the received τ̂ map, of the cell's tile's σ_τ under the calibrated
+perturbation model, and of the received image's brightness and colour about the cell (a grey
+camera's colour features are 0). ``scripts/fit_hidden_obstacles.py`` fits it on
+training-seed synthetic maps received through the shipped Path-SC at mixed δ over the AWGN
+and Rayleigh links, one model per camera (colour and grey), and measures it on held-out
+calibration-seed maps; the weights and figures are in ``hidden_obstacles.json`` beside this
+module.
 
 Expected-cost planning (our extension, ``PlannerConfig.obstacle_risk``): each vertex costs
 E[c] = (1 − p)·(κ/τ̂)² + p·c_blocked, the expected cost on the real map when the cell is an
@@ -34,11 +40,14 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from pathsc.maps.base import panchromatic
 from pathsc.mlp import TanhMlp
+from pathsc.traversability.cells import cell_means, grid_shape
+from pathsc.traversability.estimator import SENSORS, EstimatorParams, analysis_image
 
 SHIPPED_MODEL = Path(__file__).with_name("hidden_obstacles.json")
 DISTANCE_CAP = 50.0  # cells: farther than this from any seen obstacle counts as this far
-FEATURES = (
+TAU_FEATURES = (
     "log_sigma_tau",  # log σ_τ of the cell's tile as sent (calibrated perturbation model)
     "tau",  # τ̂ of the cell
     "log_distance",  # log(1 + distance in cells to the nearest cell with τ̂ < τ_min)
@@ -49,6 +58,17 @@ FEATURES = (
     "mean_tau_5",
     "std_tau_5",
 )
+IMAGE_FEATURES = (  # of the received image's per-cell mean colour, channels in [0, 1]
+    "brightness",  # (R + G + B) / 3
+    "excess_blue",  # (2B − R − G) / (R + G + B), as the estimator's water cue reads it
+    "excess_green",  # (2G − R − B) / (R + G + B)
+    "brightness_mean_5",  # over the 5x5 cells around
+    "excess_blue_mean_5",
+    "brightness_min_3",
+    "excess_blue_max_3",
+    "brightness_mean_11",
+)
+FEATURES = (*TAU_FEATURES, *IMAGE_FEATURES)
 # The model reads FEATURES and the products of log σ_τ with each of the others.
 INPUTS = 2 * len(FEATURES) - 1
 
@@ -57,9 +77,60 @@ class HiddenObstaclesError(RuntimeError):
     """The hidden-obstacle model file is missing, malformed or lacks the sensor asked for."""
 
 
-def obstacle_features(tau: np.ndarray, sigma_tau: np.ndarray, tau_min: float) -> np.ndarray:
-    """(R, C) τ̂ and per-cell σ_τ -> (R, C, len(FEATURES)) float64 features."""
+def obstacle_features(
+    tau: np.ndarray,
+    sigma_tau: np.ndarray,
+    image: np.ndarray,
+    tau_min: float,
+    sensor: str = "rgb",
+    cell_px: int = 10,
+) -> np.ndarray:
+    """(R, C) τ̂, per-cell σ_τ and the (H, W, 3) uint8 received image τ̂ was read from ->
+    (R, C, len(FEATURES)) float64 features."""
     tau = np.asarray(tau, np.float64)
+    return np.concatenate(
+        [tau_features(tau, sigma_tau, tau_min), image_features(image, tau.shape, sensor, cell_px)],
+        axis=-1,
+    )
+
+
+def image_features(
+    image: np.ndarray, shape: tuple[int, ...], sensor: str = "rgb", cell_px: int = 10
+) -> np.ndarray:
+    """(H, W, 3) uint8 received image -> (R, C, len(IMAGE_FEATURES)): the cell means of the
+    estimator's analysis image (the same cells as τ̂), as a grey camera's when ``sensor`` is
+    grey (its colour features then 0, whatever colour the decoder painted)."""
+    if sensor not in SENSORS:
+        raise ValueError(f"unknown sensor {sensor!r}: expected one of {SENSORS}")
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"expected an (H, W, 3) uint8 image, got {image.dtype} {image.shape}")
+    if grid_shape(image.shape, cell_px) != tuple(shape):
+        raise ValueError(
+            f"an image of {image.shape[0]}x{image.shape[1]} px has "
+            f"{grid_shape(image.shape, cell_px)} cells of {cell_px} px, τ̂ has {tuple(shape)}"
+        )
+    analysis, cell = analysis_image(image, cell_px, EstimatorParams())
+    if sensor == "grey":
+        analysis = panchromatic(analysis)
+    rgb = cell_means(analysis.astype(np.float32), cell).astype(np.float64) / 255.0
+    total = np.maximum(rgb.sum(axis=-1), 1e-6)
+    brightness = rgb.mean(axis=-1)
+    excess_blue = (2 * rgb[..., 2] - rgb[..., 0] - rgb[..., 1]) / total
+    columns = (
+        brightness,
+        excess_blue,
+        (2 * rgb[..., 1] - rgb[..., 0] - rgb[..., 2]) / total,
+        ndimage.uniform_filter(brightness, 5, mode="nearest"),
+        ndimage.uniform_filter(excess_blue, 5, mode="nearest"),
+        ndimage.minimum_filter(brightness, 3, mode="nearest"),
+        ndimage.maximum_filter(excess_blue, 3, mode="nearest"),
+        ndimage.uniform_filter(brightness, 11, mode="nearest"),
+    )
+    return np.stack(columns, axis=-1)
+
+
+def tau_features(tau: np.ndarray, sigma_tau: np.ndarray, tau_min: float) -> np.ndarray:
+    """(R, C) τ̂ and per-cell σ_τ -> (R, C, len(TAU_FEATURES))."""
     seen = tau < tau_min
     if seen.any():
         distance = np.minimum(ndimage.distance_transform_edt(~seen), DISTANCE_CAP)
@@ -94,17 +165,32 @@ class HiddenObstacleModel:
     networks: dict[str, TanhMlp]  # per sensor ("rgb", "grey")
 
     def probability(
-        self, tau: np.ndarray, sigma_tau: np.ndarray, tau_min: float, sensor: str = "rgb"
+        self,
+        tau: np.ndarray,
+        sigma_tau: np.ndarray,
+        image: np.ndarray,
+        tau_min: float,
+        sensor: str = "rgb",
+        cell_px: int = 10,
     ) -> np.ndarray:
-        """(R, C) probabilities; 0 where τ̂ < τ_min (the plan already treats those cells as
-        obstacles)."""
+        """(R, C) probabilities for τ̂ read from the received ``image``; 0 where τ̂ < τ_min
+        (the plan already treats those cells as obstacles)."""
         if sensor not in self.networks:
             raise HiddenObstaclesError(
                 f"no hidden-obstacle model for sensor {sensor!r}; have {sorted(self.networks)}"
             )
-        logits = self.networks[sensor].logits(
-            model_inputs(obstacle_features(tau, sigma_tau, tau_min))
-        )[..., 0]
+        features = obstacle_features(tau, sigma_tau, image, tau_min, sensor, cell_px)
+        return self.probability_of(features, tau, tau_min, sensor)
+
+    def probability_of(
+        self, features: np.ndarray, tau: np.ndarray, tau_min: float, sensor: str = "rgb"
+    ) -> np.ndarray:
+        """:meth:`probability` from features already computed (:func:`obstacle_features`)."""
+        if sensor not in self.networks:
+            raise HiddenObstaclesError(
+                f"no hidden-obstacle model for sensor {sensor!r}; have {sorted(self.networks)}"
+            )
+        logits = self.networks[sensor].logits(model_inputs(features))[..., 0]
         p = 1.0 / (1.0 + np.exp(-np.clip(logits, -60.0, 60.0)))
         return np.where(np.asarray(tau) < tau_min, 0.0, p)
 

@@ -23,8 +23,9 @@ import numpy as np
 from pathsc.allocation.hidden_obstacles import (
     HiddenObstacleModel,
     expected_costs,
+    image_features,
     model_inputs,
-    obstacle_features,
+    tau_features,
 )
 from pathsc.allocation.perturbation import default_perturbation
 from pathsc.channels import ChannelConfig
@@ -66,6 +67,13 @@ class Received:
     tau: np.ndarray  # (R, C) τ̂ on the received map
     reference: np.ndarray  # (R, C) τ on the original, same camera
     sigma_tau: np.ndarray  # (R, C) σ_τ of each cell's tile as sent
+    image: np.ndarray  # (R, C, len(IMAGE_FEATURES)) float32 of the received image
+
+    def features(self, tau_min: float) -> np.ndarray:
+        """(R, C, len(FEATURES)): the model's features of this reception."""
+        return np.concatenate(
+            [tau_features(self.tau, self.sigma_tau, tau_min), self.image], axis=-1
+        )
 
 
 @dataclass
@@ -78,7 +86,7 @@ class Collection:
         for r in self.received:
             if r.sensor != sensor:
                 continue
-            features = model_inputs(obstacle_features(r.tau, r.sigma_tau, tau_min))
+            features = model_inputs(r.features(tau_min))
             open_ = r.tau >= tau_min
             inputs.append(features[open_])
             targets.append((r.reference < tau_min)[open_])
@@ -108,10 +116,12 @@ def collect(
                 delta = rng.choice(levels, grid.count)
                 uplink = Uplink(link, "ldpc", derive_seed("hidden-obstacles-link", label, name))
                 sent = send_map(codec, grid, image, delta, uplink, key=(label, sensor, name))
-                tau = estimate_traversability(sent.assembled.image, CELL_PX, sensor=sensor)
+                received = sent.assembled.image
+                tau = estimate_traversability(received, CELL_PX, sensor=sensor)
                 sigma = np.sqrt(perturbation.tau_variance(CODEC, delta, link.snr_db, link.model))
+                seen = image_features(received, tau.shape, sensor, CELL_PX).astype(np.float32)
                 collection.received.append(
-                    Received(label, sensor, name, tau, reference, sigma[owners])
+                    Received(label, sensor, name, tau, reference, sigma[owners], seen)
                 )
         progress(
             f"  {label}: {len(SENSORS) * len(RECEPTIONS)} receptions in "
@@ -159,7 +169,7 @@ def held_out_figures(
             weights: dict[str, list[float]] = {"plain": [], "expected": []}
             crossings = {"plain": 0, "expected": 0}
             for r in group:
-                p = model.probability(r.tau, r.sigma_tau, cost.tau_min, sensor)
+                p = model.probability_of(r.features(cost.tau_min), r.tau, cost.tau_min, sensor)
                 open_ = r.tau >= cost.tau_min
                 p_cells.append(p[open_])
                 hidden.append((r.reference < cost.tau_min)[open_])
