@@ -175,10 +175,6 @@ class HiddenObstacleModel:
     ) -> np.ndarray:
         """(R, C) probabilities for τ̂ read from the received ``image``; 0 where τ̂ < τ_min
         (the plan already treats those cells as obstacles)."""
-        if sensor not in self.networks:
-            raise HiddenObstaclesError(
-                f"no hidden-obstacle model for sensor {sensor!r}; have {sorted(self.networks)}"
-            )
         features = obstacle_features(tau, sigma_tau, image, tau_min, sensor, cell_px)
         return self.probability_of(features, tau, tau_min, sensor)
 
