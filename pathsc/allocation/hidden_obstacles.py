@@ -43,7 +43,12 @@ from scipy import ndimage
 from pathsc.maps.base import panchromatic
 from pathsc.mlp import TanhMlp
 from pathsc.traversability.cells import cell_means, grid_shape
-from pathsc.traversability.estimator import SENSORS, EstimatorParams, analysis_image
+from pathsc.traversability.estimator import (
+    SENSORS,
+    EstimatorParams,
+    analysis_image,
+    colour_indices,
+)
 
 SHIPPED_MODEL = Path(__file__).with_name("hidden_obstacles.json")
 DISTANCE_CAP = 50.0  # cells: farther than this from any seen obstacle counts as this far
@@ -87,9 +92,11 @@ def obstacle_features(
 ) -> np.ndarray:
     """(R, C) τ̂, per-cell σ_τ and the (H, W, 3) uint8 received image τ̂ was read from ->
     (R, C, len(FEATURES)) float64 features."""
-    tau = np.asarray(tau, np.float64)
     return np.concatenate(
-        [tau_features(tau, sigma_tau, tau_min), image_features(image, tau.shape, sensor, cell_px)],
+        [
+            tau_features(tau, sigma_tau, tau_min),
+            image_features(image, np.shape(tau), sensor, cell_px),
+        ],
         axis=-1,
     )
 
@@ -113,13 +120,11 @@ def image_features(
     if sensor == "grey":
         analysis = panchromatic(analysis)
     rgb = cell_means(analysis.astype(np.float32), cell).astype(np.float64) / 255.0
-    total = np.maximum(rgb.sum(axis=-1), 1e-6)
-    brightness = rgb.mean(axis=-1)
-    excess_blue = (2 * rgb[..., 2] - rgb[..., 0] - rgb[..., 1]) / total
+    brightness, excess_green, excess_blue = colour_indices(rgb)
     columns = (
         brightness,
         excess_blue,
-        (2 * rgb[..., 1] - rgb[..., 0] - rgb[..., 2]) / total,
+        excess_green,
         ndimage.uniform_filter(brightness, 5, mode="nearest"),
         ndimage.uniform_filter(excess_blue, 5, mode="nearest"),
         ndimage.minimum_filter(brightness, 3, mode="nearest"),
@@ -130,7 +135,9 @@ def image_features(
 
 
 def tau_features(tau: np.ndarray, sigma_tau: np.ndarray, tau_min: float) -> np.ndarray:
-    """(R, C) τ̂ and per-cell σ_τ -> (R, C, len(TAU_FEATURES))."""
+    """(R, C) τ̂ and per-cell σ_τ -> (R, C, len(TAU_FEATURES)) float64 (the estimator's
+    float32 τ̂ is widened here, so the fit and the planner compute the same features)."""
+    tau = np.asarray(tau, np.float64)
     seen = tau < tau_min
     if seen.any():
         distance = np.minimum(ndimage.distance_transform_edt(~seen), DISTANCE_CAP)

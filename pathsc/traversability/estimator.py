@@ -138,11 +138,7 @@ def grey_cue_tau(probabilities: np.ndarray, params: EstimatorParams) -> np.ndarr
 
 def colour_factor(rgb: np.ndarray, params: EstimatorParams) -> np.ndarray:
     """The colour cues' multiplier in (0, 1] for per-cell mean colours (..., 3) in [0, 1]."""
-    red, green, blue = rgb[..., 0], rgb[..., 1], rgb[..., 2]
-    brightness = rgb.mean(axis=-1)
-    total = np.maximum(red + green + blue, 1e-6)
-    excess_green = (2 * green - red - blue) / total
-    excess_blue = (2 * blue - red - green) / total
+    brightness, excess_green, excess_blue = colour_indices(rgb)
     darkness = np.clip((0.42 - brightness) / 0.17, 0.0, 1.0)  # 1 at brightness <= 0.25
 
     vegetation = np.clip(excess_green / 0.12, 0.0, 1.0) * darkness
@@ -157,3 +153,11 @@ def colour_factor(rgb: np.ndarray, params: EstimatorParams) -> np.ndarray:
     ):
         factor *= 1.0 - cue * (1.0 - tau_cue)
     return factor
+
+
+def colour_indices(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(brightness, excess green, excess blue) of mean colours (..., 3) in [0, 1]: the mean
+    channel, (2G − R − B) / (R + G + B) and (2B − R − G) / (R + G + B)."""
+    red, green, blue = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    total = np.maximum(red + green + blue, 1e-6)
+    return rgb.mean(axis=-1), (2 * green - red - blue) / total, (2 * blue - red - green) / total

@@ -352,8 +352,8 @@ def crossing_anatomy(runs: dict[str, dict[tuple, dict]], units: list[tuple], cod
     crossing = [(u, r) for u, r in zip(units, rows, strict=True) if r["non_traversable_traversals"]]
     deit = runs["deit_sc"]
 
-    def mean_of(field: str, among: list[dict]) -> float | None:
-        values = [float(r[field]) for r in among if r.get(field) is not None]
+    def mean_of(field: str) -> float | None:
+        values = [float(r[field]) for r in rows if r.get(field) is not None]
         return float(np.mean(values)) if values else None
 
     def share(values: list[bool]) -> float | None:
@@ -363,8 +363,8 @@ def crossing_anatomy(runs: dict[str, dict[tuple, dict]], units: list[tuple], cod
     labelled = [r for r in crossed if r.get("crossed_water") is not None]
     cells = sum(int(r["non_traversable_vertices"]) for r in labelled)
     return {
-        "blocked_read_open": mean_of("blocked_read_open", rows),
-        "blocked_read_open_route_tiles": mean_of("blocked_read_open_route_tiles", rows),
+        "blocked_read_open": mean_of("blocked_read_open"),
+        "blocked_read_open_route_tiles": mean_of("blocked_read_open_route_tiles"),
         "crossing_runs": len(crossing),
         "crossing_share": len(crossing) / len(units),
         "crossing_runs_deit_sc_does_not_share": sum(

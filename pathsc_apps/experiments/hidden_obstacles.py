@@ -67,12 +67,12 @@ class Received:
     tau: np.ndarray  # (R, C) τ̂ on the received map
     reference: np.ndarray  # (R, C) τ on the original, same camera
     sigma_tau: np.ndarray  # (R, C) σ_τ of each cell's tile as sent
-    image: np.ndarray  # (R, C, len(IMAGE_FEATURES)) float32 of the received image
+    image_features: np.ndarray  # (R, C, len(IMAGE_FEATURES)) float32, of the received image
 
     def features(self, tau_min: float) -> np.ndarray:
         """(R, C, len(FEATURES)): the model's features of this reception."""
         return np.concatenate(
-            [tau_features(self.tau, self.sigma_tau, tau_min), self.image], axis=-1
+            [tau_features(self.tau, self.sigma_tau, tau_min), self.image_features], axis=-1
         )
 
 
