@@ -58,8 +58,8 @@ def main() -> int:
         nargs="*",
         metavar="VARIANT",
         help="with --goal-condition: only these Path-SC planner extensions (path_sc_risk, "
-        "path_sc_expected, path_sc_fused, path_sc_fused_route; none: Path-SC alone); default: "
-        "all of them",
+        "path_sc_expected, path_sc_fused, path_sc_fused_route, path_sc_fused_expected; none: "
+        "Path-SC alone); default: all of them",
     )
     parser.add_argument("--out", type=Path, default=Path("out/eval"), help="output folder")
     parser.add_argument(

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from pathsc.codecs.base import CHECKPOINT_DIR
+from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(
@@ -72,6 +73,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_expected",
         "path_sc_fused",
         "path_sc_fused_route",
+        "path_sc_fused_expected",
         "deit_sc",
         "deit_sc_fused",
         "mae_sc",
@@ -105,7 +107,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert "| DeiT-SC |" in (out / "table_i.md").read_text()
     groups = summary["by_map_group_awgn_12db"]
     assert set(groups) == {"synthetic"} and groups["synthetic"]["pair_units"] == 4
-    for extension in ("path_sc_risk", "path_sc_expected", "path_sc_fused", "path_sc_fused_route"):
+    for extension in EXTENSION_VARIANTS:
         assert set(groups["synthetic"][extension]) >= {"mean_ratio_to_deit_sc", "goal_met"}
     assert "median" in groups["synthetic"]["path_sc_fused_ratios_to_deit_sc_fused"]
     # Every codec of the group has its crossing anatomy, read from the rows' fields
@@ -115,6 +117,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_expected",
         "path_sc_fused",
         "path_sc_fused_route",
+        "path_sc_fused_expected",
     }
     assert all(a["blocked_read_open"] is not None for a in anatomy.values())
     assert set(summary["budget_sweep"]) == {

@@ -13,7 +13,8 @@ per map and every pair is planned on that received map; ``jpeg_capacity_bound`` 
 same bytes over an ideal code at capacity (an upper bound, not a baseline). Our planner
 extensions run Path-SC's same closed loop (``EXTENSIONS``): ``path_sc_risk``,
 ``path_sc_expected``, ``path_sc_fused`` (τ̂ fused over the epochs received) and
-``path_sc_fused_route`` (the same, with the route's tiles sent at δ_max: route first);
+``path_sc_fused_route`` (the same, with the route's tiles sent at δ_max: route first) and
+``path_sc_fused_expected`` (expected cost on the fused τ̂);
 ``deit_sc_fused`` is fusion's control, DeiT-SC sent at every epoch and planned on the fused map.
 
 Equal-budget sweep (``budgets``, complex channel uses per map): at every channel, SNR and
@@ -90,8 +91,8 @@ CONDITIONS = (
 ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
-# codec and link; path_sc_risk, path_sc_expected, path_sc_fused, path_sc_fused_route:
-# Path-SC's UGV with our extensions; deit_sc_fused: fused planning's control (DeiT-SC sent
+# codec and link; path_sc_risk, path_sc_expected, path_sc_fused, path_sc_fused_route,
+# path_sc_fused_expected: Path-SC's UGV with our extensions; deit_sc_fused: fused planning's control (DeiT-SC sent
 # every epoch)
 VARIANTS = (
     "path_sc",
@@ -99,6 +100,7 @@ VARIANTS = (
     "path_sc_expected",
     "path_sc_fused",
     "path_sc_fused_route",
+    "path_sc_fused_expected",
     "deit_sc",
     "deit_sc_fused",
     "mae_sc",
@@ -117,6 +119,7 @@ VARIANT_CODEC = {
     "path_sc_expected": "path_sc",
     "path_sc_fused": "path_sc",
     "path_sc_fused_route": "path_sc",
+    "path_sc_fused_expected": "path_sc",
     "deit_sc_fused": "deit_sc",
     **{a: "path_sc" for a in ABLATIONS},
 }
@@ -133,6 +136,7 @@ EXTENSIONS: dict[str, dict[str, float | bool]] = dict(
             {"obstacle_risk": True},
             {"fuse_epochs": True},
             {"fuse_epochs": True},
+            {"fuse_epochs": True, "obstacle_risk": True},
         ),
         strict=True,
     )

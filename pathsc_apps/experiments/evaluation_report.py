@@ -22,6 +22,7 @@ LABELS = {
     "path_sc_expected": "Path-SC, expected cost (ours)",
     "path_sc_fused": "Path-SC, fused epochs (ours)",
     "path_sc_fused_route": "Path-SC, fused, route first (ours)",
+    "path_sc_fused_expected": "Path-SC, fused, expected cost (ours)",
     "deit_sc": "DeiT-SC",
     "deit_sc_fused": "DeiT-SC, sent every epoch, fused (control)",
     "mae_sc": "MAE-SC",
@@ -39,6 +40,7 @@ MAIN = (
     "path_sc_expected",
     "path_sc_fused",
     "path_sc_fused_route",
+    "path_sc_fused_expected",
     "deit_sc_fused",
     "mae_sc",
     "jpeg",
@@ -157,7 +159,7 @@ def _plt():
     return plt
 
 
-def _errorbar(axis, x, stats: list[dict], label: str, log: bool) -> None:
+def _errorbar(axis, x, stats: list[dict], label: str, log: bool, colour=None) -> None:
     """Means (solid, with 95 % CI whiskers) and medians (dotted) of the cells at ``x``."""
     means = np.array([s["mean"] for s in stats], float)
     low = np.array([s["ci_low"] for s in stats], float)
@@ -171,6 +173,7 @@ def _errorbar(axis, x, stats: list[dict], label: str, log: bool) -> None:
         marker="o",
         capsize=3,
         label=label,
+        color=colour,
     )
     medians = np.maximum(np.array([s["median"] for s in stats], float), floor)
     axis.plot(x, medians, linestyle=":", marker="x", color=container.lines[0].get_color())
@@ -195,13 +198,17 @@ def _versus_snr(summary: dict, metric: str, ylabel: str, codecs, log: bool = Tru
         return None
     plt = _plt()
     figure, axes = plt.subplots(1, len(channels), figsize=(6 * len(channels), 4.2), squeeze=False)
+    # A fixed colour per codec, the same on every panel: tab20's ten hues, then their light
+    # shades, as there are over ten codecs
+    palette = plt.get_cmap("tab20").colors
+    colours = dict(zip(codecs, palette[0::2] + palette[1::2], strict=False))
     for axis, channel in zip(axes[0], channels, strict=True):
         for codec in codecs:
             snrs = sorted(k[2] for k in cells if k[0] == codec and k[1] == channel)
             if len(snrs) < 2:
                 continue
             stats = [cells[(codec, channel, s)][metric] for s in snrs]
-            _errorbar(axis, snrs, stats, LABELS[codec], log)
+            _errorbar(axis, snrs, stats, LABELS[codec], log, colours[codec])
         _label(axis, "SNR (dB)", ylabel, CHANNEL_NAMES.get(channel, channel), log)
         if axis.get_legend_handles_labels()[0]:
             axis.legend(fontsize=7)

@@ -45,7 +45,13 @@ BUDGET_METRICS = ("weight_error", "non_traversable_traversals", "channel_uses", 
 TABLE_I_CONDITION = ("awgn", 12.0)
 SEMANTIC = ("path_sc", "deit_sc", "mae_sc")
 # Path-SC's closed loop with our planner extensions (pathsc_apps.experiments.evaluation)
-EXTENSION_VARIANTS = ("path_sc_risk", "path_sc_expected", "path_sc_fused", "path_sc_fused_route")
+EXTENSION_VARIANTS = (
+    "path_sc_risk",
+    "path_sc_expected",
+    "path_sc_fused",
+    "path_sc_fused_route",
+    "path_sc_fused_expected",
+)
 # DeiT-SC sent at every epoch and planned on the fused map: fused planning's control
 FUSED_CONTROL = "deit_sc_fused"
 DIGITAL = ("jpeg", "avif")
