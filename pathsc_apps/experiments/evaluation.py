@@ -92,8 +92,8 @@ ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
 # codec and link; path_sc_risk, path_sc_expected, path_sc_fused, path_sc_fused_route,
-# path_sc_fused_expected: Path-SC's UGV with our extensions; deit_sc_fused: fused planning's control (DeiT-SC sent
-# every epoch)
+# path_sc_fused_expected: Path-SC's UGV with our extensions; deit_sc_fused: fused planning's
+# control (DeiT-SC sent every epoch)
 VARIANTS = (
     "path_sc",
     "path_sc_risk",
