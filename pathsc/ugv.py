@@ -12,8 +12,10 @@ costs. ``risk_z`` = 0 is the paper's plain cost (κ/τ̂)².
 Expected-cost planning (``obstacle_risk``, our extension): a low-δ reconstruction can erase
 an obstacle outright, a bias that σ_τ does not model. The UGV then plans, and MC-LBC samples,
 on E[c] = (1 − p)·c + p·c_blocked, p the learned probability that the cell is an obstacle on
-the ground given what was received (:mod:`pathsc.allocation.hidden_obstacles`). Both
-extensions may be combined; both off is the paper's planner.
+the ground given what was received (:mod:`pathsc.allocation.hidden_obstacles`); cells of
+tiles not received take p = the expected obstacle share of the cells that were, so that a
+lost tile is not cheaper to cross than ground the UGV has seen. Both extensions may be
+combined; both off is the paper's planner.
 
 Fused planning (``fuse_epochs``, our extension): the UGV plans on τ̂ fused over the epochs
 it received (:mod:`pathsc.traversability.fusion`), each epoch weighted by its tiles' σ_τ²,
@@ -39,6 +41,7 @@ from pathsc.allocation.hidden_obstacles import (
     HiddenObstacleModel,
     expected_costs,
     load_hidden_obstacles,
+    unseen_obstacle_share,
 )
 from pathsc.allocation.perturbation import PerturbationModel, default_perturbation
 from pathsc.allocation.sampler import load_kernels
@@ -146,7 +149,9 @@ class UgvPlanner:
             p_blocked = self.hidden_obstacles.probability(
                 tau, sigma, image, c.cost.tau_min, c.sensor, c.cell_px
             )
-            p_blocked[unknown] = 0.0  # unseen ground is priced by unknown_tau alone
+            # Unseen ground: priced as the map's expected obstacle share of what was seen
+            # (a lost tile hides obstacles as often as a received one holds them)
+            p_blocked[unknown] = unseen_obstacle_share(p_blocked, tau, c.cost.tau_min, ~unknown)
             costs = expected_costs(costs, p_blocked, c.cost.blocked_cost)
         graph = grid_graph(costs)
         t2 = time.perf_counter()

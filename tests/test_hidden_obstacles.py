@@ -23,6 +23,7 @@ from pathsc.allocation.hidden_obstacles import (
     image_features,
     load_hidden_obstacles,
     obstacle_features,
+    unseen_obstacle_share,
 )
 from pathsc.channels import ChannelConfig
 from pathsc.codecs import load_transceiver
@@ -216,6 +217,50 @@ def test_the_planner_and_mclbc_plan_on_the_same_expected_costs(received_low_delt
     assert plain.path.vertices.tolist() == plain_route.vertices.tolist()
     assert plain_inputs.costs is not None
     np.testing.assert_allclose(plain_inputs.costs, COST.vertex_costs(tau))
+
+
+def test_unseen_obstacle_share_by_hand():
+    tau = np.array([[0.05, 0.5, 0.9], [0.5, 0.02, 0.7]])  # two cells read as obstacles
+    p = np.array([[0.0, 0.1, 0.3], [0.2, 0.0, 0.9]])
+    seen = np.array([[True, True, True], [True, True, False]])  # (1, 2) was not received
+    # 2 read-as-blocked cells count 1 each, the three open ones their p: (2 + 0.6) / 5
+    assert unseen_obstacle_share(p, tau, COST.tau_min, seen) == pytest.approx(0.52)
+    assert unseen_obstacle_share(p, tau, COST.tau_min, np.zeros_like(seen)) == 0.0
+
+
+def test_a_lost_tile_is_priced_at_the_maps_expected_obstacle_share(received_low_delta):
+    grid, tau, _, _, delta, image = received_low_delta
+    start, goal = (5, 5), (145, 145)
+    lost = 5  # a tile the diagonal route crosses
+    received = np.ones(grid.count, bool)
+    received[lost] = False
+    sent = delta.copy()
+    sent[lost] = np.nan
+    unseen = grid.cell_owners(*tau.shape) == lost
+
+    def costs(obstacle_risk: bool) -> np.ndarray:
+        config = PlannerConfig(obstacle_risk=obstacle_risk, start=start, goal=goal, seed=1)
+        planner = UgvPlanner(grid, config)
+        seen: list[EpochInputs] = []
+        online = planner.allocator.online
+        planner.allocator.online = lambda inputs: seen.append(inputs) or online(inputs)
+        planner.plan(1, image, received, sent, LINK)
+        return seen[0].costs
+
+    unknown_cost = COST.vertex_costs(np.array([[PlannerConfig.unknown_tau]]))[0, 0]
+    np.testing.assert_allclose(costs(False)[unseen], unknown_cost)  # the paper's price: τ alone
+    careful = costs(True)
+    price = careful[unseen]
+    assert np.ptp(price) == 0.0  # one price for all of the tile's cells
+    share = (price[0] - unknown_cost) / (COST.blocked_cost - unknown_cost)
+    # Recovered from the received cells' own expected costs: blocked ones count 1, open ones
+    # the p that their expected cost implies
+    open_ = ~unseen & (tau >= COST.tau_min)
+    plain = COST.vertex_costs(tau)[open_]
+    implied = (careful[open_] - plain) / (COST.blocked_cost - plain)
+    expected_share = (np.sum(~unseen & ~open_) + implied.sum()) / np.sum(~unseen)
+    assert share == pytest.approx(expected_share, rel=1e-6)
+    assert share > 0.02  # the map has a river: unseen ground is not free of obstacles
 
 
 def test_mclbc_reads_given_costs_and_refuses_mis_shaped_ones(received_low_delta):

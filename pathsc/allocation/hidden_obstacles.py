@@ -227,6 +227,20 @@ def expected_costs(costs: np.ndarray, p_blocked: np.ndarray, blocked_cost: float
     return (1.0 - p) * np.asarray(costs, np.float64) + p * blocked_cost
 
 
+def unseen_obstacle_share(
+    p_blocked: np.ndarray, tau: np.ndarray, tau_min: float, seen: np.ndarray
+) -> float:
+    """The chance that a cell the UGV has not received is an obstacle: the expected obstacle
+    share of the cells it has, read-as-blocked cells counting 1 and open ones their p. The
+    map's own base rate, since nothing about the unseen cell tells it apart from the rest;
+    0 when nothing has been seen (the plan then prices unseen ground by τ alone)."""
+    seen = np.asarray(seen, bool)
+    if not seen.any():
+        return 0.0
+    blocked = np.asarray(tau)[seen] < tau_min
+    return float(np.mean(np.where(blocked, 1.0, np.asarray(p_blocked)[seen])))
+
+
 def load_hidden_obstacles(path: Path = SHIPPED_MODEL) -> HiddenObstacleModel:
     """The fitted model at ``path`` (the shipped one by default), read once per process."""
     path = Path(path)
