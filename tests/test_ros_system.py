@@ -77,9 +77,13 @@ def test_closed_loop_with_16_uavs_commands_apply_to_the_next_epoch(ros_context, 
     # A deep queue: a loaded machine let the epochs' packets pile up past the 32 of STREAM
     # before this observer's callback ran, and epoch 1's were overwritten in its history.
     packets = _collect(observer, SemanticPacket, "/ugv/rx_packet", QoSProfile(depth=1000))
-    nodes = _start(executor, ros_context, SystemConfig(codec="path_sc", timeout_s=20.0))
+    # The assembler's timeout is generous: under the other test worker's load this executor
+    # was once starved for over 10 s (every node logged "no input"), the 16 packets of epoch 0
+    # trickled in and the map timed out at 20 s with 13 of them. A map is published as soon as
+    # its 16 tiles are in, so a long timeout costs nothing when the machine keeps up.
+    nodes = _start(executor, ros_context, SystemConfig(codec="path_sc", timeout_s=60.0))
     assert len(nodes) == 19
-    assert spin_until(executor, lambda: len(stats) >= 2, timeout_s=120)
+    assert spin_until(executor, lambda: len(stats) >= 2, timeout_s=180)
     first = stats[0]
     assert first.epoch == 0 and first.tiles_received == 16 and first.tiles_missing == 0
     assert first.allocation_ms > 0 and first.ugv_ms > 0
