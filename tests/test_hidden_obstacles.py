@@ -192,6 +192,16 @@ def test_expected_cost_routes_cross_fewer_hidden_obstacle_cells_than_plain_ones(
     assert np.mean(errors["expected"]) < 0.5 * np.mean(errors["plain"])
 
 
+def planned(grid, config, image, received, delta):
+    """One epoch of a planner with ``config``: its result and the inputs MC-LBC was given."""
+    planner = UgvPlanner(grid, config)
+    seen: list[EpochInputs] = []
+    online = planner.allocator.online
+    planner.allocator.online = lambda inputs: seen.append(inputs) or online(inputs)
+    result = planner.plan(1, image, received, delta, LINK)
+    return result, seen[0]
+
+
 def test_the_planner_and_mclbc_plan_on_the_same_expected_costs(received_low_delta):
     grid, tau, reference, sigma, delta, image = received_low_delta
     start, goal = choose_endpoints(COST.traversable(reference), 3)
@@ -203,12 +213,7 @@ def test_the_planner_and_mclbc_plan_on_the_same_expected_costs(received_low_delt
 
     def plan(obstacle_risk: bool):
         config = PlannerConfig(obstacle_risk=obstacle_risk, start=start, goal=goal, seed=1)
-        planner = UgvPlanner(grid, config)
-        seen: list[EpochInputs] = []
-        online = planner.allocator.online
-        planner.allocator.online = lambda inputs: seen.append(inputs) or online(inputs)
-        result = planner.plan(1, image, np.ones(grid.count, bool), delta, LINK)
-        return result, seen[0]
+        return planned(grid, config, image, np.ones(grid.count, bool), delta)
 
     result, inputs = plan(True)
     assert result.path.vertices.tolist() == expected_route.vertices.tolist()
@@ -240,12 +245,7 @@ def test_a_lost_tile_is_priced_at_the_maps_expected_obstacle_share(received_low_
 
     def costs(obstacle_risk: bool) -> np.ndarray:
         config = PlannerConfig(obstacle_risk=obstacle_risk, start=start, goal=goal, seed=1)
-        planner = UgvPlanner(grid, config)
-        seen: list[EpochInputs] = []
-        online = planner.allocator.online
-        planner.allocator.online = lambda inputs: seen.append(inputs) or online(inputs)
-        planner.plan(1, image, received, sent, LINK)
-        return seen[0].costs
+        return planned(grid, config, image, received, sent)[1].costs
 
     unknown_cost = COST.vertex_costs(np.array([[PlannerConfig.unknown_tau]]))[0, 0]
     np.testing.assert_allclose(costs(False)[unseen], unknown_cost)  # the paper's price: τ alone
