@@ -19,7 +19,9 @@ combined; both off is the paper's planner.
 
 Fused planning (``fuse_epochs``, our extension): the UGV plans on τ̂ fused over the epochs
 it received (:mod:`pathsc.traversability.fusion`), each epoch weighted by its tiles' σ_τ²,
-changes of the scene restarting the cells they touch; MC-LBC reads the same fused map.
+changes of the scene restarting the cells they touch; MC-LBC reads the same fused map. With
+expected cost too, p is asked of each epoch's own reception and pooled beside τ̂ (a cell the
+epoch reads as blocked counting 1), not asked of the fused map, which the model never saw.
 """
 
 from __future__ import annotations
@@ -133,22 +135,30 @@ class UgvPlanner:
         owners = self.grid.cell_owners(*tau.shape)
         arrived = np.asarray(received, bool)
         unknown = ~arrived[owners]
-        if c.fuse_epochs:
-            tau = self.fuse(tau, arrived, delta_sent, link)
-            unknown = np.isnan(tau)  # cells no epoch has delivered yet
         tau[unknown] = c.unknown_tau
+        if c.risk_z or self.hidden_obstacles is not None:  # only the extensions read σ_τ
+            sigma = self.cell_sigma(delta_sent, link, tau.shape)
+        if self.hidden_obstacles is not None:
+            # Of this epoch's own reception, the kind the model was fitted on (when fused too)
+            p_blocked = self.hidden_obstacles.probability(
+                tau, sigma, image, c.cost.tau_min, c.sensor, c.cell_px
+            )
+        if c.fuse_epochs:
+            if self.hidden_obstacles is None:
+                tau = self.fuse(tau, arrived, delta_sent, link)
+            else:  # p pooled beside τ̂, a cell this epoch reads as blocked counting 1
+                read_blocked = np.where(tau < c.cost.tau_min, 1.0, p_blocked)
+                tau = self.fuse(tau, arrived, delta_sent, link, read_blocked)
+                p_blocked = np.nan_to_num(self.fusion.pooled_blocked())  # type: ignore[union-attr]
+            unknown = np.isnan(tau)  # cells no epoch has delivered yet
+            tau[unknown] = c.unknown_tau
         t1 = time.perf_counter()
         timings["traversability"] = (t1 - t0) * 1e3
         planned_tau = tau
-        if c.risk_z or self.hidden_obstacles is not None:  # only the extensions read σ_τ
-            sigma = self.cell_sigma(delta_sent, link, tau.shape)
         if c.risk_z:
             planned_tau = self.risk_bound(tau, sigma, unknown)
         costs = c.cost.vertex_costs(planned_tau)
         if self.hidden_obstacles is not None:
-            p_blocked = self.hidden_obstacles.probability(
-                tau, sigma, image, c.cost.tau_min, c.sensor, c.cell_px
-            )
             # Unseen ground: priced as the map's expected obstacle share of what was seen
             # (a lost tile hides obstacles as often as a received one holds them)
             p_blocked[unknown] = unseen_obstacle_share(p_blocked, tau, c.cost.tau_min, ~unknown)
@@ -184,10 +194,16 @@ class UgvPlanner:
         )
 
     def fuse(
-        self, tau: np.ndarray, arrived: np.ndarray, delta_sent: np.ndarray, link: LinkState
+        self,
+        tau: np.ndarray,
+        arrived: np.ndarray,
+        delta_sent: np.ndarray,
+        link: LinkState,
+        p_blocked: np.ndarray | None = None,
     ) -> np.ndarray:
-        """This epoch's τ̂ fused with the earlier ones (NaN where no epoch delivered). A tile
-        sent above the δ this planner commanded restarts: its UAV reported a changed capture."""
+        """This epoch's τ̂ fused with the earlier ones (NaN where no epoch delivered), with
+        ``p_blocked`` pooled beside it when given. A tile sent above the δ this planner
+        commanded restarts: its UAV reported a changed capture."""
         owners = self.grid.cell_owners(*tau.shape)
         if self.fusion is None or self.fusion.owners.shape != owners.shape:
             self.fusion = TraversabilityFusion(owners, self.grid.count)
@@ -196,7 +212,7 @@ class UgvPlanner:
         restart = None
         if self._commanded is not None:
             restart = arrived & refreshed_tiles(sent, self._commanded)
-        return self.fusion.update(tau, np.maximum(variance, 1e-8), arrived, restart)
+        return self.fusion.update(tau, np.maximum(variance, 1e-8), arrived, restart, p_blocked)
 
     def cell_sigma(
         self, delta_sent: np.ndarray, link: LinkState, shape: tuple[int, int]

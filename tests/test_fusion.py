@@ -1,7 +1,8 @@
 """Fused planning: the precision-weighted mean by hand, restarts on changes beyond what two
-receptions differ by (a change within it as the control), tiles that did not arrive, the
-planner restarting a tile its UAV reported changed, the fused map of real Path-SC receptions
-against each epoch alone, and the failure paths."""
+receptions differ by (a change within it as the control), the obstacle probability pooled
+with the same weights and restarts, tiles that did not arrive, the planner restarting a tile
+its UAV reported changed, the fused map of real Path-SC receptions against each epoch alone,
+and the failure paths."""
 
 from __future__ import annotations
 
@@ -72,6 +73,23 @@ def test_a_restarted_tile_forgets_and_a_missing_tile_keeps_its_fused_value():
     np.testing.assert_allclose(fused[:, 1], 0.4)  # the control: averaged
 
 
+def test_the_obstacle_probability_is_pooled_with_the_same_weights_and_restarts():
+    fusion = TraversabilityFusion(OWNERS, 2, change_z=100.0)  # no change restarts here
+    fusion.update(np.full((2, 2), 0.6), np.array([0.01, 0.04]), ALL, p_blocked=np.full((2, 2), 0.1))
+    fusion.update(np.full((2, 2), 0.6), np.array([0.03, 0.04]), ALL, p_blocked=np.full((2, 2), 0.5))
+    # tile 0: (0.1/0.01 + 0.5/0.03) / (1/0.01 + 1/0.03) = 0.2; tile 1: equal weights, 0.3
+    np.testing.assert_allclose(fusion.pooled_blocked()[:, 0], 0.2)
+    np.testing.assert_allclose(fusion.pooled_blocked()[:, 1], 0.3)
+
+    fusion = TraversabilityFusion(OWNERS, 2)
+    variance = np.full(2, 0.01)
+    fusion.update(np.full((2, 2), 0.6), variance, ALL, p_blocked=np.full((2, 2), 0.4))
+    tau = np.array([[0.05, 0.6], [0.6, 0.6]])  # cell (0, 0) changed beyond noise: restarts
+    fusion.update(tau, variance, np.array([True, False]), p_blocked=np.full((2, 2), 1.0))
+    np.testing.assert_allclose(fusion.pooled_blocked(), [[1.0, 0.4], [0.7, 0.4]])
+    # (0, 0) the new epoch's alone; (1, 0) the control, averaged; tile 1 did not arrive: kept
+
+
 def test_malformed_inputs_are_refused_with_what_was_wrong():
     fusion = TraversabilityFusion(OWNERS, 2)
     good = dict(variance=np.full(2, 0.01), received=ALL)
@@ -87,7 +105,20 @@ def test_malformed_inputs_are_refused_with_what_was_wrong():
         TraversabilityFusion(OWNERS, 1)
     with pytest.raises(ValueError, match=r"change_z must be positive, not 0\.0"):
         TraversabilityFusion(OWNERS, 2, change_z=0.0)
+    with pytest.raises(ValueError, match=r"p_blocked has shape \(1, 2\), the grid \(2, 2\)"):
+        fusion.update(np.zeros((2, 2)), **good, p_blocked=np.zeros((1, 2)))
+    with pytest.raises(ValueError, match=r"p_blocked must be in \[0, 1\] on every cell"):
+        fusion.update(np.zeros((2, 2)), **good, p_blocked=np.full((2, 2), 1.5))
+    with pytest.raises(ValueError, match="no p_blocked was given to pool"):
+        fusion.pooled_blocked()
     assert np.isnan(fusion.estimate()).all()  # nothing refused was fused
+    fusion.update(np.zeros((2, 2)), **good)
+    with pytest.raises(ValueError, match="p_blocked must be given in every epoch or in none"):
+        fusion.update(np.zeros((2, 2)), **good, p_blocked=np.zeros((2, 2)))
+    pooled = TraversabilityFusion(OWNERS, 2)
+    pooled.update(np.zeros((2, 2)), **good, p_blocked=np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="p_blocked must be given in every epoch or in none"):
+        pooled.update(np.zeros((2, 2)), **good)
 
 
 def test_the_planner_restarts_a_tile_its_uav_reported_changed():

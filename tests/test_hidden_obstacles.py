@@ -2,7 +2,8 @@
 τ̂ and those of the received image's colour), the shipped model on a held-out received map
 (ranking the obstacles the plain reading hides, with τ̂ itself as the control), routes on the
 expected cost against plain routes on the same nine maps, the planner and MC-LBC on the same
-costs, and the failure paths of the model file and of the image features."""
+costs, the probabilities pooled over epochs when fused, and the failure paths of the model file
+and of the image features."""
 
 from __future__ import annotations
 
@@ -35,6 +36,7 @@ from pathsc.pipeline import send_map
 from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
+from pathsc.traversability.fusion import TraversabilityFusion
 from pathsc.ugv import PlannerConfig, UgvPlanner
 from pathsc_apps.experiments.mlp_fit import roc_auc
 
@@ -121,13 +123,14 @@ def test_expected_cost_by_hand():
     np.testing.assert_allclose(expected, [[1.0, 5002.0], [0.99 * 25 + 100, 10_000.0]])
 
 
-def receive(delta_value: float):
+def receive(delta_value: float | np.ndarray):
     """A held-out rural map (benchmark seed 7: neither a training nor a calibration map, with
-    a river the codec hides) received through Path-SC with every tile at ``delta_value`` over
-    12 dB AWGN: (grid, τ̂, reference τ, σ_τ per cell, δ, the received image)."""
+    a river the codec hides) received through Path-SC with every tile at ``delta_value`` (or
+    each at its own) over 12 dB AWGN: (grid, τ̂, reference τ, σ_τ per cell, δ, the received
+    image)."""
     aerial = generate_map(1500, seed=7, preset="rural")
     grid = TileGrid(1500, 1500, 4)
-    delta = np.full(grid.count, delta_value)
+    delta = np.broadcast_to(np.asarray(delta_value, float), (grid.count,)).copy()
     uplink = Uplink(ChannelConfig("awgn", 12.0), "ldpc", 7)
     sent = send_map(load_transceiver("path_sc"), grid, aerial.image, delta, uplink, key=(7,))
     tau = estimate_traversability(sent.assembled.image, 10)
@@ -222,6 +225,47 @@ def test_the_planner_and_mclbc_plan_on_the_same_expected_costs(received_low_delt
     assert plain.path.vertices.tolist() == plain_route.vertices.tolist()
     assert plain_inputs.costs is not None
     np.testing.assert_allclose(plain_inputs.costs, COST.vertex_costs(tau))
+
+
+def test_fused_expected_cost_pools_each_receptions_own_probability(received_low_delta):
+    """Fused and expected cost together: the model is asked of each epoch's own reception
+    (what it was fitted on), a cell that epoch reads as blocked counting 1, and those
+    probabilities are pooled with the fusion's weights and restarts; the control is asking
+    the model of the fused τ̂, which prices the map otherwise."""
+    grid, tau_low, _, sigma_low, delta_low, image_low = received_low_delta
+    config = PlannerConfig(obstacle_risk=True, fuse_epochs=True, start=(5, 5), goal=(145, 145))
+    planner = UgvPlanner(grid, config)
+    seen: list[EpochInputs] = []
+    online = planner.allocator.online
+    planner.allocator.online = lambda inputs: seen.append(inputs) or online(inputs)
+    everything = np.ones(grid.count, bool)
+    first = planner.plan(0, image_low, everything, delta_low, LINK)
+    _, tau_mid, _, sigma_mid, delta_mid, image_mid = receive(first.delta_next)  # as commanded
+    result = planner.plan(1, image_mid, everything, delta_mid, LINK)
+
+    model = load_hidden_obstacles()
+    oracle = TraversabilityFusion(grid.cell_owners(*tau_low.shape), grid.count)
+    for tau, sigma, image, delta in (
+        (tau_low, sigma_low, image_low, delta_low),
+        (tau_mid, sigma_mid, image_mid, delta_mid),
+    ):
+        p = model.probability(tau, sigma, image, COST.tau_min)
+        variance = planner.perturbation.tau_variance("path_sc", delta, 12.0, "awgn")
+        fused = oracle.update(
+            tau, variance, everything, p_blocked=np.where(tau < COST.tau_min, 1.0, p)
+        )
+    np.testing.assert_allclose(result.tau, fused)
+    pooled = oracle.pooled_blocked()
+    costs = expected_costs(COST.vertex_costs(fused), pooled, COST.blocked_cost)
+    np.testing.assert_allclose(seen[1].costs, costs)
+    asked_of_fused = model.probability(fused, sigma_mid, image_mid, COST.tau_min)
+    control = expected_costs(COST.vertex_costs(fused), asked_of_fused, COST.blocked_cost)
+    assert np.abs(control - costs).max() > 100.0
+    # Cells epoch 0 read as blocked and the fused τ̂ calls open (15 here): the pooled p keeps
+    # epoch 0's evidence (median 0.47); asked of the averaged τ̂, the model says 0.21
+    outvoted = (tau_low < COST.tau_min) & (fused >= COST.tau_min)
+    assert outvoted.sum() >= 5
+    assert np.median(pooled[outvoted]) > 1.5 * np.median(asked_of_fused[outvoted])
 
 
 def test_unseen_obstacle_share_by_hand():

@@ -22,6 +22,14 @@ capture). Tiles that did not arrive keep their fused value; cells never received
 What the weights are not: σ_τ² includes the reconstruction's bias, which repeats when a tile
 is sent again at the same δ, so the fused precision is a weighting, not a variance; the
 planner's σ_τ-based extensions keep reading the per-epoch σ_τ.
+
+A companion per cell, pooled with the same weights and restarts: the probability that the
+cell is an obstacle (the hidden-obstacle model's p of each epoch's own reception, 1 where
+that epoch read the cell as blocked). Averaging τ̂ first and asking the model afterwards
+would show it a smoother map than the single receptions it was fitted on, and would let two
+open readings outvote one that saw the obstacle; pooling the per-epoch probabilities
+(a linear opinion pool, which does not assume the receptions' errors independent: they share
+the decoder's bias) keeps each epoch's evidence at its own weight.
 """
 
 from __future__ import annotations
@@ -44,6 +52,7 @@ class TraversabilityFusion:
         self.tiles = tiles
         self.precision = np.zeros(self.owners.shape)  # Σ 1/σ² of the fused receptions
         self.weighted = np.zeros(self.owners.shape)  # Σ τ̂/σ²
+        self.weighted_blocked: np.ndarray | None = None  # Σ p/σ², once p is given
 
     def update(
         self,
@@ -51,12 +60,15 @@ class TraversabilityFusion:
         variance: np.ndarray,
         received: np.ndarray,
         restart: np.ndarray | None = None,
+        p_blocked: np.ndarray | None = None,
     ) -> np.ndarray:
         """Fuse one epoch; returns the fused τ̂ (grid shape, NaN where nothing arrived yet).
 
         ``tau``: the epoch's τ̂ (grid shape); per tile (n²,): ``variance`` σ_τ² as sent,
         ``received`` whether the tile arrived, ``restart`` tiles whose history is void (a
-        reported change)."""
+        reported change); ``p_blocked`` (grid shape, in [0, 1]): the epoch's obstacle
+        probability per cell, pooled beside τ̂ (:meth:`pooled_blocked`). Give it in every
+        epoch or in none."""
         tau = np.asarray(tau, float)
         per_tile = {"variance": variance, "received": received}
         if restart is not None:
@@ -68,6 +80,21 @@ class TraversabilityFusion:
                 )
         if tau.shape != self.owners.shape:
             raise ValueError(f"tau has shape {tau.shape}, the grid {self.owners.shape}")
+        pooling = self.weighted_blocked is not None
+        if (p_blocked is None and pooling) or (
+            p_blocked is not None and not pooling and self.precision.any()
+        ):
+            raise ValueError("p_blocked must be given in every epoch or in none")
+        if p_blocked is not None:
+            p_blocked = np.asarray(p_blocked, float)
+            if p_blocked.shape != self.owners.shape:
+                raise ValueError(
+                    f"p_blocked has shape {p_blocked.shape}, the grid {self.owners.shape}"
+                )
+            if not np.all((p_blocked >= 0) & (p_blocked <= 1)):
+                raise ValueError("p_blocked must be in [0, 1] on every cell")
+            if self.weighted_blocked is None:
+                self.weighted_blocked = np.zeros(self.owners.shape)
         variance = np.asarray(variance, float)
         if np.any(~(variance > 0)):
             raise ValueError("variance must be positive on every tile")
@@ -87,10 +114,22 @@ class TraversabilityFusion:
         weight = 1.0 / variance[self.owners]
         self.precision[fresh] += weight[fresh]
         self.weighted[fresh] += (weight * tau)[fresh]
+        if p_blocked is not None and self.weighted_blocked is not None:
+            self.weighted_blocked[reset] = 0.0
+            self.weighted_blocked[fresh] += (weight * p_blocked)[fresh]
         return self.estimate()
 
     def estimate(self) -> np.ndarray:
         """The fused τ̂ (grid shape), NaN on cells no reception has covered."""
         out = np.full(self.owners.shape, np.nan)
         np.divide(self.weighted, self.precision, out=out, where=self.precision > 0)
+        return out
+
+    def pooled_blocked(self) -> np.ndarray:
+        """The obstacle probability pooled over the fused epochs (grid shape), weighted as τ̂
+        is; NaN on cells no reception has covered."""
+        if self.weighted_blocked is None:
+            raise ValueError("no p_blocked was given to pool")
+        out = np.full(self.owners.shape, np.nan)
+        np.divide(self.weighted_blocked, self.precision, out=out, where=self.precision > 0)
         return out

@@ -14,7 +14,7 @@ same bytes over an ideal code at capacity (an upper bound, not a baseline). Our 
 extensions run Path-SC's same closed loop (``EXTENSIONS``): ``path_sc_risk``,
 ``path_sc_expected``, ``path_sc_fused`` (τ̂ fused over the epochs received) and
 ``path_sc_fused_route`` (the same, with the route's tiles sent at δ_max: route first) and
-``path_sc_fused_expected`` (expected cost on the fused τ̂);
+``path_sc_fused_expected`` (expected cost on the fused τ̂, p pooled over the epochs);
 ``deit_sc_fused`` is fusion's control, DeiT-SC sent at every epoch and planned on the fused map.
 
 Equal-budget sweep (``budgets``, complex channel uses per map): at every channel, SNR and
