@@ -21,7 +21,7 @@ from pathsc.link import Uplink
 from pathsc_ros.names import UGV_RX_PACKET, uav_topic
 from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_from_msg, packet_to_msg
-from pathsc_ros.qos import STREAM
+from pathsc_ros.qos import FLEET_STREAM, STREAM
 
 
 class ChannelSimNode(PathScNode):
@@ -34,7 +34,7 @@ class ChannelSimNode(PathScNode):
         if self.uplink.digital == "ldpc":
             self.uplink.coded.prepare()  # before subscribing: no packet waits for Sionna
         self.forwarded = 0
-        self.publisher = self.create_publisher(SemanticPacket, UGV_RX_PACKET, STREAM)
+        self.publisher = self.create_publisher(SemanticPacket, UGV_RX_PACKET, FLEET_STREAM)
         for uav_id in range(self.config.uavs):
             self.create_subscription(
                 SemanticPacket,

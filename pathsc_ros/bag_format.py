@@ -53,7 +53,7 @@ from pathsc_ros.names import (
     UGV_RX_PACKET,
     UGV_TRAVERSABILITY,
 )
-from pathsc_ros.qos import DIAGNOSTICS_QOS, LATCHED, LATEST, MAP, STREAM
+from pathsc_ros.qos import DIAGNOSTICS_QOS, FLEET_STREAM, LATCHED, LATEST, MAP, STREAM
 
 ROS_DISTRO = "jazzy"
 _BY_TOPIC = {
@@ -62,7 +62,7 @@ _BY_TOPIC = {
     UGV_PLAN_STATS: LATEST,
     UGV_MAP: LATEST,
     UGV_RECEIVED_MAP: LATEST,
-    UGV_RX_PACKET: STREAM,
+    UGV_RX_PACKET: FLEET_STREAM,
     DIAGNOSTICS.lstrip("/"): DIAGNOSTICS_QOS,
 }
 

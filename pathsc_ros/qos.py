@@ -11,6 +11,18 @@ STREAM = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+# Every UAV's packets on one topic (/ugv/rx_packet), written by the channel and read by the
+# decoder. A single-threaded executor serves each reader one message per wait while the
+# channel forwards one per UAV, so when a stalled loop let the UAVs' epoch timeouts send
+# ahead, the fleet's backlog (UAVs x epochs) queues here: at STREAM's 32, epoch 0's packets
+# were overwritten before the decoder read them (a map of 2 tiles of 16, whole maps after it).
+# 1,024 holds 64 epochs of 16 UAVs; the history only fills while the reader lags.
+FLEET_STREAM = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1024,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 # δ commands: latched, so a UAV that (re)starts gets the latest one and rejoins the loop.
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

@@ -450,6 +450,49 @@ def test_forged_epochs_are_dropped_counted_and_planning_goes_on(ros_context, exe
     assert channel.drops.counts["epoch_out_of_range"] == 1
 
 
+def test_the_decoder_keeps_every_packet_of_a_fleet_that_ran_ahead(ros_context, executor):
+    """Four epochs of 16 UAVs queued at once, as when a loaded machine stalls the executor and
+    the UAVs' epoch timeouts send the next epochs meanwhile (the 16-UAV loop test once saw
+    epoch 0 arrive with 6 tiles this way). The channel forwards one packet per UAV per wait of
+    the executor and the decoder takes one, so its queue must hold the fleet's backlog: at the
+    32 of STREAM, epoch 0's packets were overwritten before the decoder read them."""
+    from pathsc_msgs.msg import ReceivedMap, SemanticPacket
+    from rclpy.qos import QoSProfile
+
+    from pathsc.codecs.image import ImageTransceiver
+    from pathsc.config import SystemConfig
+    from pathsc_apps.system.composition import node_factories
+    from pathsc_apps.system.roles import system_nodes
+    from pathsc_ros.packets import packet_to_msg
+    from pathsc_ros.qos import STREAM
+
+    observer = _observer(ros_context, executor)
+    maps = _collect(observer, ReceivedMap, "/ugv/received_map", QoSProfile(depth=100))
+    params = SystemConfig(map_size=600, codec="jpeg", digital_link="capacity_bound", timeout_s=60.0)
+    specs = [
+        s for s in system_nodes(params) if s.module in ("channel_sim_node", "ugv_decoder_node")
+    ]
+    nodes = [factory() for factory in node_factories(params, ros_context, specs)]
+    for node in nodes:
+        executor.add_node(node)
+    channel = next(n for n in nodes if n.get_name() == "channel_sim")
+    uplinks = [
+        observer.create_publisher(SemanticPacket, f"/uav_{k}/packet", STREAM) for k in range(16)
+    ]
+    assert spin_until(executor, lambda: all(u.get_subscription_count() for u in uplinks), 30)
+    tiles = TileGrid(600, 600, 4).split(generate_map(600, seed=5).image)
+    packets = [
+        ImageTransceiver().encode(tile).with_channel(uav_id=k, channel_model="awgn")
+        for k, tile in enumerate(tiles)
+    ]
+    for epoch in range(4):
+        for k, packet in enumerate(packets):
+            uplinks[k].publish(packet_to_msg(packet.with_channel(epoch=epoch)))
+    assert spin_until(executor, lambda: len(maps) >= 4, timeout_s=60), [m.epoch for m in maps]
+    assert channel.forwarded == 64
+    assert [(m.epoch, sum(m.tile_received)) for m in maps] == [(e, 16) for e in range(4)]
+
+
 def _run_system(*flags: str, max_seconds: float = 150) -> list[str]:
     """run_system with JPEG over an ideal code, which never fails on AWGN: every tile of
     every epoch must arrive unless a node is missing."""

@@ -26,7 +26,7 @@ from pathsc_ros.conversions import image_to_msg, to_msg_array
 from pathsc_ros.names import UGV_MAP, UGV_RECEIVED_MAP, UGV_RX_PACKET
 from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_from_msg
-from pathsc_ros.qos import LATEST, STREAM
+from pathsc_ros.qos import FLEET_STREAM, LATEST
 
 
 class UgvDecoderNode(PathScNode):
@@ -47,7 +47,7 @@ class UgvDecoderNode(PathScNode):
         self.maps_published = 0
         self.map_publisher = self.create_publisher(ReceivedMap, UGV_RECEIVED_MAP, LATEST)
         self.image_publisher = self.create_publisher(Image, UGV_MAP, LATEST)
-        self.create_subscription(SemanticPacket, UGV_RX_PACKET, self.on_packet, STREAM)
+        self.create_subscription(SemanticPacket, UGV_RX_PACKET, self.on_packet, FLEET_STREAM)
         self.create_timer(0.05, lambda: self._assemble(lambda now: self.assembler.poll(now)))
 
     def _codec(self, name: str) -> Transceiver:
