@@ -78,9 +78,10 @@ def test_closed_loop_with_16_uavs_commands_apply_to_the_next_epoch(ros_context, 
     # before this observer's callback ran, and epoch 1's were overwritten in its history.
     packets = _collect(observer, SemanticPacket, "/ugv/rx_packet", QoSProfile(depth=1000))
     # The assembler's timeout is generous: under the other test worker's load this executor
-    # was once starved for over 10 s (every node logged "no input"), the 16 packets of epoch 0
-    # trickled in and the map timed out at 20 s with 13 of them. A map is published as soon as
-    # its 16 tiles are in, so a long timeout costs nothing when the machine keeps up.
+    # once stalled for over 10 s (every node logged "no input") and epoch 0 timed out at 20 s
+    # with 13 of 16 tiles. (A later run found why tiles went missing: the decoder's queue was
+    # overwritten while the UAVs sent ahead; see the fleet test below.) A map is published as
+    # soon as its 16 tiles are in, so a long timeout costs nothing when the machine keeps up.
     nodes = _start(executor, ros_context, SystemConfig(codec="path_sc", timeout_s=60.0))
     assert len(nodes) == 19
     assert spin_until(executor, lambda: len(stats) >= 2, timeout_s=180)
