@@ -112,7 +112,11 @@ def test_packet_and_delta_command_round_trip_between_processes(ros_context):
         node.destroy_node()
         executor.shutdown()
         peer.terminate()
-        peer.wait(timeout=10)
+        try:
+            peer.wait(timeout=10)
+        except subprocess.TimeoutExpired:  # a loaded machine once kept DDS's teardown longer
+            peer.kill()
+            peer.wait(timeout=10)
 
 
 @pytest.mark.parametrize(
