@@ -321,7 +321,9 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
                 .with_channel(uav_id=k, epoch=0, channel_model="awgn")
             )
         )
-    assert spin_until(executor, lambda: len(maps) == 1, timeout_s=20)
+    # 1.6 s on an idle machine (UAV 1's tile crosses the LDPC link in about 1 s of one core);
+    # a fresh-clone run with the other worker loaded took over 20 s
+    assert spin_until(executor, lambda: len(maps) == 1, timeout_s=60)
     assert maps[0].epoch == 0 and all(maps[0].tile_received)
     # Late and duplicate packets of a published epoch are stale: dropped and counted.
     downlink.publish(packet_to_msg(good.with_channel(uav_id=3, epoch=0, channel_model="awgn")))
