@@ -195,12 +195,18 @@ def test_expected_cost_routes_cross_fewer_hidden_obstacle_cells_than_plain_ones(
     assert np.mean(errors["expected"]) < 0.5 * np.mean(errors["plain"])
 
 
-def planned(grid, config, image, received, delta):
-    """One epoch of a planner with ``config``: its result and the inputs MC-LBC was given."""
-    planner = UgvPlanner(grid, config)
+def capture_mclbc_inputs(planner: UgvPlanner) -> list[EpochInputs]:
+    """The inputs ``planner`` gives MC-LBC, one per epoch planned from now on."""
     seen: list[EpochInputs] = []
     online = planner.allocator.online
     planner.allocator.online = lambda inputs: seen.append(inputs) or online(inputs)
+    return seen
+
+
+def planned(grid, config, image, received, delta):
+    """One epoch of a planner with ``config``: its result and the inputs MC-LBC was given."""
+    planner = UgvPlanner(grid, config)
+    seen = capture_mclbc_inputs(planner)
     result = planner.plan(1, image, received, delta, LINK)
     return result, seen[0]
 
@@ -235,9 +241,7 @@ def test_fused_expected_cost_pools_each_receptions_own_probability(received_low_
     grid, tau_low, _, sigma_low, delta_low, image_low = received_low_delta
     config = PlannerConfig(obstacle_risk=True, fuse_epochs=True, start=(5, 5), goal=(145, 145))
     planner = UgvPlanner(grid, config)
-    seen: list[EpochInputs] = []
-    online = planner.allocator.online
-    planner.allocator.online = lambda inputs: seen.append(inputs) or online(inputs)
+    seen = capture_mclbc_inputs(planner)
     everything = np.ones(grid.count, bool)
     first = planner.plan(0, image_low, everything, delta_low, LINK)
     _, tau_mid, _, sigma_mid, delta_mid, image_mid = receive(first.delta_next)  # as commanded

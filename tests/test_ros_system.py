@@ -46,10 +46,11 @@ def _observer(ros_context, executor):
     return node
 
 
-def _start(executor, ros_context, params):
+def _start(executor, ros_context, params, specs=None):
+    """The system's nodes on ``executor`` (only those of ``specs`` when given)."""
     from pathsc_apps.system.composition import node_factories
 
-    nodes = [factory() for factory in node_factories(params, ros_context)]
+    nodes = [factory() for factory in node_factories(params, ros_context, specs)]
     for node in nodes:
         executor.add_node(node)
     return nodes
@@ -464,7 +465,6 @@ def test_the_decoder_keeps_every_packet_of_a_fleet_that_ran_ahead(ros_context, e
 
     from pathsc.codecs.image import ImageTransceiver
     from pathsc.config import SystemConfig
-    from pathsc_apps.system.composition import node_factories
     from pathsc_apps.system.roles import system_nodes
     from pathsc_ros.packets import packet_to_msg
     from pathsc_ros.qos import STREAM
@@ -475,9 +475,7 @@ def test_the_decoder_keeps_every_packet_of_a_fleet_that_ran_ahead(ros_context, e
     specs = [
         s for s in system_nodes(params) if s.module in ("channel_sim_node", "ugv_decoder_node")
     ]
-    nodes = [factory() for factory in node_factories(params, ros_context, specs)]
-    for node in nodes:
-        executor.add_node(node)
+    nodes = _start(executor, ros_context, params, specs)
     channel = next(n for n in nodes if n.get_name() == "channel_sim")
     uplinks = [
         observer.create_publisher(SemanticPacket, f"/uav_{k}/packet", STREAM) for k in range(16)

@@ -121,15 +121,16 @@ class TraversabilityFusion:
 
     def estimate(self) -> np.ndarray:
         """The fused τ̂ (grid shape), NaN on cells no reception has covered."""
-        out = np.full(self.owners.shape, np.nan)
-        np.divide(self.weighted, self.precision, out=out, where=self.precision > 0)
-        return out
+        return self._weighted_mean(self.weighted)
 
     def pooled_blocked(self) -> np.ndarray:
         """The obstacle probability pooled over the fused epochs (grid shape), weighted as τ̂
         is; NaN on cells no reception has covered."""
         if self.weighted_blocked is None:
             raise ValueError("no p_blocked was given to pool")
+        return self._weighted_mean(self.weighted_blocked)
+
+    def _weighted_mean(self, weighted: np.ndarray) -> np.ndarray:
         out = np.full(self.owners.shape, np.nan)
-        np.divide(self.weighted_blocked, self.precision, out=out, where=self.precision > 0)
+        np.divide(weighted, self.precision, out=out, where=self.precision > 0)
         return out
