@@ -57,9 +57,10 @@ def main() -> int:
         "--extensions",
         nargs="*",
         metavar="VARIANT",
-        help="with --goal-condition: only these Path-SC planner extensions (path_sc_risk, "
-        "path_sc_expected, path_sc_fused, path_sc_fused_route, path_sc_fused_expected; none: "
-        "Path-SC alone); default: all of them",
+        help="only these Path-SC planner extensions (path_sc_risk, path_sc_expected, "
+        "path_sc_fused, path_sc_fused_route, path_sc_fused_expected), with fused planning's "
+        "control (deit_sc_fused) beside any of them; none: the paper's comparison alone; "
+        "default: all of them",
     )
     parser.add_argument("--out", type=Path, default=Path("out/eval"), help="output folder")
     parser.add_argument(
@@ -77,9 +78,9 @@ def main() -> int:
     args = parser.parse_args()
 
     from pathsc_apps.experiments.evaluation import (
-        VARIANTS,
         SweepConfig,
         default_maps,
+        main_variants,
         quick_maps,
         run_sweep,
         user_maps,
@@ -93,10 +94,10 @@ def main() -> int:
     from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS, FUSED_CONTROL
 
     extensions = EXTENSION_VARIANTS if args.extensions is None else tuple(args.extensions)
-    if unknown := sorted(set(extensions) - set(EXTENSION_VARIANTS)):
-        parser.error(
-            f"--extensions: unknown {', '.join(unknown)}; choose from {EXTENSION_VARIANTS}"
-        )
+    try:
+        main_variants(extensions)
+    except ValueError as error:
+        parser.error(f"--extensions: {error}")
     try:
         extra = user_maps(args.map_folder, args.landcover_ai)
     except (OSError, ValueError) as error:
@@ -110,7 +111,7 @@ def main() -> int:
             pairs=2,
             epochs=2,
             # JPEG at quality 30 is 1.2 Mbit of LDPC decoding per map: the full run has it.
-            codecs=tuple(v for v in VARIANTS if v != "jpeg"),
+            codecs=tuple(v for v in main_variants(extensions) if v != "jpeg"),
             jpeg_conditions=(),
             ablation_conditions=(("awgn", 12.0),),
             budget_conditions=(("awgn", 0.0), ("awgn", 12.0)),
@@ -121,7 +122,7 @@ def main() -> int:
         config = SweepConfig(
             maps=maps,
             conditions=(("awgn", 12.0),),
-            codecs=("path_sc", *extensions, "deit_sc", FUSED_CONTROL, "mae_sc"),
+            codecs=main_variants(extensions, digital=False),
             ablation_conditions=(),
             jpeg_conditions=(),
             budget_conditions=(),
@@ -129,7 +130,12 @@ def main() -> int:
             workers=args.workers,
         )
     else:
-        config = SweepConfig(maps=maps, workers=args.workers, ablations=not args.no_ablations)
+        config = SweepConfig(
+            maps=maps,
+            codecs=main_variants(extensions),
+            workers=args.workers,
+            ablations=not args.no_ablations,
+        )
     rows = run_sweep(config, args.out)
     if not rows:
         print("no runs: every map was skipped (see skipped.json)", file=sys.stderr)

@@ -332,3 +332,23 @@ def test_a_change_to_the_algorithms_code_starts_the_sweep_cache_afresh(tmp_path,
     key = config.task_key(spec)
     monkeypatch.setattr(evaluation, "code_fingerprint", lambda: "other code")
     assert config.task_key(spec) != key
+
+
+def test_a_sweep_without_extensions_runs_the_papers_comparison_alone():
+    from pathsc_apps.experiments.evaluation import VARIANTS, main_variants
+
+    assert main_variants(()) == ("path_sc", "deit_sc", "mae_sc", "jpeg", "jpeg_capacity_bound")
+    assert main_variants((), digital=False) == ("path_sc", "deit_sc", "mae_sc")
+    # Any extension brings fused planning's control; the order is VARIANTS' whatever was asked.
+    assert main_variants(("path_sc_fused_expected", "path_sc_risk"), digital=False) == (
+        "path_sc",
+        "path_sc_risk",
+        "path_sc_fused_expected",
+        "deit_sc",
+        "deit_sc_fused",
+        "mae_sc",
+    )
+    # The default, every extension, is the whole variant list: the default sweep is unchanged.
+    assert main_variants(EXTENSION_VARIANTS) == VARIANTS
+    with pytest.raises(ValueError, match=r"unknown planner extensions \['deit_sc'\]"):
+        main_variants(("path_sc_risk", "deit_sc"))

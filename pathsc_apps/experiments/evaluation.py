@@ -70,7 +70,7 @@ from pathsc.traversability.labels import (
     blocking_cover,
 )
 from pathsc.ugv import PlannerConfig, PlanResult, UgvPlanner
-from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS
+from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS, SEMANTIC
 from pathsc_apps.experiments.map_sets import EVALUATION_SEEDS, evaluation_real_maps
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
@@ -157,6 +157,21 @@ PLANNER_OPTIONS = {**EXTENSIONS, **{v: {"fuse_epochs": True} for v in FUSED_CONT
 # (≈ 27 k) and DeiT-SC's (57.6 k).
 BUDGETS = (30_000,)
 BUDGET_CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "avif")
+
+
+def main_variants(extensions: tuple[str, ...], digital: bool = True) -> tuple[str, ...]:
+    """A sweep's main variants with only these planner extensions, in ``VARIANTS``' order:
+    the paper's codecs (the coded JPEG and its capacity bound only with ``digital``), the
+    extensions asked for and, with any of them, fused planning's control. No extensions: the
+    paper's comparison alone, the variants of the 2026-12-14 sweep."""
+    if unknown := sorted(set(extensions) - set(EXTENSION_VARIANTS)):
+        raise ValueError(
+            f"unknown planner extensions {unknown}; choose from {list(EXTENSION_VARIANTS)}"
+        )
+    chosen = set(extensions) | ({*FUSED_CONTROLS} if extensions else set())
+    if digital:
+        chosen |= {"jpeg", "jpeg_capacity_bound"}
+    return tuple(v for v in VARIANTS if v in chosen or v in SEMANTIC)
 
 
 @dataclass(frozen=True)
