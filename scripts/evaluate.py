@@ -62,6 +62,14 @@ def main() -> int:
         "control (deit_sc_fused) beside any of them; none: the paper's comparison alone; "
         "default: all of them",
     )
+    parser.add_argument(
+        "--sampler-stream",
+        type=in_range(int, 0, 1_000_000),
+        metavar="K",
+        default=0,
+        help="draw every MC-LBC sampler from stream K (0: the default seeds): the same maps, "
+        "pairs and channel draws under other Monte Carlo walks",
+    )
     parser.add_argument("--out", type=Path, default=Path("out/eval"), help="output folder")
     parser.add_argument(
         "--workers", type=in_range(int, 1, 64), metavar="N", default=2, help="processes"
@@ -117,6 +125,7 @@ def main() -> int:
             budget_conditions=(("awgn", 0.0), ("awgn", 12.0)),
             workers=args.workers,
             ablations=not args.no_ablations,
+            sampler_stream=args.sampler_stream,
         )
     elif args.goal_condition:
         config = SweepConfig(
@@ -128,6 +137,7 @@ def main() -> int:
             budget_conditions=(),
             ablations=False,
             workers=args.workers,
+            sampler_stream=args.sampler_stream,
         )
     else:
         config = SweepConfig(
@@ -135,6 +145,7 @@ def main() -> int:
             codecs=main_variants(extensions),
             workers=args.workers,
             ablations=not args.no_ablations,
+            sampler_stream=args.sampler_stream,
         )
     rows = run_sweep(config, args.out)
     if not rows:

@@ -64,3 +64,42 @@ def test_a_run_alone_and_inside_a_sweep_gives_the_same_row():
             if r["codec"] == "path_sc" and r["pair"] == 1 and r["channel"] == "rayleigh_block"
         )
     )
+
+
+def _one_loop(sampler_stream: int):
+    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig
+
+    return SweepConfig(
+        maps=(MapSpec("urban", 2001),),
+        conditions=(("awgn", 12.0),),
+        codecs=("deit_sc", "path_sc"),
+        ablation_conditions=(),
+        jpeg_conditions=(),
+        budget_conditions=(),
+        ablations=False,
+        pairs=1,
+        epochs=2,
+        sampler_stream=sampler_stream,
+    )
+
+
+def test_another_sampler_stream_redraws_path_scs_walks_and_nothing_else():
+    from pathsc.channels import ChannelConfig
+    from pathsc.seeds import derive_seed
+    from pathsc_apps.experiments.evaluation import MapEvaluation, evaluate_map
+
+    default, other = _one_loop(0), _one_loop(3)
+    # Stream 0 is the identity every committed result was drawn with.
+    planner = MapEvaluation(default.maps[0], default).planner(
+        0, adaptive=True, link=ChannelConfig("awgn", 12.0)
+    )
+    assert planner.config.seed == derive_seed(0, "urban-2001", "sampler", 0, "awgn", 12.0, "free")
+    rows = {
+        name: {r["codec"]: _without_timings(r) for r in evaluate_map(c.maps[0], c)}
+        for name, c in (("default", default), ("other", other))
+    }
+    # The same map, pair and channel draws: DeiT-SC, which samples nothing, is unchanged ...
+    assert rows["default"]["deit_sc"] == rows["other"]["deit_sc"]
+    # ... while Path-SC's epoch-1 δ_k come from other walks: other tokens cross the link.
+    a, b = rows["default"]["path_sc"], rows["other"]["path_sc"]
+    assert a["channel_uses"] != b["channel_uses"] and a["weight_error"] != b["weight_error"]

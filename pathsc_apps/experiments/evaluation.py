@@ -256,6 +256,10 @@ class SweepConfig:
     budget_codecs: tuple[str, ...] = BUDGET_CODECS
     jpeg_quality: int = JPEG_QUALITY
     seed: int = 0
+    # Which MC-LBC sampler stream the closed loops draw from: 0 is the default seeds; another
+    # K replicates every Path-SC loop under other Monte Carlo walks, with the same maps,
+    # pairs and channel draws, to tell the allocator's own randomness from the maps'.
+    sampler_stream: int = 0
     workers: int = 2
 
     def runs_at(self, variant: str, link: ChannelConfig) -> bool:
@@ -293,6 +297,7 @@ class SweepConfig:
             "budget_codecs": list(self.budget_codecs),
             "ablations": self.ablations,
             "jpeg_quality": self.jpeg_quality,
+            "sampler_stream": self.sampler_stream,
         }
 
     def task_key(self, spec: MapSpec) -> str:
@@ -460,10 +465,12 @@ class MapEvaluation:
         variant: str = "path_sc",
     ) -> UgvPlanner:
         """The UGV of one pair; an adaptive one's MC-LBC sampler is seeded by the run
-        (map, pair, channel, SNR, mean δ), not by a stream shared with other runs."""
+        (map, pair, channel, SNR, mean δ and, past 0, the sweep's sampler stream), not by a
+        stream shared with other runs."""
         start, goal = self.pairs[pair]
         allocation = AllocationParams(budget=mean_delta, **ALLOCATION_OPTIONS.get(variant, {}))
         identity = (None, None) if link is None else (link.model, float(link.snr_db))
+        stream = () if self.config.sampler_stream == 0 else ("stream", self.config.sampler_stream)
         seed = derive_seed(
             self.config.seed,
             self.spec.label,
@@ -471,6 +478,7 @@ class MapEvaluation:
             pair,
             *identity,
             "free" if mean_delta is None else float(mean_delta),
+            *stream,
         )
         config = PlannerConfig(
             start=start,
