@@ -77,10 +77,10 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
 
 CHANNELS = ("awgn", "rayleigh_block")
 # The default grid (channel, SNR dB), chosen so that 104 maps x 4 pairs fit 90 minutes on two
-# workers with the variants of 2026-12-14 (the planner extensions and the fused control added
-# since lengthen it; not measured again): the main variants on every condition; the ablations, the
-# coded JPEG q30 (1.2 Mbit of LDPC decoding per map) and the equal-budget sweep only where the
-# page's claims are tested.
+# workers with the paper's variants (67 min on 2026-12-18, main_variants(()); the planner
+# extensions and the fused control lengthen it): the main variants on every condition; the
+# ablations, the coded JPEG q30 (1.2 Mbit of LDPC decoding per map) and the equal-budget sweep
+# only where the page's claims are tested.
 CONDITIONS = (
     ("awgn", 0.0),
     ("awgn", 6.0),
