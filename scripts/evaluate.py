@@ -103,7 +103,7 @@ def main() -> int:
 
     extensions = EXTENSION_VARIANTS if args.extensions is None else tuple(args.extensions)
     try:
-        main_variants(extensions)
+        variants = main_variants(extensions)
     except ValueError as error:
         parser.error(f"--extensions: {error}")
     try:
@@ -119,7 +119,7 @@ def main() -> int:
             pairs=2,
             epochs=2,
             # JPEG at quality 30 is 1.2 Mbit of LDPC decoding per map: the full run has it.
-            codecs=tuple(v for v in main_variants(extensions) if v != "jpeg"),
+            codecs=tuple(v for v in variants if v != "jpeg"),
             jpeg_conditions=(),
             ablation_conditions=(("awgn", 12.0),),
             budget_conditions=(("awgn", 0.0), ("awgn", 12.0)),
@@ -142,7 +142,7 @@ def main() -> int:
     else:
         config = SweepConfig(
             maps=maps,
-            codecs=main_variants(extensions),
+            codecs=variants,
             workers=args.workers,
             ablations=not args.no_ablations,
             sampler_stream=args.sampler_stream,
