@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -20,22 +19,43 @@ pytestmark = pytest.mark.ros
 WHY_NOT = netns.available()
 needs_namespaces = pytest.mark.skipif(WHY_NOT is not None, reason=WHY_NOT or "")
 
+# The receiver echoes probes and counts the data datagrams, until 1.5 s pass without one after
+# the first (the first may wait up to 30 s on a loaded machine). Probes are not counted.
 UDP_COUNT = """
 import socket, sys
 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 # A buffer for every datagram (root may exceed rmem_max): on a loaded machine a slow reader
 # would otherwise lose some to a full queue, which is not the link's loss.
 s.setsockopt(socket.SOL_SOCKET, 33, 16 * 2**20)  # SO_RCVBUFFORCE (Linux), not in socket
-s.bind((sys.argv[1], 9999)); s.settimeout(1.5); n = 0
+s.bind((sys.argv[1], 9999)); s.settimeout(30.0); n = 0
 try:
     while True:
-        s.recv(2000); n += 1
+        data, sender = s.recvfrom(2000)
+        if data == b"probe":
+            s.sendto(b"probe", sender)
+        else:
+            n += 1; s.settimeout(1.5)
 except socket.timeout:
     print(n)
 """
+# The sender first probes until one comes back, bounded at 300 tries (30 s): the exchange
+# resolves both ends' neighbour (ARP) entries and shows the receiver is listening. Without it,
+# one run in about 25 measured lost the first ARP request to the 2 % drop, and the kernel held
+# or dropped the whole burst until its retry a second later, so the count said nothing of the
+# link's loss on data frames.
 UDP_SEND = """
 import socket, sys, time
 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.settimeout(0.1)
+for _ in range(300):
+    s.sendto(b"probe", (sys.argv[1], 9999))
+    try:
+        if s.recv(100) == b"probe":
+            break
+    except socket.timeout:
+        pass
+else:
+    sys.exit("no probe came back in 30 s")
 for i in range(5000):
     s.sendto(b"x" * 100, (sys.argv[1], 9999))
     if i % 50 == 0:
@@ -50,13 +70,16 @@ def _delivered(loss: float) -> int:
             stdout=subprocess.PIPE,
             text=True,
         )
-        time.sleep(0.5)
-        subprocess.run(
-            link.exec(link.a, [sys.executable, "-c", UDP_SEND, link.address_b]),
-            check=True,
-            timeout=60,
-        )
-        return int(receiver.communicate(timeout=30)[0])
+        try:
+            subprocess.run(
+                link.exec(link.a, [sys.executable, "-c", UDP_SEND, link.address_b]),
+                check=True,
+                timeout=60,
+            )
+            return int(receiver.communicate(timeout=40)[0])
+        finally:
+            receiver.kill()
+            receiver.wait(timeout=10)
 
 
 @needs_namespaces
