@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
 import re
 import signal
@@ -83,7 +84,11 @@ def test_closed_loop_with_16_uavs_commands_apply_to_the_next_epoch(ros_context, 
     # with 13 of 16 tiles. (A later run found why tiles went missing: the decoder's queue was
     # overwritten while the UAVs sent ahead; see the fleet test below.) A map is published as
     # soon as its 16 tiles are in, so a long timeout costs nothing when the machine keeps up.
-    nodes = _start(executor, ros_context, SystemConfig(codec="path_sc", timeout_s=60.0))
+    # The UAVs' epoch timeout is as long (the next test covers it): two fresh-clone runs at
+    # 98838f8 stalled this executor for about 20 s, UAV 0's 5 s timeout ran out, and it
+    # rightly sent epoch 1 at its old δ before the command came; this test is about the command.
+    config = SystemConfig(codec="path_sc", timeout_s=60.0, epoch_timeout_s=120.0)
+    nodes = _start(executor, ros_context, config)
     assert len(nodes) == 19
     assert spin_until(executor, lambda: len(stats) >= 2, timeout_s=180)
     first = stats[0]
@@ -105,6 +110,27 @@ def test_closed_loop_with_16_uavs_commands_apply_to_the_next_epoch(ros_context, 
     assert all(p.channel_uses > 112 * 16 and p.mcs < 255 for p in epoch_zero)
     assert first.channel_uses == sum(p.channel_uses for p in epoch_zero)
     assert all(p.airtime_s == pytest.approx(p.channel_uses / 10e6) for p in epoch_zero)
+
+
+@pytest.mark.skipif(not HAVE_PATH_SC, reason="no shipped Path-SC checkpoint")
+def test_a_uav_without_a_ugv_sends_its_next_epoch_after_the_epoch_timeout(ros_context, executor):
+    from pathsc_msgs.msg import SemanticPacket
+
+    from uav_encoder_node.node import UavEncoderNode
+
+    observer = _observer(ros_context, executor)
+    seen: list = []
+    observer.create_subscription(SemanticPacket, "/uav_1/packet", seen.append, 10)
+    overrides = {"uav_id": 1, "grid_n": 2, "map_size": 750, "epoch_timeout_s": 1.0}
+    uav = UavEncoderNode(overrides=overrides, namespace="/uav_1", context=ros_context)
+    executor.add_node(uav)
+    assert spin_until(executor, lambda: len(seen) >= 3, timeout_s=30)
+    # Event pacing with nobody commanding: one epoch per timeout, never sooner (the stamps
+    # are the capture times), at the δ it started with.
+    assert [p.epoch for p in seen[:3]] == [0, 1, 2]
+    stamps = [p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 for p in seen[:3]]
+    assert min(later - earlier for earlier, later in itertools.pairwise(stamps)) >= 0.95
+    assert {len(p.kept_indices) for p in seen[:3]} == {round(0.5 * 225)}
 
 
 @pytest.mark.skipif(not HAVE_PATH_SC, reason="no shipped Path-SC checkpoint")
