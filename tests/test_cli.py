@@ -217,6 +217,27 @@ def test_without_restart_a_dead_node_leaves_the_group_down():
     assert group.failures == ["node crasher exited with code 1"] and not group.gave_up
 
 
+@pytest.mark.parametrize("stuck", [True, False], ids=["stuck", "in_time"])
+def test_a_stop_that_outlasts_its_limit_dumps_the_stacks_and_exits_1(stuck):
+    body = "time.sleep(30)" if stuck else "time.sleep(0.1)"
+    code = (
+        "import time\n"
+        "from pathsc_apps.system.launcher import exit_if_stuck\n"
+        "with exit_if_stuck(1.0):\n"
+        f"    {body}\n"
+        "time.sleep(1.5)\n"  # past the limit, outside the body: the watchdog is cancelled
+    )
+    started = time.monotonic()
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT
+    )
+    if stuck:
+        assert result.returncode == 1 and time.monotonic() - started < 20
+        assert "Timeout (0:00:01)!" in result.stderr and 'File "<string>", line 4' in result.stderr
+    else:
+        assert result.returncode == 0 and result.stderr == ""
+
+
 def test_bag_tools_refuse_an_existing_out_in_one_line(tmp_path):
     for tool in ("make_tile_bag", "record_bag"):
         result = subprocess.run(

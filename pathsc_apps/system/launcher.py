@@ -10,19 +10,22 @@ SIGINT, then SIGTERM and SIGKILL for any that lingers, and removes the Fast DDS 
 files this run left in /dev/shm. The launcher owns its node processes: each asks the kernel
 to kill it when the launcher dies (``PR_SET_PDEATHSIG``), so even a SIGKILL of the launcher
 leaves no node running. At start it reclaims the Fast DDS files that earlier runs left and no
-process uses any more.
+process uses any more. The stop itself is bounded (:func:`exit_if_stuck`): a launcher whose
+shutdown outlasts ``SHUTDOWN_LIMIT_S`` writes every thread's stack to stderr and exits 1.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import faulthandler
 import os
 import signal
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -239,6 +242,28 @@ class ProcessGroup:
                 member.reader.join(timeout=max(0.0, deadline - time.monotonic()))
 
 
+# The stop's own waits add up to 23 s (10 + 3 + 3 s of signals, 2 s of relays, 5 s for the
+# executor); beyond this something blocks that has no timeout of its own.
+SHUTDOWN_LIMIT_S = 40.0
+
+
+@contextlib.contextmanager
+def exit_if_stuck(limit_s: float) -> Iterator[None]:
+    """Bound the body: past ``limit_s``, every thread's stack goes to stderr and the process
+    exits with status 1.
+
+    Why: once, under a loaded test machine, a launcher's stop never printed its last line
+    and was killed 60 s after SIGINT; every wait of the stop in Python is bounded, so what
+    blocked was inside rclpy or Fast DDS. faulthandler's watchdog is a C thread that needs no
+    GIL, so it fires even when the main thread is stuck in an extension holding it.
+    """
+    faulthandler.dump_traceback_later(limit_s, exit=True)
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
 def shm_files_in_use(ignore_pids: frozenset[int] = frozenset()) -> set[str]:
     """Shared-memory files some live process (other than ``ignore_pids``) still maps or
     holds open."""
@@ -415,23 +440,24 @@ def main(argv: list[str] | None = None) -> int:
             if args.max_seconds and time.monotonic() - started > args.max_seconds:
                 break
     finally:
-        stopping = time.monotonic()
-        if group is not None:
-            group.stop()
-        stopped_nodes = time.monotonic()
-        for node in nodes:
-            node.destroy_node()
-        watcher.node.destroy_node()
-        executor.shutdown(timeout_sec=5.0)
-        context.try_shutdown()
-        removed = remove_leftover_shm(shm_before)
-        print(
-            f"[run_system] stopped in {time.monotonic() - stopping:.1f} s (node processes "
-            f"{stopped_nodes - stopping:.1f} s); removed {len(removed)} leftover "
-            "shared-memory files",
-            file=sys.stderr,
-            flush=True,
-        )
+        with exit_if_stuck(SHUTDOWN_LIMIT_S):
+            stopping = time.monotonic()
+            if group is not None:
+                group.stop()
+            stopped_nodes = time.monotonic()
+            for node in nodes:
+                node.destroy_node()
+            watcher.node.destroy_node()
+            executor.shutdown(timeout_sec=5.0)
+            context.try_shutdown()
+            removed = remove_leftover_shm(shm_before)
+            print(
+                f"[run_system] stopped in {time.monotonic() - stopping:.1f} s (node processes "
+                f"{stopped_nodes - stopping:.1f} s); removed {len(removed)} leftover "
+                "shared-memory files",
+                file=sys.stderr,
+                flush=True,
+            )
     failed = group is not None and bool(group.failures)
     return 1 if failed else 0
 
