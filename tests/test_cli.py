@@ -22,6 +22,7 @@ TOOLS = {
     "scripts/calibrate.py": ("path", "scripts/calibrate.py", []),
     "scripts/calibrate_link.py": ("path", "scripts/calibrate_link.py", []),
     "scripts/evaluate.py": ("path", "scripts/evaluate.py", []),
+    "scripts/compare_streams.py": ("path", "scripts/compare_streams.py", []),
     "scripts/plan.py": ("path", "scripts/plan.py", []),
     "scripts/train.py": ("path", "scripts/train.py", []),
     "scripts/run_system": ("module", "pathsc_apps.system.launcher", []),

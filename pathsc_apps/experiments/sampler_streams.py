@@ -1,0 +1,172 @@
+"""Path-SC under several MC-LBC sampler streams: how much of its figures the walks decide.
+
+Sweeps that differ only in ``SweepConfig.sampler_stream`` (``scripts/evaluate.py
+--sampler-stream K``) share maps, pairs and channel draws, so every other codec's runs are
+identical between them and Path-SC's differ only by the Monte Carlo walks of MC-LBC. This
+compares such sweeps at one condition (Table I's by default): each stream's Path-SC figures
+with the statistics of the sweep itself (the same bootstrap keys, so stream 0's equal its
+Table I row), the unit-by-unit differences against the lowest stream, and every unit averaged
+over the streams, an estimate of Path-SC's figures with the walks' randomness averaged out.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from pathsc_apps.experiments.statistics import describe, paired_test
+
+Unit = tuple[str, int]  # (map, pair)
+CODEC, CONTROL = "path_sc", "deit_sc"
+TOP_UNITS = 5  # units listed as carrying most of a difference
+# What a run's outcome is (its timings differ from run to run and are not compared)
+OUTCOMES = ("weight_error", "non_traversable_traversals", "channel_uses", "data_kb", "mean_delta")
+
+
+class StreamComparisonError(ValueError):
+    """The sweeps cannot be compared as sampler streams of one sweep."""
+
+
+def _runs(folder: Path, codec: str, channel: str, snr_db: float) -> dict[Unit, dict]:
+    """``codec``'s main (not budgeted) runs at (``channel``, ``snr_db``), by unit."""
+    path = folder / "runs.csv"
+    try:
+        with path.open(newline="") as handle:
+            rows = list(csv.DictReader(handle))
+    except OSError as error:
+        raise StreamComparisonError(f"{path}: {error.strerror or error}") from error
+    return {
+        (row["map"], int(row["pair"])): row
+        for row in rows
+        if row["codec"] == codec
+        and row["channel"] == channel
+        and float(row["snr_db"]) == snr_db
+        and not row.get("budget")
+    }
+
+
+def _sweep(folder: Path) -> dict:
+    path = folder / "summary.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise StreamComparisonError(f"{path}: unreadable ({error})") from error
+
+
+def compare_streams(
+    folders: Sequence[Path],
+    sources: Mapping[int, str] | None = None,
+    channel: str = "awgn",
+    snr_db: float = 12.0,
+) -> dict:
+    """The comparison of the sweeps in ``folders`` (each with runs.csv and summary.json);
+    ``sources`` says, per stream, how its sweep was run."""
+    streams: dict[int, Path] = {}
+    for folder in folders:
+        stream = int(_sweep(folder).get("sweep", {}).get("sampler_stream", 0))
+        if stream in streams:
+            raise StreamComparisonError(f"{streams[stream]} and {folder} are both stream {stream}")
+        streams[stream] = folder
+    if len(streams) < 2:
+        raise StreamComparisonError(f"needs sweeps of two streams or more, got {len(streams)}")
+    order = sorted(streams)
+    ours = {k: _runs(streams[k], CODEC, channel, snr_db) for k in order}
+    control = {k: _runs(streams[k], CONTROL, channel, snr_db) for k in order}
+    units = sorted(ours[order[0]])
+    if not units:
+        raise StreamComparisonError(
+            f"{streams[order[0]]}: no {CODEC} runs at {channel} {snr_db:g} dB"
+        )
+    for k in order[1:]:
+        if sorted(ours[k]) != units or sorted(control[k]) != sorted(control[order[0]]):
+            raise StreamComparisonError(
+                f"streams {order[0]} and {k} ran other (map, pair) units: not one sweep's streams"
+            )
+        changed = [
+            u
+            for u in control[k]
+            if any(control[k][u][f] != control[order[0]][u][f] for f in OUTCOMES)
+        ]
+        if changed:
+            raise StreamComparisonError(
+                f"{CONTROL} differs between streams {order[0]} and {k} in {len(changed)} units "
+                f"(first {changed[0]}): the sweeps differ in more than the sampler"
+            )
+    maps = [unit[0] for unit in units]
+    weight = np.array([[float(ours[k][u]["weight_error"]) for u in units] for k in order])
+    control_weight = {u: float(r["weight_error"]) for u, r in control[order[0]].items()}
+    cell = f"{CODEC}/{channel}/{snr_db:g}"
+
+    def figures(values: Sequence[float], name: str) -> dict:
+        test = paired_test(dict(zip(units, map(float, values), strict=True)), control_weight)
+        if test is None:
+            raise StreamComparisonError(f"no (map, pair) unit has both {CODEC} and {CONTROL} runs")
+        return {
+            f"{CODEC}_weight_error": describe(values, maps, name),
+            f"{CONTROL}_weight_error_mean": test.mean_b,
+            f"ratio_of_means_to_{CONTROL}": test.ratio_of_means,
+            f"units_below_{CONTROL}": test.wins,
+            f"units_above_{CONTROL}": test.losses,
+        }
+
+    per_stream = {}
+    for row, k in enumerate(order):
+        sweep = _sweep(streams[k])
+        crossed = sum(int(float(ours[k][u]["non_traversable_traversals"] or 0)) > 0 for u in units)
+        per_stream[str(k)] = {
+            "source": (sources or {}).get(k, str(streams[k])),
+            "wall_s": sweep.get("timing", {}).get("wall_s"),
+            **figures(weight[row], f"{cell}/weight_error"),  # the sweep's own bootstrap key
+            f"{CODEC}_channel_uses_mean": float(
+                np.mean([float(ours[k][u]["channel_uses"]) for u in units])
+            ),
+            f"{CODEC}_crossing_runs": int(crossed),
+        }
+    between = {}
+    for row, k in enumerate(order[1:], start=1):
+        difference = weight[0] - weight[row]
+        largest = np.argsort(-np.abs(difference), kind="stable")[:TOP_UNITS]
+        total = float(np.abs(difference).sum())
+        between[f"{order[0]}-{k}"] = {
+            "identical_units": int(np.sum(difference == 0.0)),
+            "units": len(units),
+            "mean_difference": float(difference.mean()),
+            f"share_of_absolute_difference_in_top_{TOP_UNITS}_units": (
+                float(np.abs(difference[largest]).sum()) / total if total else 0.0
+            ),
+            f"top_{TOP_UNITS}_units": [
+                {
+                    "map": units[i][0],
+                    "pair": units[i][1],
+                    "weight_error": [float(weight[0, i]), float(weight[row, i])],
+                }
+                for i in largest
+            ],
+        }
+    means, medians = weight.mean(axis=1), np.median(weight, axis=1)
+    return {
+        "what": (
+            f"{CODEC}'s closed loop at {channel} {snr_db:g} dB under {len(order)} MC-LBC "
+            f"sampler streams (SweepConfig.sampler_stream): the same maps, pairs and channel "
+            f"draws, other Monte Carlo walks; {CONTROL} identical in every stream (checked)"
+        ),
+        "streams": per_stream,
+        "between_streams": between,
+        "spread": {
+            "mean_min": float(means.min()),
+            "mean_max": float(means.max()),
+            "median_min": float(medians.min()),
+            "median_max": float(medians.max()),
+        },
+        "stream_average": {
+            "what": (
+                "each (map, pair) unit's weight error averaged over the streams, then the "
+                "map-bootstrap statistics over the units: the walks' randomness averaged out"
+            ),
+            **figures(weight.mean(axis=0), f"{cell}/weight_error/stream_average"),
+        },
+    }

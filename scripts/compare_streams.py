@@ -1,0 +1,72 @@
+#!/usr/bin/env python3
+"""Compare sweeps that differ only in their MC-LBC sampler stream (``--sampler-stream K``).
+
+    scripts/compare_streams.py OUT_DIR [OUT_DIR ...] --out FILE [--source K=TEXT ...]
+
+Each OUT_DIR is a sweep's output folder (runs.csv and summary.json); its stream is read from
+its summary. Writes FILE (JSON): Path-SC's figures per stream, the unit-by-unit differences
+against the lowest stream, and every unit averaged over the streams
+(``pathsc_apps.experiments.sampler_streams``). Exit status 2, with the reason, when the sweeps
+are not streams of one sweep (for example when DeiT-SC's runs differ between them).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import _bootstrap  # noqa: F401  (re-execs with the project venv)
+
+from pathsc_apps.cli import make_parser
+
+
+def _source(text: str) -> tuple[int, str]:
+    import argparse
+
+    stream, sep, source = text.partition("=")
+    if not sep or not stream.strip().isdigit():
+        raise argparse.ArgumentTypeError(f"expected K=TEXT with a stream number K, got {text!r}")
+    return int(stream), source
+
+
+def main() -> int:
+    parser = make_parser("scripts/compare_streams.py", __doc__)
+    parser.add_argument("folders", type=Path, nargs="+", metavar="OUT_DIR", help="sweep outputs")
+    parser.add_argument("--out", type=Path, required=True, help="the JSON to write")
+    parser.add_argument(
+        "--source",
+        type=_source,
+        action="append",
+        default=[],
+        metavar="K=TEXT",
+        help="how stream K's sweep was run, recorded in the JSON (default: its folder)",
+    )
+    parser.add_argument("--channel", default="awgn", help="the condition's channel")
+    parser.add_argument("--snr-db", type=float, default=12.0, help="the condition's SNR in dB")
+    args = parser.parse_args()
+
+    from pathsc_apps.experiments.sampler_streams import StreamComparisonError, compare_streams
+
+    try:
+        result = compare_streams(args.folders, dict(args.source), args.channel, args.snr_db)
+    except StreamComparisonError as error:
+        print(f"scripts/compare_streams.py: {error}", file=sys.stderr)
+        return 2
+    args.out.write_text(json.dumps(result, indent=1) + "\n")
+    for stream, figures in result["streams"].items():
+        weight = figures["path_sc_weight_error"]
+        print(
+            f"stream {stream}: mean {weight['mean']:.1f}, median {weight['median']:.1f}, "
+            f"{figures['ratio_of_means_to_deit_sc']:.2f} x DeiT-SC"
+        )
+    average = result["stream_average"]["path_sc_weight_error"]
+    print(
+        f"average: mean {average['mean']:.1f} [{average['ci_low']:.1f}, "
+        f"{average['ci_high']:.1f}], median {average['median']:.1f}; wrote {args.out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
