@@ -218,6 +218,35 @@ def test_without_restart_a_dead_node_leaves_the_group_down():
     assert group.failures == ["node crasher exited with code 1"] and not group.gave_up
 
 
+def test_a_stop_names_the_node_that_ignores_sigint_and_sigterm_ends_it(tmp_path, capsys):
+    from pathsc_apps.system.launcher import ProcessGroup
+    from pathsc_apps.system.roles import NodeSpec
+
+    node = (
+        "import pathlib, signal, sys, time\n"
+        "if sys.argv[2] == 'stubborn':\n"
+        "    signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+        "pathlib.Path(sys.argv[1]).touch()\n"
+        "time.sleep(60)\n"
+    )
+    labels = ("stubborn", "polite")
+    group = ProcessGroup([NodeSpec(label, "x", "/", {}) for label in labels], {}, False)
+    for member in group.members:
+        member.command = [sys.executable, "-c", node, str(tmp_path / member.label), member.label]
+    group.start()
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not all((tmp_path / n).exists() for n in labels):
+        time.sleep(0.02)
+    assert all((tmp_path / label).exists() for label in labels)  # both are up
+    started = time.monotonic()
+    group.stop(grace_s=0.5)
+    assert time.monotonic() - started < 3.0  # SIGTERM ended it, not SIGKILL 3 s later
+    said = [line for line in capsys.readouterr().err.splitlines() if "[run_system]" in line]
+    assert said == ["[run_system] stubborn still running 0.5 s after SIGINT"]
+    stubborn, polite = (member.process.returncode for member in group.members)
+    assert stubborn == -signal.SIGTERM and polite == -signal.SIGINT
+
+
 @pytest.mark.parametrize("stuck", [True, False], ids=["stuck", "in_time"])
 def test_a_stop_that_outlasts_its_limit_dumps_the_stacks_and_exits_1(stuck):
     body = "time.sleep(30)" if stuck else "time.sleep(0.1)"

@@ -230,12 +230,16 @@ class ProcessGroup:
             for member in running:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(member.process.pid, sig)
-            deadline = time.monotonic() + (grace_s if sig == signal.SIGINT else 3.0)
+            wait_s = grace_s if sig == signal.SIGINT else 3.0
+            deadline = time.monotonic() + wait_s
             while time.monotonic() < deadline and any(m.alive() for m in running):
                 time.sleep(0.05)
             running = [m for m in running if m.alive()]
             if not running:
                 break
+            # Which node ignores a stop signal is what a hung shutdown's log needs first.
+            labels = ", ".join(m.label for m in running)
+            self._say(f"{labels} still running {wait_s:g} s after {sig.name}")
         deadline = time.monotonic() + 2.0  # for every relay together: their pipes are closed
         for member in self.members:
             if member.reader is not None:
