@@ -238,13 +238,12 @@ def test_a_stop_names_the_node_that_ignores_sigint_and_sigterm_ends_it(tmp_path,
     while time.monotonic() < deadline and not all((tmp_path / n).exists() for n in labels):
         time.sleep(0.02)
     assert all((tmp_path / label).exists() for label in labels)  # both are up
-    started = time.monotonic()
-    group.stop(grace_s=0.5)
-    assert time.monotonic() - started < 3.0  # SIGTERM ended it, not SIGKILL 3 s later
+    # A grace a loaded machine's Python exits well within on SIGINT (0.5 s was not, once).
+    group.stop(grace_s=5.0)
     said = [line for line in capsys.readouterr().err.splitlines() if "[run_system]" in line]
-    assert said == ["[run_system] stubborn still running 0.5 s after SIGINT"]
+    assert said == ["[run_system] stubborn still running 5 s after SIGINT"]
     stubborn, polite = (member.process.returncode for member in group.members)
-    assert stubborn == -signal.SIGTERM and polite == -signal.SIGINT
+    assert stubborn == -signal.SIGTERM and polite == -signal.SIGINT  # not SIGKILL's -9
 
 
 @pytest.mark.parametrize("stuck", [True, False], ids=["stuck", "in_time"])
