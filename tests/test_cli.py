@@ -252,9 +252,9 @@ def test_a_stop_that_outlasts_its_limit_dumps_the_stacks_and_exits_1(stuck):
     code = (
         "import time\n"
         "from pathsc_apps.system.launcher import exit_if_stuck\n"
-        "with exit_if_stuck(1.0):\n"
+        "with exit_if_stuck(2.0):\n"
         f"    {body}\n"
-        "time.sleep(1.5)\n"  # past the limit, outside the body: the watchdog is cancelled
+        "time.sleep(2.5)\n"  # past the limit, outside the body: the watchdog is cancelled
     )
     started = time.monotonic()
     result = subprocess.run(
@@ -262,7 +262,7 @@ def test_a_stop_that_outlasts_its_limit_dumps_the_stacks_and_exits_1(stuck):
     )
     if stuck:
         assert result.returncode == 1 and time.monotonic() - started < 20
-        assert "Timeout (0:00:01)!" in result.stderr and 'File "<string>", line 4' in result.stderr
+        assert "Timeout (0:00:02)!" in result.stderr and 'File "<string>", line 4' in result.stderr
     else:
         assert result.returncode == 0 and result.stderr == ""
 
