@@ -222,10 +222,13 @@ def test_a_stop_names_the_node_that_ignores_sigint_and_sigterm_ends_it(tmp_path,
     from pathsc_apps.system.launcher import ProcessGroup
     from pathsc_apps.system.roles import NodeSpec
 
+    # Each child sets its SIGINT disposition, as rclpy.init does in a real node: a runner
+    # started in the background ("cmd &" in a script) passes SIGINT on ignored, and a plain
+    # Python child would then ignore it too (the CI at 124d649 failed on that).
     node = (
         "import pathlib, signal, sys, time\n"
-        "if sys.argv[2] == 'stubborn':\n"
-        "    signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+        "polite = sys.argv[2] == 'polite'\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler if polite else signal.SIG_IGN)\n"
         "pathlib.Path(sys.argv[1]).touch()\n"
         "time.sleep(60)\n"
     )
@@ -238,7 +241,6 @@ def test_a_stop_names_the_node_that_ignores_sigint_and_sigterm_ends_it(tmp_path,
     while time.monotonic() < deadline and not all((tmp_path / n).exists() for n in labels):
         time.sleep(0.02)
     assert all((tmp_path / label).exists() for label in labels)  # both are up
-    # A grace a loaded machine's Python exits well within on SIGINT (0.5 s was not, once).
     group.stop(grace_s=5.0)
     said = [line for line in capsys.readouterr().err.splitlines() if "[run_system]" in line]
     assert said == ["[run_system] stubborn still running 5 s after SIGINT"]
