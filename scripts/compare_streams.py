@@ -12,6 +12,7 @@ are not streams of one sweep (for example when DeiT-SC's runs differ between the
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -22,8 +23,6 @@ from pathsc_apps.cli import make_parser
 
 
 def _source(text: str) -> tuple[int, str]:
-    import argparse
-
     stream, sep, source = text.partition("=")
     if not sep or not stream.strip().isdigit():
         raise argparse.ArgumentTypeError(f"expected K=TEXT with a stream number K, got {text!r}")

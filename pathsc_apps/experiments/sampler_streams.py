@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pathsc_apps.experiments.evaluation_summary import is_budget_row
 from pathsc_apps.experiments.statistics import describe, paired_test
 
 Unit = tuple[str, int]  # (map, pair)
@@ -31,22 +32,25 @@ class StreamComparisonError(ValueError):
     """The sweeps cannot be compared as sampler streams of one sweep."""
 
 
-def _runs(folder: Path, codec: str, channel: str, snr_db: float) -> dict[Unit, dict]:
-    """``codec``'s main (not budgeted) runs at (``channel``, ``snr_db``), by unit."""
+def _runs(folder: Path, channel: str, snr_db: float) -> dict[str, dict[Unit, dict]]:
+    """The main (not budgeted) runs at (``channel``, ``snr_db``), by codec and unit; runs.csv
+    is read once for every codec."""
     path = folder / "runs.csv"
     try:
         with path.open(newline="") as handle:
             rows = list(csv.DictReader(handle))
     except OSError as error:
         raise StreamComparisonError(f"{path}: {error.strerror or error}") from error
-    return {
-        (row["map"], int(row["pair"])): row
-        for row in rows
-        if row["codec"] == codec
-        and row["channel"] == channel
-        and float(row["snr_db"]) == snr_db
-        and not row.get("budget")
-    }
+    runs: dict[str, dict[Unit, dict]] = {CODEC: {}, CONTROL: {}}
+    for row in rows:
+        if (
+            row["codec"] in runs
+            and row["channel"] == channel
+            and float(row["snr_db"]) == snr_db
+            and not is_budget_row(row)
+        ):
+            runs[row["codec"]][(row["map"], int(row["pair"]))] = row
+    return runs
 
 
 def _sweep(folder: Path) -> dict:
@@ -66,16 +70,19 @@ def compare_streams(
     """The comparison of the sweeps in ``folders`` (each with runs.csv and summary.json);
     ``sources`` says, per stream, how its sweep was run."""
     streams: dict[int, Path] = {}
+    summaries: dict[int, dict] = {}
     for folder in folders:
-        stream = int(_sweep(folder).get("sweep", {}).get("sampler_stream", 0))
+        summary = _sweep(folder)
+        stream = int(summary.get("sweep", {}).get("sampler_stream", 0))
         if stream in streams:
             raise StreamComparisonError(f"{streams[stream]} and {folder} are both stream {stream}")
-        streams[stream] = folder
+        streams[stream], summaries[stream] = folder, summary
     if len(streams) < 2:
         raise StreamComparisonError(f"needs sweeps of two streams or more, got {len(streams)}")
     order = sorted(streams)
-    ours = {k: _runs(streams[k], CODEC, channel, snr_db) for k in order}
-    control = {k: _runs(streams[k], CONTROL, channel, snr_db) for k in order}
+    runs = {k: _runs(streams[k], channel, snr_db) for k in order}
+    ours = {k: runs[k][CODEC] for k in order}
+    control = {k: runs[k][CONTROL] for k in order}
     units = sorted(ours[order[0]])
     if not units:
         raise StreamComparisonError(
@@ -115,11 +122,10 @@ def compare_streams(
 
     per_stream = {}
     for row, k in enumerate(order):
-        sweep = _sweep(streams[k])
         crossed = sum(int(float(ours[k][u]["non_traversable_traversals"] or 0)) > 0 for u in units)
         per_stream[str(k)] = {
             "source": (sources or {}).get(k, str(streams[k])),
-            "wall_s": sweep.get("timing", {}).get("wall_s"),
+            "wall_s": summaries[k].get("timing", {}).get("wall_s"),
             **figures(weight[row], f"{cell}/weight_error"),  # the sweep's own bootstrap key
             f"{CODEC}_channel_uses_mean": float(
                 np.mean([float(ours[k][u]["channel_uses"]) for u in units])
