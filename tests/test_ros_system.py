@@ -864,8 +864,13 @@ def test_a_looped_replay_feeds_epoch_after_epoch_and_says_what_was_consumed(
     assert "Traceback" not in err
     assert [(s.epoch, s.tiles_received) for s in stats[:4]] == [(e, 16) for e in range(4)]
     assert not any(u.change_watch.refreshes for u in uavs)  # the same scene every pass
+    # Each pass after the first waits for the planner's report on the pass before it, so the
+    # replay has seen every epoch's report but, at most, the last one's: SIGINT can land while
+    # that one is in flight (the test saw it first).
+    passes = int(re.search(r"published (\d+) messages", out).group(1)) // 16
     consumed = re.search(r"the planner reported (\d+) epochs \((\d+)-", out)
-    assert consumed and int(consumed.group(1)) >= 4 and consumed.group(2) == "0", out
+    assert passes >= 4 and consumed and consumed.group(2) == "0", out
+    assert passes - 1 <= int(consumed.group(1)) <= passes, out
 
 
 def test_tile_bags_in_both_storages_and_recorded_custom_messages(ros_context, executor, tmp_path):
