@@ -682,15 +682,28 @@ def test_sigkill_of_the_launcher_leaves_no_node_running_within_2_s(exclusive_lau
                 os.kill(int(pid), signal.SIGKILL)
 
 
-def test_the_next_run_reclaims_the_segments_of_a_killed_single_process_run(exclusive_launcher):
-    from pathsc_apps.system.launcher import shm_files_in_use
+def _inode(path: Path) -> int | None:
+    try:
+        return path.stat().st_ino
+    except FileNotFoundError:
+        return None
 
-    before = set(Path("/dev/shm").glob("*fastrtps*"))
+
+def test_the_next_run_reclaims_the_segments_of_a_killed_single_process_run(exclusive_launcher):
+    from pathsc_apps.system.launcher import shm_files_in_use, shm_files_of
+
     running = _Launcher("--single-process")
     running.wait_for_a_plan()
+    # The killed run's own files, by what its one process held. Not "new since the start":
+    # the other worker's participants come and go meanwhile, and a file of theirs idle at the
+    # kill can be in use again, and rightly kept, when the next run looks (the likely cause
+    # of a stop-CI failure).
+    held = {Path(p) for p in shm_files_of(running.process.pid) if "fastrtps" in p}
     running.stop(signal.SIGKILL)  # no clean-up at all
     in_use = shm_files_in_use()
-    left = [p for p in set(Path("/dev/shm").glob("*fastrtps*")) - before if str(p) not in in_use]
+    # By inode: the next run, likely on the same domain, makes its port files under the
+    # names it reclaimed.
+    left = {p: _inode(p) for p in held if str(p) not in in_use and _inode(p) is not None}
     assert left, "the killed run left no segment behind: nothing to reclaim"
     for path in left:  # as if the crash were a minute old
         os.utime(path, (time.time() - 60, time.time() - 60))
@@ -703,7 +716,8 @@ def test_the_next_run_reclaims_the_segments_of_a_killed_single_process_run(exclu
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert "reclaimed" in result.stderr
-    assert not any(path.exists() for path in left)
+    kept = [p for p, inode in left.items() if _inode(p) == inode]
+    assert kept == [], f"{len(kept)} of the killed run's {len(left)} files were kept"
 
 
 def _epochs(lines: list[str]) -> dict[int, int]:

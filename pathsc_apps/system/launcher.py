@@ -268,25 +268,31 @@ def exit_if_stuck(limit_s: float) -> Iterator[None]:
         faulthandler.cancel_dump_traceback_later()
 
 
+def shm_files_of(pid: int) -> set[str]:
+    """Shared-memory files process ``pid`` maps or holds open (none if it is gone)."""
+    proc = Path("/proc") / str(pid)
+    try:
+        maps = (proc / "maps").read_text()
+    except OSError:
+        return set()
+    held = {line.split()[-1] for line in maps.splitlines() if "/dev/shm/" in line}
+    try:
+        for fd in (proc / "fd").iterdir():
+            target = os.readlink(fd)
+            if target.startswith("/dev/shm/"):
+                held.add(target)
+    except OSError:
+        pass
+    return held
+
+
 def shm_files_in_use(ignore_pids: frozenset[int] = frozenset()) -> set[str]:
     """Shared-memory files some live process (other than ``ignore_pids``) still maps or
     holds open."""
     used: set[str] = set()
     for proc in Path("/proc").iterdir():
-        if not proc.name.isdigit() or int(proc.name) in ignore_pids:
-            continue
-        try:
-            maps = (proc / "maps").read_text()
-        except OSError:
-            continue
-        used.update(line.split()[-1] for line in maps.splitlines() if "/dev/shm/" in line)
-        try:
-            for fd in (proc / "fd").iterdir():
-                target = os.readlink(fd)
-                if target.startswith("/dev/shm/"):
-                    used.add(target)
-        except OSError:
-            continue
+        if proc.name.isdigit() and int(proc.name) not in ignore_pids:
+            used |= shm_files_of(int(proc.name))
     return used
 
 
