@@ -393,8 +393,12 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
         codec="jpeg", timeout_s=6.0, digital_link="capacity_bound", epoch_timeout_s=9.0
     )
     nodes = _start(executor, ros_context, params)
-    assert spin_until(executor, lambda: len(stats) >= 1, timeout_s=60)
-    assert stats[-1].tiles_received == 16
+    # The control: the whole fleet plans before the kill. Not necessarily from epoch 0: under
+    # load the stop CI saw UAVs 8-15's epoch-0 packets reach the decoder only after its 6 s
+    # timeout, dropped then as a stale epoch.
+    assert spin_until(
+        executor, lambda: bool(stats) and stats[-1].tiles_received == 16, timeout_s=60
+    ), [s.tiles_received for s in stats]
     victim = next(n for n in nodes if n.get_namespace() == "/uav_5")
     executor.remove_node(victim)
     victim.destroy_node()
