@@ -394,7 +394,7 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     )
     nodes = _start(executor, ros_context, params)
     # The control: the whole fleet plans before the kill. Not necessarily from epoch 0: under
-    # load the stop CI saw UAVs 8-15's epoch-0 packets reach the decoder only after its 6 s
+    # load a fresh-clone CI run saw UAVs 8-15's epoch-0 packets reach the decoder only after its 6 s
     # timeout, dropped then as a stale epoch.
     assert spin_until(
         executor, lambda: bool(stats) and stats[-1].tiles_received == 16, timeout_s=60
@@ -701,7 +701,7 @@ def test_the_next_run_reclaims_the_segments_of_a_killed_single_process_run(exclu
     # The killed run's own files, by what its one process held. Not "new since the start":
     # the other worker's participants come and go meanwhile, and a file of theirs idle at the
     # kill can be in use again, and rightly kept, when the next run looks (the likely cause
-    # of a stop-CI failure).
+    # of a fresh-clone CI failure).
     held = {Path(p) for p in shm_files_of(running.process.pid) if "fastrtps" in p}
     running.stop(signal.SIGKILL)  # no clean-up at all
     in_use = shm_files_in_use()
