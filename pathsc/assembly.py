@@ -16,7 +16,10 @@ are then published as they are.
 A UAV whose tile is missing from a map that had to time out is taken for absent: later maps
 are published as soon as every other UAV's tile is in, instead of waiting ``timeout_s`` each
 epoch for a UAV that is down. A packet from it for an epoch not yet published makes it
-expected again; a late one for a published map does not.
+expected again; a late one for a published map does not (a killed UAV's last packet, still
+queued, would cost another timeout), unless it is the second such packet to come just
+after its own map went out: a UAV that sends every epoch but slower than the rest (a loaded
+host, a longer link) is not down, and without this it would never get back into a map.
 
 With a ``decode`` function the assembler takes packets and decodes each map's tiles when the
 map is published, as one batch (one decoder forward for the 16 tiles of an epoch instead of
@@ -81,7 +84,8 @@ class EpochAssembler:
         self._pending: dict[int, _Pending] = {}
         self._newest_from: dict[int, int] = {}  # each UAV's newest epoch with a tile here
         self._last_published = -1
-        self.absent: set[int] = set()  # UAVs missing from the last map that timed out
+        self.absent: set[int] = set()  # UAVs missing from a map that timed out, not yet back
+        self._late_for: dict[int, int] = {}  # an absent UAV's last epoch it was just late for
         self.drops: Counter[str] = Counter()
 
     def add(
@@ -108,12 +112,17 @@ class EpochAssembler:
             return self.poll(now)
         finished = self._move_to(epoch) if admission is Admission.RESYNC else []
         if epoch <= self._last_published:
-            # A late tile of a published map is news of the past: it does not make an absent
-            # UAV expected again (a killed UAV's last packet, still queued, used to cost a
-            # second timeout).
+            # A late tile of a published map is news of the past: alone, it does not make an
+            # absent UAV expected again (a killed UAV's last packet, still queued, used to cost
+            # a second timeout). Just late for two of the newest maps, the UAV is alive.
             self.drops["stale_epoch"] += 1
+            if uav_id in self.absent and epoch == self._last_published:
+                if self._late_for.get(uav_id, epoch) < epoch:
+                    self._expect(uav_id)
+                else:
+                    self._late_for[uav_id] = epoch
             return finished + self.poll(now)
-        self.absent.discard(uav_id)  # it is sending for an open epoch: wait for it again
+        self._expect(uav_id)  # it is sending for an open epoch: wait for it again
         pending = self._pending.setdefault(epoch, _Pending(first_seen=now))
         if uav_id in pending.tiles or uav_id in pending.delta:
             self.drops["duplicate"] += 1
@@ -153,10 +162,15 @@ class EpochAssembler:
             expired = now - pending.first_seen >= self.timeout_s
             overtaken = newest - epoch >= self.max_open
             if not waiting or expired or overtaken:
-                if waiting:  # it had to time out: who we still waited for is down
-                    self.absent = waiting
+                # It had to time out: who we still waited for is down, as well as those
+                # already absent (not waited for, so not in ``waiting``).
+                self.absent |= waiting
                 finished.append(self._publish(epoch, len(pending.delta) == self.grid.count))
         return finished
+
+    def _expect(self, uav_id: int) -> None:
+        self.absent.discard(uav_id)
+        self._late_for.pop(uav_id, None)
 
     def _move_to(self, epoch: int) -> list[AssembledMap]:
         """Half the fleet moved to ``epoch`` far from the window: publish the maps still open

@@ -73,8 +73,9 @@ class UgvDecoderNode(PathScNode):
                 self.drops.drop(cause)
         if self.assembler.absent - absent:
             self.get_logger().warning(
-                f"UAVs {sorted(self.assembler.absent - absent)} sent nothing within "
-                f"{self.config.timeout_s} s: not waiting for them until they send again"
+                f"UAVs {sorted(self.assembler.absent - absent)} sent no tile within "
+                f"{self.config.timeout_s} s of a map's first: not waiting for them until "
+                "they are back (pathsc.assembly)"
             )
         if absent - self.assembler.absent:
             self.get_logger().info(f"UAVs {sorted(absent - self.assembler.absent)} are back")
