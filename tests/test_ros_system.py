@@ -707,7 +707,8 @@ def test_the_next_run_reclaims_the_segments_of_a_killed_single_process_run(exclu
     in_use = shm_files_in_use()
     # By inode: the next run, likely on the same domain, makes its port files under the
     # names it reclaimed.
-    left = {p: _inode(p) for p in held if str(p) not in in_use and _inode(p) is not None}
+    inodes = {p: _inode(p) for p in held if str(p) not in in_use}
+    left = {p: inode for p, inode in inodes.items() if inode is not None}
     assert left, "the killed run left no segment behind: nothing to reclaim"
     for path in left:  # as if the crash were a minute old
         os.utime(path, (time.time() - 60, time.time() - 60))
