@@ -86,6 +86,7 @@ class EpochAssembler:
         self._last_published = -1
         self.absent: set[int] = set()  # UAVs missing from a map that timed out, not yet back
         self._late_for: dict[int, int] = {}  # an absent UAV's last epoch it was just late for
+        self.timeouts = 0  # maps that went out on the timeout, short of a UAV waited for
         self.drops: Counter[str] = Counter()
 
     def add(
@@ -165,6 +166,8 @@ class EpochAssembler:
                 # It had to time out: who we still waited for is down, as well as those
                 # already absent (not waited for, so not in ``waiting``).
                 self.absent |= waiting
+                if waiting and expired:
+                    self.timeouts += 1
                 finished.append(self._publish(epoch, len(pending.delta) == self.grid.count))
         return finished
 

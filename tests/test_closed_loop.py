@@ -180,8 +180,10 @@ def test_an_absent_uav_costs_one_timeout_not_one_per_epoch():
     assembler = EpochAssembler(TileGrid(750, 750, 2), timeout_s=2.0)
     send = _sender(assembler)
     assert send(0, (0, 1, 2), now=0.0) == []  # UAV 3 is down
+    assert assembler.poll(now=1.9) == [] and assembler.timeouts == 0
     (first,) = assembler.poll(now=2.0)  # the one timeout it costs
     assert first.received.tolist() == [True, True, True, False] and assembler.absent == {3}
+    assert assembler.timeouts == 1
     (second,) = send(1, (0, 1, 2), now=2.1)  # no waiting: published with the third tile
     assert second.epoch == 1 and not second.complete
     assert send(0, (3,), now=2.15) == []  # its late tile of a published map: still absent
@@ -190,6 +192,7 @@ def test_an_absent_uav_costs_one_timeout_not_one_per_epoch():
     (third,) = send(2, (3, 2), now=2.3)  # UAV 3 is back: expected again
     assert third.complete and assembler.absent == set()
     assert send(3, (0, 1, 2), now=2.4) == []  # and waited for again
+    assert assembler.timeouts == 1  # the maps of epochs 1-2 went out without it
 
 
 def test_a_uav_just_late_for_two_maps_is_alive_and_waited_for_again():
@@ -221,7 +224,7 @@ def test_a_uav_timing_out_beside_an_absent_one_leaves_both_absent():
     (second,) = assembler.poll(now=4.2)
     assert second.epoch == 1 and assembler.absent == {2, 3}
     (third,) = send(2, (0, 1), now=4.3)  # neither is waited for: no third timeout
-    assert third.epoch == 2 and not third.complete
+    assert third.epoch == 2 and not third.complete and assembler.timeouts == 2
 
 
 def test_a_tile_sent_above_its_command_joins_the_frontier_whole(noisy_pair):

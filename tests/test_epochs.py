@@ -99,6 +99,17 @@ def test_a_map_goes_out_once_every_missing_uav_has_sent_a_newer_epoch():
     (zero,) = _send(assembler, 1, (3,))  # UAV 3 moved on: its tile of epoch 0 was lost
     assert zero.epoch == 0 and zero.received.tolist() == [True, True, True, False]
     assert assembler.absent == set()  # it is not down: nobody waits a timeout for it
+    assert assembler.timeouts == 0
+
+
+def test_a_map_overtaken_by_newer_epochs_goes_out_before_its_timeout_and_is_not_one():
+    assembler = EpochAssembler(GRID, timeout_s=60.0, max_open=3)
+    assert _send(assembler, 0, (0, 1, 2)) == []
+    for epoch in (1, 2):
+        assert _send(assembler, epoch, (0, 1)) == []  # half the fleet: a quorum
+    (zero,) = _send(assembler, 3, (0, 1), now=1.0)  # three newer epochs: long before 60 s
+    assert zero.epoch == 0 and zero.received.tolist() == [True, True, True, False]
+    assert assembler.timeouts == 0
 
 
 def test_an_epoch_opened_far_ahead_before_any_map_is_given_up_with_the_first_map():

@@ -377,18 +377,10 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
     from pathsc.config import SystemConfig
     from pathsc_ros.qos import LATEST
     from uav_encoder_node.node import UavEncoderNode
+    from ugv_decoder_node.node import UgvDecoderNode
 
     observer = _observer(ros_context, executor)
-    stats: list = []
-    arrivals: list[float] = []  # when each PlanStats came (its stamp is the capture time)
-
-    def on_stats(msg) -> None:
-        stats.append(msg)
-        arrivals.append(time.monotonic())
-
-    observer.create_subscription(PlanStats, "/ugv/plan_stats", on_stats, LATEST)
-    # The decoder's timeout (6 s) is well above a loaded machine's epoch (up to 3 s seen),
-    # so that one timeout per epoch and none are told apart at 4 s.
+    stats = _collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
     params = SystemConfig(
         codec="jpeg", timeout_s=6.0, digital_link="capacity_bound", epoch_timeout_s=9.0
     )
@@ -400,16 +392,21 @@ def test_a_killed_uav_leaves_its_tile_unknown_and_rejoins(ros_context, executor)
         executor, lambda: bool(stats) and stats[-1].tiles_received == 16, timeout_s=60
     ), [s.tiles_received for s in stats]
     victim = next(n for n in nodes if n.get_namespace() == "/uav_5")
+    decoder = next(n for n in nodes if isinstance(n, UgvDecoderNode))
+    timeouts_before = decoder.diagnostics_values()["maps_timed_out"]
     executor.remove_node(victim)
     victim.destroy_node()
     assert spin_until(executor, lambda: stats[-1].tiles_missing == 1, timeout_s=30)
     first_without = len(stats) - 1
-    # The dead UAV costs one decoder timeout (6 s), then epochs run at their normal pace.
+    # The dead UAV costs one decoder timeout (6 s), not one per epoch, as the decoder counts
+    # them: a bound of 4 s on the time between maps failed on a loaded machine (5.4, 3.8 and
+    # 4.0 s), where epochs are slow with or without a timeout.
     assert spin_until(executor, lambda: len(stats) >= first_without + 4, timeout_s=40)
     later = stats[first_without : first_without + 4]
     assert all(s.tiles_missing == 1 for s in later)
-    gaps = np.diff(arrivals[first_without : first_without + 4])
-    assert len(gaps) == 3 and max(gaps) < 4.0, gaps  # not one 6 s timeout per epoch
+    diagnostics = decoder.diagnostics_values()  # what /diagnostics says
+    assert diagnostics["maps_timed_out"] - timeouts_before == 1
+    assert diagnostics["absent_uavs"] == [5]
     planned_without = stats[-1].epoch
     assert stats[-1].tiles_received == 15 and stats[-1].path_length > 0
     revived = UavEncoderNode(

@@ -147,7 +147,11 @@ class UgvDecoderNode(PathScNode):
 
     def diagnostics_values(self) -> dict[str, object]:
         absent = sorted(self.assembler.absent)
-        values: dict[str, object] = {"maps_published": self.maps_published, "absent_uavs": absent}
+        values: dict[str, object] = {
+            "maps_published": self.maps_published,
+            "maps_timed_out": self.assembler.timeouts,  # went out short of a UAV waited for
+            "absent_uavs": absent,
+        }
         # libjpeg's warnings on damaged payloads (this process's), counted instead of printed.
         values.update({f"codec.{k}": n for k, n in NATIVE_MESSAGES.items()})
         return values
