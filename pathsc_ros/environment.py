@@ -24,6 +24,14 @@ DDS_PROFILES = {
 }
 # Scripts use this domain unless ROS_DOMAIN_ID is set; tests pick their own per worker.
 DEFAULT_DOMAIN_ID = 57
+# Domains a process claims for itself (claim_domain_id): tests, and the scripts that start a
+# system of their own (run_system, the demo, the system and soak benches, the ROS check).
+# Every one keeps its RTPS ports (rtps_ports) below Linux's ephemeral range, which starts at
+# 32768: above it an outgoing socket's ephemeral port can land on a domain's port (one
+# test's participant was found holding 0.0.0.0:33908, a sender socket, inside domain 106's
+# range). ROS 2's advice for Linux is a domain in 0-101 for the same reason.
+TEST_DOMAINS = (11, 56)
+APP_DOMAINS = (60, 99)
 
 # Defaults, not overrides: a user deploying on real hosts sets
 # ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (and their own profile) in the environment.
@@ -70,11 +78,17 @@ def apply_ros_environment(domain_id: int | None = None) -> None:
     os.environ.update(ros_environment(domain_id=domain_id))
 
 
+def rtps_ports(domain_id: int) -> range:
+    """The UDP ports RTPS reserves for a domain: PB + DG·d + 0..249 (7400 + 250·d + ...), its
+    participants' discovery and user ports among them."""
+    return range(7400 + 250 * domain_id, 7400 + 250 * (domain_id + 1))
+
+
 _DOMAIN_LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp")) / "pathsc-ros-domains"
 _held_domain_locks: list[IO[str]] = []  # open lock files: a claim lasts as long as the process
 
 
-def claim_domain_id(first: int = 100, last: int = 200) -> int:
+def claim_domain_id(first: int = TEST_DOMAINS[0], last: int = TEST_DOMAINS[1]) -> int:
     """Claim a ROS domain id no other Path-SC process on this machine holds.
 
     The claim is an exclusive ``flock`` held until this process exits, so parallel test

@@ -12,10 +12,14 @@ from pathlib import Path
 import pytest
 
 from pathsc_ros.environment import (
+    APP_DOMAINS,
+    DEFAULT_DOMAIN_ID,
     FASTDDS_NETWORK_PROFILE,
     FASTDDS_PROFILE,
+    TEST_DOMAINS,
     claim_domain_id,
     ros_environment,
+    rtps_ports,
 )
 
 PROBE = Path(__file__).parent / "peers" / "dds_probe.py"
@@ -24,7 +28,7 @@ FASTDDS_NS = {"p": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
 
 def _metatraffic_multicast_port(domain_id: int) -> int:
     # RTPS well-known port: PB + DG * domain + d0 (7400 + 250 * domain + 0).
-    return 7400 + 250 * domain_id
+    return rtps_ports(domain_id).start
 
 
 def _probe(env: dict[str, str]) -> dict:
@@ -98,13 +102,30 @@ def test_the_probe_sees_the_default_segment_without_the_profile():
 
 def _rtps_sockets_off_loopback(report: dict) -> list:
     """Sockets on the domain's RTPS ports (where peers send: 7400 + 250 * domain + 0..249)
-    bound anywhere but 127.0.0.1."""
-    first = _metatraffic_multicast_port(report["domain_id"])
+    bound anywhere but 127.0.0.1. Sender sockets, on ephemeral ports, are not among them
+    while the domain's ports lie below the ephemeral range (the test below)."""
+    ports = rtps_ports(report["domain_id"])
     return [
         (address, port)
         for address, port in report["udp_sockets"]
-        if first <= port < first + 250 and address != "127.0.0.1"
+        if port in ports and address != "127.0.0.1"
     ]
+
+
+def test_every_domain_a_process_claims_keeps_its_ports_below_the_ephemeral_range():
+    """A participant holds sender sockets on ephemeral ports (0.0.0.0 and each interface):
+    in a domain whose RTPS ports lie in the ephemeral range, one of them was seen on 33908,
+    inside domain 106's ports, and another process's could take a port the domain needs."""
+    first_ephemeral = int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    claimed = [
+        *range(TEST_DOMAINS[0], TEST_DOMAINS[1] + 1),
+        *range(APP_DOMAINS[0], APP_DOMAINS[1] + 1),
+    ]
+    assert max(rtps_ports(d).stop for d in [*claimed, DEFAULT_DOMAIN_ID]) <= first_ephemeral
+    assert not set(range(TEST_DOMAINS[0], TEST_DOMAINS[1] + 1)) & set(
+        range(APP_DOMAINS[0], APP_DOMAINS[1] + 1)
+    )
+    assert rtps_ports(106).start >= first_ephemeral  # the control: the range tests used before
 
 
 def test_every_port_a_participant_listens_on_is_bound_to_loopback():

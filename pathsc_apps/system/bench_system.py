@@ -24,7 +24,7 @@ from pathsc.config import SystemConfig
 from pathsc.maps import generate_map
 from pathsc.pipeline import DirectPipeline
 from pathsc_apps.experiments.timing import limit_to_one_core
-from pathsc_ros.environment import apply_ros_environment, claim_domain_id
+from pathsc_ros.environment import APP_DOMAINS, apply_ros_environment, claim_domain_id
 from pathsc_ros.names import UGV_PLAN_STATS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -91,7 +91,7 @@ def multi_process(epochs: int, warmup: int) -> float:
 
 
 def system(rounds: int = 4, epochs: int = 4, warmup: int = 2) -> dict:
-    apply_ros_environment(domain_id=claim_domain_id(first=60, last=99))
+    apply_ros_environment(domain_id=claim_domain_id(*APP_DOMAINS))
     limit_to_one_core()
     result = {
         "uavs": 16,

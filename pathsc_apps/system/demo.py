@@ -21,7 +21,7 @@ from pathsc.metrics import compare_paths
 from pathsc.planning import shortest_path
 from pathsc.traversability import estimate_traversability
 from pathsc_apps.cli import add_system_arguments, in_range, make_parser, system_config
-from pathsc_ros.environment import apply_ros_environment, claim_domain_id
+from pathsc_ros.environment import APP_DOMAINS, apply_ros_environment, claim_domain_id
 
 
 def deit_bits(grid_n: int) -> int:
@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     config = system_config(parser, args)
     args.out.mkdir(parents=True, exist_ok=True)
-    apply_ros_environment(domain_id=claim_domain_id(first=60, last=99))
+    apply_ros_environment(domain_id=claim_domain_id(*APP_DOMAINS))
 
     from nav_msgs.msg import Path as PathMsg
     from pathsc_msgs.msg import PlanStats

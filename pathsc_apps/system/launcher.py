@@ -34,6 +34,7 @@ from pathsc.config import describe, setting
 from pathsc_apps.cli import add_settings, add_system_arguments, make_parser, system_config
 from pathsc_apps.system.roles import ROLES, NodeSpec, nodes_for_role, parse_uav_ids
 from pathsc_ros.environment import (
+    APP_DOMAINS,
     DDS_PROFILES,
     LAUNCHER_PID,
     claim_domain_id,
@@ -368,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--uav-ids: {error}")
     specs = nodes_for_role(config, args.role, uav_ids)
     if args.domain_id is None and "ROS_DOMAIN_ID" not in os.environ:
-        args.domain_id = claim_domain_id(first=60, last=99)
+        args.domain_id = claim_domain_id(*APP_DOMAINS)
     profile = None if args.dds_profile == "auto" else args.dds_profile
     env = child_environment(args.domain_id, profile)
     os.environ.update({k: v for k, v in env.items() if k != LAUNCHER_PID})

@@ -13,7 +13,7 @@ from pathsc.config import SystemConfig
 from pathsc.maps import generate_map
 from pathsc.pipeline import DirectPipeline
 from pathsc_apps.system.composition import InProcessSystem
-from pathsc_ros.environment import apply_ros_environment, claim_domain_id
+from pathsc_ros.environment import APP_DOMAINS, apply_ros_environment, claim_domain_id
 from pathsc_ros.names import UGV_PLAN_STATS
 
 
@@ -26,7 +26,7 @@ def compare(
     seed: int = 0,
     timeout_s: float = 240.0,
 ) -> dict:
-    apply_ros_environment(domain_id=claim_domain_id(first=60, last=99))
+    apply_ros_environment(domain_id=claim_domain_id(*APP_DOMAINS))
     from pathsc_msgs.msg import PlanStats
 
     from pathsc_ros.conversions import from_msg_array

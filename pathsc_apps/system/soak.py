@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pathsc.config import SystemConfig
-from pathsc_ros.environment import apply_ros_environment, claim_domain_id
+from pathsc_ros.environment import APP_DOMAINS, apply_ros_environment, claim_domain_id
 from pathsc_ros.names import UGV_PLAN_STATS
 
 WARMUP_MINUTES = 3
@@ -56,7 +56,7 @@ def soak(seconds: float = 600.0) -> dict:
 
     from pathsc_apps.system.composition import InProcessSystem
 
-    apply_ros_environment(domain_id=claim_domain_id())
+    apply_ros_environment(domain_id=claim_domain_id(*APP_DOMAINS))
     config = SystemConfig(timeout_s=10.0, digital_link="capacity_bound")
     minutes: list[dict] = []
     with InProcessSystem(config, "soak_observer") as system:
