@@ -27,9 +27,9 @@ DEFAULT_DOMAIN_ID = 57
 # Domains a process claims for itself (claim_domain_id): tests, and the scripts that start a
 # system of their own (run_system, the demo, the system and soak benches, the ROS check).
 # Every one keeps its RTPS ports (rtps_ports) below Linux's ephemeral range, which starts at
-# 32768: above it an outgoing socket's ephemeral port can land on a domain's port (one
-# test's participant was found holding 0.0.0.0:33908, a sender socket, inside domain 106's
-# range). ROS 2's advice for Linux is a domain in 0-101 for the same reason.
+# 32768: above it a socket's ephemeral port can land on a domain's port (a test's participant
+# was found holding 0.0.0.0:33908, an ephemeral port, inside domain 106's range). ROS 2's
+# advice for Linux is a domain in 0-101 for the same reason.
 TEST_DOMAINS = (11, 56)
 APP_DOMAINS = (60, 99)
 
