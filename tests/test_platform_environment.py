@@ -102,8 +102,8 @@ def test_the_probe_sees_the_default_segment_without_the_profile():
 
 def _rtps_sockets_off_loopback(report: dict) -> list:
     """Sockets on the domain's RTPS ports (where peers send: 7400 + 250 * domain + 0..249)
-    bound anywhere but 127.0.0.1. Sender sockets, on ephemeral ports, are not among them
-    while the domain's ports lie below the ephemeral range (the test below)."""
+    bound anywhere but 127.0.0.1. The participant's sockets on ephemeral ports are not among
+    them while the domain's ports lie below the ephemeral range (the test below)."""
     ports = rtps_ports(report["domain_id"])
     return [
         (address, port)
@@ -113,18 +113,13 @@ def _rtps_sockets_off_loopback(report: dict) -> list:
 
 
 def test_every_domain_a_process_claims_keeps_its_ports_below_the_ephemeral_range():
-    """A participant holds sender sockets on ephemeral ports (0.0.0.0 and each interface):
+    """A participant also holds sockets on ephemeral ports (on 0.0.0.0 and each interface):
     in a domain whose RTPS ports lie in the ephemeral range, one of them was seen on 33908,
     inside domain 106's ports, and another process's could take a port the domain needs."""
     first_ephemeral = int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
-    claimed = [
-        *range(TEST_DOMAINS[0], TEST_DOMAINS[1] + 1),
-        *range(APP_DOMAINS[0], APP_DOMAINS[1] + 1),
-    ]
-    assert max(rtps_ports(d).stop for d in [*claimed, DEFAULT_DOMAIN_ID]) <= first_ephemeral
-    assert not set(range(TEST_DOMAINS[0], TEST_DOMAINS[1] + 1)) & set(
-        range(APP_DOMAINS[0], APP_DOMAINS[1] + 1)
-    )
+    tests, apps = (set(range(first, last + 1)) for first, last in (TEST_DOMAINS, APP_DOMAINS))
+    assert not tests & apps
+    assert max(rtps_ports(d).stop for d in tests | apps | {DEFAULT_DOMAIN_ID}) <= first_ephemeral
     assert rtps_ports(106).start >= first_ephemeral  # the control: the range tests used before
 
 
