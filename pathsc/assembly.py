@@ -163,8 +163,8 @@ class EpochAssembler:
             expired = now - pending.first_seen >= self.timeout_s
             overtaken = newest - epoch >= self.max_open
             if not waiting or expired or overtaken:
-                # It had to time out: who we still waited for is down, as well as those
-                # already absent (not waited for, so not in ``waiting``).
+                # Who it still waited for (expired or overtaken) is down, beside those already
+                # absent (not waited for, so not in ``waiting``).
                 self.absent |= waiting
                 if waiting and expired:
                     self.timeouts += 1

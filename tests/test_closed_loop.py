@@ -164,69 +164,6 @@ def test_scene_changes_reject_bad_settings(kwargs, message):
         SceneChanges(**kwargs)
 
 
-def _sender(assembler):
-    tile = np.zeros((375, 375, 3), np.uint8)
-
-    def send(epoch, uavs, now):
-        maps = []
-        for k in uavs:
-            maps += assembler.add(epoch, k, tile, 0.5, 10, 5, 0.0, now=now)
-        return maps
-
-    return send
-
-
-def test_an_absent_uav_costs_one_timeout_not_one_per_epoch():
-    assembler = EpochAssembler(TileGrid(750, 750, 2), timeout_s=2.0)
-    send = _sender(assembler)
-    assert send(0, (0, 1, 2), now=0.0) == []  # UAV 3 is down
-    assert assembler.poll(now=1.9) == [] and assembler.timeouts == 0
-    (first,) = assembler.poll(now=2.0)  # the one timeout it costs
-    assert first.received.tolist() == [True, True, True, False] and assembler.absent == {3}
-    assert assembler.timeouts == 1
-    (second,) = send(1, (0, 1, 2), now=2.1)  # no waiting: published with the third tile
-    assert second.epoch == 1 and not second.complete
-    assert send(0, (3,), now=2.15) == []  # its late tile of a published map: still absent
-    assert assembler.absent == {3} and assembler.drops["stale_epoch"] == 1
-    assert send(2, (0, 1), now=2.2) == []  # a UAV that is not absent is still waited for
-    (third,) = send(2, (3, 2), now=2.3)  # UAV 3 is back: expected again
-    assert third.complete and assembler.absent == set()
-    assert send(3, (0, 1, 2), now=2.4) == []  # and waited for again
-    assert assembler.timeouts == 1  # the maps of epochs 1-2 went out without it
-
-
-def test_a_uav_just_late_for_two_maps_is_alive_and_waited_for_again():
-    """Once absent, a UAV whose tiles come every epoch but just after the others' (a fresh-
-    clone CI run saw 4 of 16 UAVs left out of every map for 60 s) gets back into the maps."""
-    assembler = EpochAssembler(TileGrid(750, 750, 2), timeout_s=2.0)
-    send = _sender(assembler)
-    send(0, (0, 1, 2), now=0.0)
-    (first,) = assembler.poll(now=2.0)
-    assert first.received.tolist() == [True, True, True, False] and assembler.absent == {3}
-    assert send(0, (3,), now=2.05) == []  # late for the map just out: could be a dead one's
-    assert assembler.absent == {3}  # the control: one late packet brings nobody back
-    (second,) = send(1, (0, 1, 2), now=2.1)  # not waited for
-    assert second.epoch == 1 and second.received.tolist() == [True, True, True, False]
-    assert send(1, (3,), now=2.15) == []  # just late again: it is alive
-    assert assembler.absent == set() and assembler.drops["stale_epoch"] == 2
-    assert send(2, (0, 1, 2), now=2.2) == []  # waited for again
-    (third,) = send(2, (3,), now=2.4)
-    assert third.complete
-
-
-def test_a_uav_timing_out_beside_an_absent_one_leaves_both_absent():
-    assembler = EpochAssembler(TileGrid(750, 750, 2), timeout_s=2.0)
-    send = _sender(assembler)
-    send(0, (0, 1, 2), now=0.0)
-    assembler.poll(now=2.0)
-    assert assembler.absent == {3}
-    send(1, (0, 1), now=2.1)  # UAV 2 is down too
-    (second,) = assembler.poll(now=4.2)
-    assert second.epoch == 1 and assembler.absent == {2, 3}
-    (third,) = send(2, (0, 1), now=4.3)  # neither is waited for: no third timeout
-    assert third.epoch == 2 and not third.complete and assembler.timeouts == 2
-
-
 def test_a_tile_sent_above_its_command_joins_the_frontier_whole(noisy_pair):
     # Rule 3: a UAV sends above its command only when its own scene changed. The σ² rule is
     # turned off here, so that what joins is rule 3's alone.

@@ -1,4 +1,5 @@
-"""Epoch windows: no single message can move a node's running epoch, and a real jump still can."""
+"""Epoch windows: no single message can move a node's running epoch, and a real jump still can;
+and the assembler that publishes each epoch's map: when it goes out, who it waits for."""
 
 from __future__ import annotations
 
@@ -110,6 +111,57 @@ def test_a_map_overtaken_by_newer_epochs_goes_out_before_its_timeout_and_is_not_
     (zero,) = _send(assembler, 3, (0, 1), now=1.0)  # three newer epochs: long before 60 s
     assert zero.epoch == 0 and zero.received.tolist() == [True, True, True, False]
     assert assembler.timeouts == 0
+
+
+def test_an_absent_uav_costs_one_timeout_not_one_per_epoch():
+    assembler = EpochAssembler(GRID, timeout_s=2.0)
+    assert _send(assembler, 0, (0, 1, 2), now=0.0) == []  # UAV 3 is down
+    assert assembler.poll(now=1.9) == [] and assembler.timeouts == 0
+    (first,) = assembler.poll(now=2.0)  # the one timeout it costs
+    assert first.received.tolist() == [True, True, True, False] and assembler.absent == {3}
+    assert assembler.timeouts == 1
+    (second,) = _send(assembler, 1, (0, 1, 2), now=2.1)  # no waiting: out with the third tile
+    assert second.epoch == 1 and not second.complete
+    # Its late tile of a published map: still absent.
+    assert _send(assembler, 0, (3,), now=2.15) == []
+    assert assembler.absent == {3} and assembler.drops["stale_epoch"] == 1
+    # A UAV that is not absent is still waited for.
+    assert _send(assembler, 2, (0, 1), now=2.2) == []
+    (third,) = _send(assembler, 2, (3, 2), now=2.3)  # UAV 3 is back: expected again
+    assert third.complete and assembler.absent == set()
+    assert _send(assembler, 3, (0, 1, 2), now=2.4) == []  # and waited for again
+    assert assembler.timeouts == 1  # the maps of epochs 1-2 went out without it
+
+
+def test_a_uav_just_late_for_two_maps_is_alive_and_waited_for_again():
+    """Once absent, a UAV whose tiles come every epoch but just after the others' (a fresh-
+    clone CI run saw 4 of 16 UAVs left out of every map for 60 s) gets back into the maps."""
+    assembler = EpochAssembler(GRID, timeout_s=2.0)
+    _send(assembler, 0, (0, 1, 2), now=0.0)
+    (first,) = assembler.poll(now=2.0)
+    assert first.received.tolist() == [True, True, True, False] and assembler.absent == {3}
+    # Late for the map just out: could be a dead one's.
+    assert _send(assembler, 0, (3,), now=2.05) == []
+    assert assembler.absent == {3}  # the control: one late packet brings nobody back
+    (second,) = _send(assembler, 1, (0, 1, 2), now=2.1)  # not waited for
+    assert second.epoch == 1 and second.received.tolist() == [True, True, True, False]
+    assert _send(assembler, 1, (3,), now=2.15) == []  # just late again: it is alive
+    assert assembler.absent == set() and assembler.drops["stale_epoch"] == 2
+    assert _send(assembler, 2, (0, 1, 2), now=2.2) == []  # waited for again
+    (third,) = _send(assembler, 2, (3,), now=2.4)
+    assert third.complete
+
+
+def test_a_uav_timing_out_beside_an_absent_one_leaves_both_absent():
+    assembler = EpochAssembler(GRID, timeout_s=2.0)
+    _send(assembler, 0, (0, 1, 2), now=0.0)
+    assembler.poll(now=2.0)
+    assert assembler.absent == {3}
+    _send(assembler, 1, (0, 1), now=2.1)  # UAV 2 is down too
+    (second,) = assembler.poll(now=4.2)
+    assert second.epoch == 1 and assembler.absent == {2, 3}
+    (third,) = _send(assembler, 2, (0, 1), now=4.3)  # neither is waited for: no third timeout
+    assert third.epoch == 2 and not third.complete and assembler.timeouts == 2
 
 
 def test_an_epoch_opened_far_ahead_before_any_map_is_given_up_with_the_first_map():
