@@ -534,6 +534,13 @@ def _run_system(*flags: str, max_seconds: float = 150) -> list[str]:
     ]
 
 
+# What the launcher's signal and restart handling is tested on: 4 UAVs (of the usual 375 px
+# tiles) and the UGV's 3 nodes, 7 processes. Starting 19 node processes was most of these
+# tests' time and CPU; the whole 19-process system has a test of its own.
+SMALL_FLEET = ("--grid-n", "2", "--map-size", "750")
+SMALL_FLEET_NODES = 4 + 3
+
+
 def _launcher_env() -> dict[str, str]:
     """The launcher claims a free domain of its own."""
     return {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
@@ -655,10 +662,10 @@ def _node_processes() -> list[str]:
 @pytest.mark.parametrize("stop_signal", [signal.SIGHUP, signal.SIGTERM], ids=["hup", "term"])
 def test_a_signal_to_the_launcher_stops_every_node_and_cleans_up(exclusive_launcher, stop_signal):
     """SIGHUP is what closing the terminal sends; SIGTERM what a process manager sends."""
-    running = _Launcher()
+    running = _Launcher(*SMALL_FLEET)
     try:
         running.wait_for_a_plan()
-        assert len(_node_processes()) == 19  # the control: the nodes are running
+        assert len(_node_processes()) == SMALL_FLEET_NODES  # the control: they are running
     finally:
         running.stop(stop_signal)
     assert running.process.returncode == 0, "".join(running.lines[-20:])
@@ -667,10 +674,10 @@ def test_a_signal_to_the_launcher_stops_every_node_and_cleans_up(exclusive_launc
 
 
 def test_sigkill_of_the_launcher_leaves_no_node_running_within_2_s(exclusive_launcher):
-    running = _Launcher()
+    running = _Launcher(*SMALL_FLEET)
     try:
         running.wait_for_a_plan()
-        assert len(_node_processes()) == 19
+        assert len(_node_processes()) == SMALL_FLEET_NODES
         running.process.kill()  # no handler runs: only the kernel's parent-death signal
         deadline = time.monotonic() + 2.0
         while _node_processes() and time.monotonic() < deadline:
@@ -730,33 +737,33 @@ def _epochs(lines: list[str]) -> dict[int, int]:
 
 def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop(exclusive_launcher):
     """kill -9 of one UAV process under --restart: the launcher says so, starts it again, and
-    a later epoch has all 16 tiles again (the new process rejoined the running epochs)."""
-    running = _Launcher("--restart", "--timeout-s", "1.0", max_seconds=240)
+    a later epoch has all 4 tiles again (the new process rejoined the running epochs)."""
+    running = _Launcher(*SMALL_FLEET, "--restart", "--timeout-s", "1.0", max_seconds=240)
     lines, wait_for = running.lines, running.wait_for
     try:
         # Epoch 0 may miss a UAV still loading torch: wait for the first complete map.
-        assert wait_for(lambda: 16 in _epochs(lines).values(), 150), "".join(lines[-20:])
+        assert wait_for(lambda: 4 in _epochs(lines).values(), 150), "".join(lines[-20:])
         victim = subprocess.run(
-            ["pgrep", "-f", "uav_encoder_node --ros-args -r __ns:=/uav_5 "],
+            ["pgrep", "-f", "uav_encoder_node --ros-args -r __ns:=/uav_2 "],
             capture_output=True,
             text=True,
         ).stdout.split()
         assert len(victim) == 1, victim
         os.kill(int(victim[0]), signal.SIGKILL)
-        assert wait_for(lambda: any("restarting uav_5 (restart 1)" in ln for ln in lines), 30)
-        restarted_at = next(i for i, ln in enumerate(lines) if "restarting uav_5" in ln)
+        assert wait_for(lambda: any("restarting uav_2 (restart 1)" in ln for ln in lines), 30)
+        restarted_at = next(i for i, ln in enumerate(lines) if "restarting uav_2" in ln)
         planned_before = max(_epochs(lines[:restarted_at]))
         # An epoch two past the last one reported before the restart cannot have been sent
-        # by the killed process: all 16 tiles in it mean the new uav_5 rejoined.
+        # by the killed process: all 4 tiles in it mean the new uav_2 rejoined.
         assert wait_for(
             lambda: any(
-                epoch >= planned_before + 2 and tiles == 16
+                epoch >= planned_before + 2 and tiles == 4
                 for epoch, tiles in _epochs(lines[restarted_at + 1 :]).items()
             ),
             60,
         ), "".join(lines[-20:])
-        assert 15 in _epochs(lines).values()  # the kill did cost its tile for a while
-        assert any("node uav_5 exited with code -9" in line for line in lines)
+        assert 3 in _epochs(lines).values()  # the kill did cost its tile for a while
+        assert any("node uav_2 exited with code -9" in line for line in lines)
     finally:
         running.stop(signal.SIGINT)
     assert running.process.returncode == 0, "".join(lines[-30:])
