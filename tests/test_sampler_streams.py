@@ -15,6 +15,7 @@ from pathsc_apps.experiments.sampler_streams import StreamComparisonError, compa
 ROOT = Path(__file__).resolve().parents[1]
 FIELDS = (
     "map",
+    "group",
     "pair",
     "codec",
     "channel",
@@ -28,6 +29,7 @@ FIELDS = (
     "ugv_ms",
 )
 UNITS = [(f"m{m}", pair) for m in (1, 2, 3, 4) for pair in (0, 1)]
+GROUPS = {"m1": "synthetic", "m2": "synthetic", "m3": "real", "m4": "real"}
 DEIT = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0]
 
 
@@ -38,19 +40,21 @@ def _sweep(
     deit: list[float] | None = None,
     crossed: tuple[int, ...] = (),
     ugv_ms: float = 5.0,
+    codec: str = "path_sc",
 ) -> Path:
     """A sweep's output folder with Path-SC and DeiT-SC runs at 12 dB AWGN, a budgeted run and
     a run at another SNR that the comparison must leave out."""
     folder.mkdir()
     rows = []
-    for codec, values in (("path_sc", path_sc), ("deit_sc", deit or DEIT)):
+    for name_of_codec, values in ((codec, path_sc), ("deit_sc", deit or DEIT)):
         for i, ((name, pair), value) in enumerate(zip(UNITS, values, strict=True)):
-            crossing = int(codec == "path_sc" and i in crossed)
+            crossing = int(name_of_codec == codec and i in crossed)
             rows.append(
                 dict(
                     map=name,
+                    group=GROUPS[name],
                     pair=pair,
-                    codec=codec,
+                    codec=name_of_codec,
                     channel="awgn",
                     snr_db=12.0,
                     budget="",
@@ -103,6 +107,45 @@ def test_streams_are_compared_unit_by_unit_and_averaged(tmp_path):
     assert average["median"] == pytest.approx((39 + 50.5) / 2)  # of 10 21 30.5 39 50.5 ...
     assert average["maps"] == 4 and average["runs"] == 8
     assert result["stream_average"]["ratio_of_means_to_deit_sc"] == pytest.approx(78.8125 / 45)
+    # Per map group, as the goals are set: stream 0's synthetic runs equal DeiT-SC's, its real
+    # ones hold the outlier (600 against 60) and the one crossing.
+    assert first["by_group"] == {
+        "real": {
+            "units": 4,
+            "mean_ratio_to_deit_sc": pytest.approx(200 / 65),
+            "median_ratio_to_deit_sc": pytest.approx(75 / 65),  # of 50 70 80 600
+            "crossing_share": 0.25,
+        },
+        "synthetic": {
+            "units": 4,
+            "mean_ratio_to_deit_sc": pytest.approx(1.0),
+            "median_ratio_to_deit_sc": pytest.approx(1.0),
+            "crossing_share": 0.0,
+        },
+    }
+    assert second["by_group"]["synthetic"]["mean_ratio_to_deit_sc"] == pytest.approx(101 / 100)
+    assert second["by_group"]["real"]["median_ratio_to_deit_sc"] == pytest.approx(64.5 / 65)
+
+
+def test_a_planner_extension_is_compared_under_its_own_name(tmp_path):
+    zero, one = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0], [20.0] * 8
+    folders = [
+        _sweep(tmp_path / "a", 0, zero, codec="path_sc_expected"),
+        _sweep(tmp_path / "b", 1, one, codec="path_sc_expected", crossed=(0,)),
+    ]
+    result = compare_streams(folders, codec="path_sc_expected")
+    second = result["streams"]["1"]
+    assert second["path_sc_expected_weight_error"]["mean"] == pytest.approx(20.0)
+    assert second["path_sc_expected_crossing_runs"] == 1
+    assert second["by_group"]["synthetic"]["crossing_share"] == 0.25
+    assert result["what"].startswith("path_sc_expected's closed loop")
+    # The control: the same sweeps hold no plain Path-SC runs to compare.
+    with pytest.raises(StreamComparisonError, match=r"a: no path_sc runs at awgn 12 dB$"):
+        compare_streams(folders)
+    with pytest.raises(
+        StreamComparisonError, match=r"^'deit_sc' draws no MC-LBC walks: expected one of path_sc, "
+    ):
+        compare_streams(folders, codec="deit_sc")
 
 
 def test_sweeps_whose_control_codec_differs_are_not_streams_of_one_sweep(tmp_path):

@@ -302,9 +302,9 @@ def _against_baselines(
     crossings = _paired(runs[variant], units, "non_traversable_traversals")
     mine, deit, mae = error[variant], error["deit_sc"], error["mae_sc"]
     row = {
-        "mean_ratio_to_deit_sc": _ratio(mine.mean(), deit.mean()),
-        "median_ratio_to_deit_sc": _ratio(float(np.median(mine)), float(np.median(deit))),
-        "channel_use_ratio_to_deit_sc": _ratio(uses[variant].mean(), uses["deit_sc"].mean()),
+        "mean_ratio_to_deit_sc": ratio_or_none(mine.mean(), deit.mean()),
+        "median_ratio_to_deit_sc": ratio_or_none(float(np.median(mine)), float(np.median(deit))),
+        "channel_use_ratio_to_deit_sc": ratio_or_none(uses[variant].mean(), uses["deit_sc"].mean()),
         "mean_ratio_ci": _map_resampled_ratio(mine, deit, [u[0] for u in units], variant),
         "path_sc_crossing_share": float(np.mean(crossings > 0)),
         "below_mae_sc": bool(mine.mean() < mae.mean() and np.median(mine) <= np.median(mae)),
@@ -332,8 +332,8 @@ def _against_fused_control(runs: dict[str, dict[tuple, dict]], units: list[tuple
     deit = _paired(runs["deit_sc"], units, "weight_error")
     row: dict = {
         f"{FUSED_CONTROL}_crossing_share": float(np.mean(crossings > 0)),
-        f"{FUSED_CONTROL}_mean_ratio_to_deit_sc": _ratio(control.mean(), deit.mean()),
-        f"{FUSED_CONTROL}_median_ratio_to_deit_sc": _ratio(
+        f"{FUSED_CONTROL}_mean_ratio_to_deit_sc": ratio_or_none(control.mean(), deit.mean()),
+        f"{FUSED_CONTROL}_median_ratio_to_deit_sc": ratio_or_none(
             float(np.median(control)), float(np.median(deit))
         ),
     }
@@ -341,8 +341,8 @@ def _against_fused_control(runs: dict[str, dict[tuple, dict]], units: list[tuple
         if set(units) <= set(runs[variant]):
             mine = _paired(runs[variant], units, "weight_error")
             row[f"{variant}_ratios_to_{FUSED_CONTROL}"] = {
-                "mean": _ratio(mine.mean(), control.mean()),
-                "median": _ratio(float(np.median(mine)), float(np.median(control))),
+                "mean": ratio_or_none(mine.mean(), control.mean()),
+                "median": ratio_or_none(float(np.median(mine)), float(np.median(control))),
             }
     return row
 
@@ -422,7 +422,7 @@ def _paired(runs: dict[tuple, dict], units: list[tuple], metric: str) -> np.ndar
     return np.array([float(runs[unit][metric]) for unit in units])
 
 
-def _ratio(a: float, b: float) -> float | None:
+def ratio_or_none(a: float, b: float) -> float | None:
     """a / b; None where b is 0 (a zero baseline error makes any ratio meaningless)."""
     return None if b == 0 else float(a / b)
 

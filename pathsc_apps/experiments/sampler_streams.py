@@ -7,6 +7,9 @@ compares such sweeps at one condition (Table I's by default): each stream's Path
 with the statistics of the sweep itself (the same bootstrap keys, so stream 0's equal its
 Table I row), the unit-by-unit differences against the lowest stream, and every unit averaged
 over the streams, an estimate of Path-SC's figures with the walks' randomness averaged out.
+Any closed-loop variant can be compared (``codec``: plain Path-SC or a planner extension),
+with its ratios to DeiT-SC per map group (synthetic, real, ...), where issue #15's goals are
+set, so that a goal missed or met by a few hundredths can be set beside the walks' spread.
 """
 
 from __future__ import annotations
@@ -18,11 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc_apps.experiments.evaluation_summary import is_budget_row
+from pathsc_apps.experiments.evaluation_summary import (
+    EXTENSION_VARIANTS,
+    is_budget_row,
+    ratio_or_none,
+)
 from pathsc_apps.experiments.statistics import describe, paired_test
 
 Unit = tuple[str, int]  # (map, pair)
-CODEC, CONTROL = "path_sc", "deit_sc"
+CONTROL = "deit_sc"
+CLOSED_LOOPS = ("path_sc", *EXTENSION_VARIANTS)  # the variants whose runs draw MC-LBC walks
 TOP_UNITS = 5  # units listed as carrying most of a difference
 # What a run's outcome is (its timings differ from run to run and are not compared)
 OUTCOMES = ("weight_error", "non_traversable_traversals", "channel_uses", "data_kb", "mean_delta")
@@ -32,16 +40,16 @@ class StreamComparisonError(ValueError):
     """The sweeps cannot be compared as sampler streams of one sweep."""
 
 
-def _runs(folder: Path, channel: str, snr_db: float) -> dict[str, dict[Unit, dict]]:
-    """The main (not budgeted) runs at (``channel``, ``snr_db``), by codec and unit; runs.csv
-    is read once for every codec."""
+def _runs(folder: Path, codec: str, channel: str, snr_db: float) -> dict[str, dict[Unit, dict]]:
+    """``codec``'s and the control's main (not budgeted) runs at (``channel``, ``snr_db``), by
+    codec and unit; runs.csv is read once for both."""
     path = folder / "runs.csv"
     try:
         with path.open(newline="") as handle:
             rows = list(csv.DictReader(handle))
     except OSError as error:
         raise StreamComparisonError(f"{path}: {error.strerror or error}") from error
-    runs: dict[str, dict[Unit, dict]] = {CODEC: {}, CONTROL: {}}
+    runs: dict[str, dict[Unit, dict]] = {codec: {}, CONTROL: {}}
     for row in rows:
         if (
             row["codec"] in runs
@@ -66,9 +74,14 @@ def compare_streams(
     sources: Mapping[int, str] | None = None,
     channel: str = "awgn",
     snr_db: float = 12.0,
+    codec: str = "path_sc",
 ) -> dict:
-    """The comparison of the sweeps in ``folders`` (each with runs.csv and summary.json);
-    ``sources`` says, per stream, how its sweep was run."""
+    """The comparison of ``codec``'s runs in the sweeps in ``folders`` (each with runs.csv and
+    summary.json); ``sources`` says, per stream, how its sweep was run."""
+    if codec not in CLOSED_LOOPS:
+        raise StreamComparisonError(
+            f"{codec!r} draws no MC-LBC walks: expected one of {', '.join(CLOSED_LOOPS)}"
+        )
     streams: dict[int, Path] = {}
     summaries: dict[int, dict] = {}
     for folder in folders:
@@ -80,13 +93,13 @@ def compare_streams(
     if len(streams) < 2:
         raise StreamComparisonError(f"needs sweeps of two streams or more, got {len(streams)}")
     order = sorted(streams)
-    runs = {k: _runs(streams[k], channel, snr_db) for k in order}
-    ours = {k: runs[k][CODEC] for k in order}
+    runs = {k: _runs(streams[k], codec, channel, snr_db) for k in order}
+    ours = {k: runs[k][codec] for k in order}
     control = {k: runs[k][CONTROL] for k in order}
     units = sorted(ours[order[0]])
     if not units:
         raise StreamComparisonError(
-            f"{streams[order[0]]}: no {CODEC} runs at {channel} {snr_db:g} dB"
+            f"{streams[order[0]]}: no {codec} runs at {channel} {snr_db:g} dB"
         )
     for k in order[1:]:
         if sorted(ours[k]) != units or sorted(control[k]) != sorted(control[order[0]]):
@@ -106,14 +119,14 @@ def compare_streams(
     maps = [unit[0] for unit in units]
     weight = np.array([[float(ours[k][u]["weight_error"]) for u in units] for k in order])
     control_weight = {u: float(r["weight_error"]) for u, r in control[order[0]].items()}
-    cell = f"{CODEC}/{channel}/{snr_db:g}"
+    cell = f"{codec}/{channel}/{snr_db:g}"
 
     def figures(values: Sequence[float], name: str) -> dict:
         test = paired_test(dict(zip(units, map(float, values), strict=True)), control_weight)
         if test is None:
-            raise StreamComparisonError(f"no (map, pair) unit has both {CODEC} and {CONTROL} runs")
+            raise StreamComparisonError(f"no (map, pair) unit has both {codec} and {CONTROL} runs")
         return {
-            f"{CODEC}_weight_error": describe(values, maps, name),
+            f"{codec}_weight_error": describe(values, maps, name),
             f"{CONTROL}_weight_error_mean": test.mean_b,
             f"ratio_of_means_to_{CONTROL}": test.ratio_of_means,
             f"units_below_{CONTROL}": test.wins,
@@ -127,10 +140,11 @@ def compare_streams(
             "source": (sources or {}).get(k, str(streams[k])),
             "wall_s": summaries[k].get("timing", {}).get("wall_s"),
             **figures(weight[row], f"{cell}/weight_error"),  # the sweep's own bootstrap key
-            f"{CODEC}_channel_uses_mean": float(
+            f"{codec}_channel_uses_mean": float(
                 np.mean([float(ours[k][u]["channel_uses"]) for u in units])
             ),
-            f"{CODEC}_crossing_runs": int(crossed),
+            f"{codec}_crossing_runs": int(crossed),
+            "by_group": _by_group(ours[k], control[order[0]], units, weight[row]),
         }
     between = {}
     for row, k in enumerate(order[1:], start=1):
@@ -156,7 +170,7 @@ def compare_streams(
     means, medians = weight.mean(axis=1), np.median(weight, axis=1)
     return {
         "what": (
-            f"{CODEC}'s closed loop at {channel} {snr_db:g} dB under {len(order)} MC-LBC "
+            f"{codec}'s closed loop at {channel} {snr_db:g} dB under {len(order)} MC-LBC "
             f"sampler streams (SweepConfig.sampler_stream): the same maps, pairs and channel "
             f"draws, other Monte Carlo walks; {CONTROL} identical in every stream (checked)"
         ),
@@ -176,3 +190,28 @@ def compare_streams(
             **figures(weight.mean(axis=0), f"{cell}/weight_error/stream_average"),
         },
     }
+
+
+def _by_group(
+    ours: Mapping[Unit, dict], control: Mapping[Unit, dict], units: list[Unit], weight: np.ndarray
+) -> dict[str, dict]:
+    """Per map group (runs.csv's ``group``), on the units both codecs ran: the ratios of the
+    mean and of the median weight error to the control's, as ``group_goals`` states the
+    goals, and the share of units whose route crossed a cell blocked on the original."""
+    groups: dict[str, list[int]] = {}
+    for i, unit in enumerate(units):
+        if unit in control:
+            groups.setdefault(str(ours[unit].get("group") or ""), []).append(i)
+    out = {}
+    for group, rows in sorted(groups.items()):
+        mine = weight[rows].astype(float)
+        theirs = np.array([float(control[units[i]]["weight_error"]) for i in rows])
+        medians = float(np.median(mine)), float(np.median(theirs))
+        crossed = [int(float(ours[units[i]]["non_traversable_traversals"] or 0)) > 0 for i in rows]
+        out[group] = {
+            "units": len(rows),
+            f"mean_ratio_to_{CONTROL}": ratio_or_none(float(mine.mean()), float(theirs.mean())),
+            f"median_ratio_to_{CONTROL}": ratio_or_none(*medians),
+            "crossing_share": float(np.mean(crossed)),
+        }
+    return out
