@@ -204,7 +204,7 @@ def _by_group(
             groups.setdefault(str(ours[unit].get("group") or ""), []).append(i)
     out = {}
     for group, rows in sorted(groups.items()):
-        mine = weight[rows].astype(float)
+        mine = weight[rows]
         theirs = np.array([float(control[units[i]]["weight_error"]) for i in rows])
         medians = float(np.median(mine)), float(np.median(theirs))
         crossed = [int(float(ours[units[i]]["non_traversable_traversals"] or 0)) > 0 for i in rows]
