@@ -293,10 +293,14 @@ def test_sigterm_stops_a_replay_with_its_summary_and_no_traceback(tmp_path):
         text=True,
         env=env,
     )
-    time.sleep(4)
+    # SIGTERM once it is waiting (its handlers are installed by then), not after a fixed
+    # sleep: a slow start would otherwise take the signal's default action, with no summary.
+    waiting = replay.stderr.readline()
+    assert waiting.startswith("replay_bag: waiting up to 10 s for a subscriber to /"), waiting
     replay.send_signal(signal.SIGTERM)
     out, err = replay.communicate(timeout=30)
-    assert "Traceback" not in err and "published 0 messages" in out
+    assert "Traceback" not in err, err
+    assert "published 0 messages" in out
 
 
 @pytest.mark.parametrize(

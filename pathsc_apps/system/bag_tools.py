@@ -89,7 +89,7 @@ def replay(args: argparse.Namespace) -> int:
     import rclpy
     from pathsc_msgs.msg import PlanStats
     from rclpy.duration import Duration
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
     from pathsc_ros.qos import LATEST, STREAM
@@ -97,6 +97,11 @@ def replay(args: argparse.Namespace) -> int:
     apply_ros_environment()
     rclpy.init()
     node = rclpy.create_node("bag_replay")
+    # One executor for the whole replay, not rclpy.spin_once's global one: that one is
+    # dropped at shutdown, and a SIGTERM between two spins made the next spin build a new one
+    # on the dead context, which fails half-built and prints its own tracebacks.
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     planned: list[int] = []
     node.create_subscription(
         PlanStats,
@@ -112,7 +117,7 @@ def replay(args: argparse.Namespace) -> int:
         span = LoopSpan()
         while True:
             if passes and args.as_fast_as_consumed:  # --loop: the last pass's epoch first
-                _wait_for_plan(node, planned, args.consume_timeout_s)
+                _wait_for_plan(executor, planned, args.consume_timeout_s)
             shift_ns = passes * span.pass_ns
             # With recorded timing, pass k starts k bag spans (plus a period) after the first.
             if not passes:
@@ -137,22 +142,22 @@ def replay(args: argparse.Namespace) -> int:
                 if args.as_fast_as_consumed:
                     stamp_epoch = message.timestamp_ns
                     if epoch != -1 and stamp_epoch != epoch:
-                        _wait_for_plan(node, planned, args.consume_timeout_s)
+                        _wait_for_plan(executor, planned, args.consume_timeout_s)
                     epoch = stamp_epoch
                 else:
                     due = start_wall + (message.timestamp_ns - start_bag) / 1e9 / args.rate
                     while time.monotonic() < due:
-                        rclpy.spin_once(node, timeout_sec=min(0.05, due - time.monotonic()))
-                _wait_for_subscribers(node, delivery.publisher, args.discovery_timeout_s)
+                        executor.spin_once(timeout_sec=min(0.05, due - time.monotonic()))
+                _wait_for_subscribers(executor, delivery, args.discovery_timeout_s)
                 delivery.unmatched += delivery.publisher.get_subscription_count() == 0
                 delivery.publisher.publish(
                     restamped(message, shift_ns) if shift_ns else message.data
                 )
                 delivery.published += 1
-                rclpy.spin_once(node, timeout_sec=0)
+                executor.spin_once(timeout_sec=0)
             if not args.loop:
                 break
-        _wait_for_plan(node, planned, args.consume_timeout_s if args.as_fast_as_consumed else 0)
+        _wait_for_plan(executor, planned, args.consume_timeout_s if args.as_fast_as_consumed else 0)
         for delivery in topics.values():
             delivery.acknowledged = delivery.publisher.wait_for_all_acked(
                 Duration(seconds=args.ack_timeout_s)
@@ -169,6 +174,7 @@ def replay(args: argparse.Namespace) -> int:
         if rclpy.ok():
             raise
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return _replay_summary(topics, report, planned)
@@ -241,27 +247,32 @@ def _replay_summary(topics: dict[str, Delivery], report: BagReport, planned: lis
     return 0
 
 
-def _wait_for_subscribers(node, publisher, timeout_s: float) -> None:
-    import rclpy
-
+def _wait_for_subscribers(executor, delivery: Delivery, timeout_s: float) -> None:
+    """Wait (bounded) for a subscriber to match; say so the first time a topic has none, so
+    a replay into an empty or mistyped domain is visibly waiting, not hung."""
+    publisher = delivery.publisher
+    if publisher.get_subscription_count() == 0 and not delivery.published:
+        print(
+            f"replay_bag: waiting up to {timeout_s:g} s for a subscriber to {publisher.topic_name}",
+            file=sys.stderr,
+            flush=True,
+        )
     deadline = time.monotonic() + timeout_s
     while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        executor.spin_once(timeout_sec=0.05)
 
 
-def _wait_for_plan(node, planned: list[int], timeout_s: float) -> None:
+def _wait_for_plan(executor, planned: list[int], timeout_s: float) -> None:
     """Wait until the planner reports one more epoch (or the timeout)."""
-    import rclpy
-
     seen = len(planned)
     deadline = time.monotonic() + timeout_s
     while len(planned) == seen and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        executor.spin_once(timeout_sec=0.05)
 
 
 def record(args: argparse.Namespace) -> int:
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     if _refuse_existing("record_bag", args.out):
         return 2
@@ -279,14 +290,17 @@ def record(args: argparse.Namespace) -> int:
         )
         return 2
     recorder = Recorder(node, args.out, topics, args.storage, args.namespace)
+    executor = SingleThreadedExecutor()  # its own, for the reason replay() gives
+    executor.add_node(node)
     deadline = time.monotonic() + args.seconds if args.seconds else float("inf")
     try:
         while time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C, SIGTERM: close the bag
         pass
     finally:
         recorder.close()
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     print(f"recorded {recorder.count} messages to {args.out}")
