@@ -28,7 +28,8 @@ def main() -> int:
     parser.add_argument(
         "--quick",
         action="store_true",
-        help="2 maps, 2 pairs, 2 epochs, no coded JPEG q30: under 3 minutes (the tests' run)",
+        help="2 maps, 2 pairs, 2 epochs, no coded JPEG q30, the planner extensions at 12 dB AWGN "
+        "only: under 3 minutes (the tests' run)",
     )
     parser.add_argument(
         "--map-folder",
@@ -121,6 +122,8 @@ def main() -> int:
             # JPEG at quality 30 is 1.2 Mbit of LDPC decoding per map: the full run has it.
             codecs=tuple(v for v in variants if v != "jpeg"),
             jpeg_conditions=(),
+            # The extensions at the goals' condition only: they are most of the closed loops.
+            extension_conditions=(("awgn", 12.0),),
             ablation_conditions=(("awgn", 12.0),),
             budget_conditions=(("awgn", 0.0), ("awgn", 12.0)),
             workers=args.workers,

@@ -82,10 +82,16 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_path_only",
         "path_sc_oracle",
     }
-    # The ablations ran only where asked (12 dB AWGN), the main variants everywhere.
-    assert {(r["channel"], r["snr_db"]) for r in rows if r["codec"] == "path_sc_oracle"} == {
-        ("awgn", "12.0")
-    }
+
+    # The ablations and the planner extensions (with fused planning's control) ran only where
+    # asked (12 dB AWGN), the paper's variants everywhere.
+    def where(codec: str) -> set[tuple[str, str]]:
+        return {(r["channel"], r["snr_db"]) for r in rows if r["codec"] == codec}
+
+    for codec in ("path_sc_oracle", *EXTENSION_VARIANTS, "deit_sc_fused"):
+        assert where(codec) == {("awgn", "12.0")}, codec
+    for codec in ("path_sc", "deit_sc", "mae_sc"):
+        assert where(codec) == {("awgn", "0.0"), ("awgn", "12.0"), ("rayleigh_block", "12.0")}
     # At 30 k uses per map DeiT-SC (57.6 k) does not fit: it is absent, not shrunk.
     assert {r["codec"] for r in rows if r["budget"]} == {"path_sc", "mae_sc", "jpeg", "avif"}
     for row in rows:
@@ -352,3 +358,23 @@ def test_a_sweep_without_extensions_runs_the_papers_comparison_alone():
     assert main_variants(EXTENSION_VARIANTS) == VARIANTS
     with pytest.raises(ValueError, match=r"unknown planner extensions \['deit_sc'\]"):
         main_variants(("path_sc_risk", "deit_sc"))
+
+
+def test_the_extensions_run_where_asked_and_only_at_a_sweeps_conditions():
+    from pathsc.channels import ChannelConfig
+    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig
+
+    maps = (MapSpec("rural", 1000),)
+    conditions = (("awgn", 0.0), ("awgn", 12.0))
+    at = dict(maps=maps, conditions=conditions, jpeg_conditions=(), budget_conditions=())
+    at.update(ablation_conditions=())
+    every = SweepConfig(**at)
+    only = SweepConfig(**at, extension_conditions=(("awgn", 12.0),))
+    low = ChannelConfig("awgn", 0.0)
+    # The control: by default an extension runs at every condition, as the paper's variants.
+    assert every.runs_at("path_sc_expected", low) and every.runs_at("deit_sc_fused", low)
+    assert not only.runs_at("path_sc_expected", low) and not only.runs_at("deit_sc_fused", low)
+    assert only.runs_at("path_sc_expected", ChannelConfig("awgn", 12.0))
+    assert only.runs_at("path_sc", low) and only.runs_at("deit_sc", low)
+    with pytest.raises(ValueError, match=r"extension_conditions \[\('rayleigh_block', 6\.0\)\] "):
+        SweepConfig(**at, extension_conditions=(("rayleigh_block", 6.0),))

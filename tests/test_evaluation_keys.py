@@ -43,7 +43,9 @@ def test_a_run_alone_and_inside_a_sweep_gives_the_same_row():
         epochs=2,
     )
     single = evaluate_map(target, alone)
-    evaluate_map(other, sweep)  # the same process draws for another map first
+    # The same process draws for another map first (its own, smaller sweep: what matters is
+    # that its draws come before, not how many there are).
+    evaluate_map(other, alone)
     inside = evaluate_map(target, sweep)
 
     def pick(rows: list[dict], codec: str) -> dict:

@@ -248,6 +248,8 @@ class SweepConfig:
     codecs: tuple[str, ...] = VARIANTS
     ablation_conditions: tuple[tuple[str, float], ...] = ABLATION_CONDITIONS
     jpeg_conditions: tuple[tuple[str, float], ...] = JPEG_CONDITIONS
+    # Where the planner extensions and fused planning's control run; None: every condition.
+    extension_conditions: tuple[tuple[str, float], ...] | None = None
     ablations: bool = True
     pairs: int = 4
     epochs: int = 3
@@ -269,11 +271,18 @@ class SweepConfig:
             return condition in self.jpeg_conditions
         if variant in ABLATIONS:
             return self.ablations and condition in self.ablation_conditions
+        if variant in EXTENSIONS or variant in FUSED_CONTROLS:
+            return self.extension_conditions is None or condition in self.extension_conditions
         return True
 
     def __post_init__(self) -> None:
-        for name in ("ablation_conditions", "jpeg_conditions", "budget_conditions"):
-            extra = set(getattr(self, name)) - set(self.conditions)
+        for name in (
+            "ablation_conditions",
+            "jpeg_conditions",
+            "budget_conditions",
+            "extension_conditions",
+        ):
+            extra = set(getattr(self, name) or ()) - set(self.conditions)
             if extra:
                 raise ValueError(f"{name} {sorted(extra)} are not among the conditions")
 
@@ -291,6 +300,9 @@ class SweepConfig:
             "conditions": [list(c) for c in self.conditions],
             "ablation_conditions": [list(c) for c in self.ablation_conditions],
             "jpeg_conditions": [list(c) for c in self.jpeg_conditions],
+            "extension_conditions": None
+            if self.extension_conditions is None
+            else [list(c) for c in self.extension_conditions],
             "budgets": list(self.budgets),
             "budget_conditions": [list(c) for c in self.budget_conditions],
             "codecs": list(self.codecs),
@@ -443,12 +455,14 @@ class MapEvaluation:
                 budget=None,
             )
             for variant in self.config.codecs:
+                if not self.config.runs_at(variant, link):
+                    continue
                 if variant in FUSED_CONTROLS:
                     rows += self.fused_control_rows(context, variant, link)
-                elif variant not in CLOSED_LOOP and self.config.runs_at(variant, link):
+                elif variant not in CLOSED_LOOP:
                     rows += self.fixed_ratio_rows(context, variant, link)
             for variant in CLOSED_LOOP:
-                if variant in self.config.codecs:
+                if variant in self.config.codecs and self.config.runs_at(variant, link):
                     for pair in range(self.config.pairs):
                         rows += self.path_sc_rows(context, pair, link, variant=variant)
             if (channel, float(snr)) in self.config.budget_conditions:
