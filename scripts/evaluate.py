@@ -28,8 +28,8 @@ def main() -> int:
     parser.add_argument(
         "--quick",
         action="store_true",
-        help="2 maps, 2 pairs, 2 epochs, no coded JPEG q30, the planner extensions at 12 dB AWGN "
-        "only: under 3 minutes (the tests' run)",
+        help="2 maps, 2 pairs, 2 epochs, no coded JPEG q30, the planner extensions and the "
+        "budgets at 12 dB AWGN only: about 2 minutes (the tests' run)",
     )
     parser.add_argument(
         "--map-folder",
@@ -125,7 +125,7 @@ def main() -> int:
             # The extensions at the goals' condition only: they are most of the closed loops.
             extension_conditions=(("awgn", 12.0),),
             ablation_conditions=(("awgn", 12.0),),
-            budget_conditions=(("awgn", 0.0), ("awgn", 12.0)),
+            budget_conditions=(("awgn", 12.0),),
             workers=args.workers,
             ablations=not args.no_ablations,
             sampler_stream=args.sampler_stream,

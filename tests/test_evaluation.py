@@ -126,14 +126,13 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_fused_expected",
     }
     assert all(a["blocked_read_open"] is not None for a in anatomy.values())
+    # The quick sweep's budgets run at 12 dB AWGN only (the full sweep's at 0 dB too).
     assert set(summary["budget_sweep"]) == {
-        f"{codec}/awgn/{snr}/30000"
-        for codec in ("path_sc", "mae_sc", "jpeg", "avif")
-        for snr in ("0", "12")
+        f"{codec}/awgn/12/30000" for codec in ("path_sc", "mae_sc", "jpeg", "avif")
     }
     tested = {(c["key"], c["channel"], c["snr_db"], c["budget"]) for c in summary["claims"]}
     assert ("mclbc_vs_uniform", "awgn", 12.0, None) in tested
-    assert ("path_sc_vs_avif_at_budget", "awgn", 0.0, 30000) in tested
+    assert ("path_sc_vs_avif_at_budget", "awgn", 12.0, 30000) in tested
     for claim in summary["claims"]:
         # Two maps cannot support anything: a one-sided signed-rank test on two units
         # stops at p = 1/4.
