@@ -295,8 +295,13 @@ def test_sigterm_stops_a_replay_with_its_summary_and_no_traceback(tmp_path):
     )
     # SIGTERM once it is waiting (its handlers are installed by then), not after a fixed
     # sleep: a slow start would otherwise take the signal's default action, with no summary.
-    waiting = replay.stderr.readline()
-    assert waiting.startswith("replay_bag: waiting up to 10 s for a subscriber to /"), waiting
+    before = []  # anything the start prints first (a library's warning) is kept for the message
+    for line in replay.stderr:  # ends at EOF if the replay exits without waiting
+        if line.startswith("replay_bag: waiting up to 10 s for a subscriber to /"):
+            break
+        before.append(line)
+    else:
+        pytest.fail(f"the replay exited without waiting for a subscriber: {''.join(before)}")
     replay.send_signal(signal.SIGTERM)
     out, err = replay.communicate(timeout=30)
     assert "Traceback" not in err, err
