@@ -44,3 +44,28 @@ def exclusive_launcher() -> Iterator[None]:
             yield
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Spread the tests that take the launcher lock evenly through the run, each between two
+    test files (so that no file's module fixtures are set up twice). Collected side by side
+    (test_multihost, test_ros_system), they reached both workers together, and one worker
+    waited on the lock with its core idle."""
+    locked = [item for item in items if "exclusive_launcher" in getattr(item, "fixturenames", ())]
+    others = [item for item in items if item not in locked]
+    if not locked or not others:
+        return
+    files: list[list[pytest.Item]] = []  # the other tests, file by file, in collection order
+    for item in others:
+        if files and files[-1][0].path == item.path:
+            files[-1].append(item)
+        else:
+            files.append([item])
+    spread: list[pytest.Item] = []
+    step, done, queue = len(others) / (len(locked) + 1), 0, list(locked)
+    for chunk in files:
+        spread += chunk
+        done += len(chunk)
+        while queue and done >= step * (len(locked) - len(queue) + 1):
+            spread.append(queue.pop(0))
+    items[:] = spread + queue
