@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import fcntl
+import itertools
 import os
 from collections.abc import Iterator
 from pathlib import Path
@@ -51,21 +52,22 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     test files (so that no file's module fixtures are set up twice). Collected side by side
     (test_multihost, test_ros_system), they reached both workers together, and one worker
     waited on the lock with its core idle."""
-    locked = [item for item in items if "exclusive_launcher" in getattr(item, "fixturenames", ())]
-    others = [item for item in items if item not in locked]
+
+    def takes_lock(item: pytest.Item) -> bool:
+        return "exclusive_launcher" in getattr(item, "fixturenames", ())
+
+    locked = [item for item in items if takes_lock(item)]
+    others = [item for item in items if not takes_lock(item)]
     if not locked or not others:
         return
-    files: list[list[pytest.Item]] = []  # the other tests, file by file, in collection order
-    for item in others:
-        if files and files[-1][0].path == item.path:
-            files[-1].append(item)
-        else:
-            files.append([item])
+    step = len(others) / (len(locked) + 1)  # other tests between two locked ones
     spread: list[pytest.Item] = []
-    step, done, queue = len(others) / (len(locked) + 1), 0, list(locked)
-    for chunk in files:
-        spread += chunk
-        done += len(chunk)
-        while queue and done >= step * (len(locked) - len(queue) + 1):
-            spread.append(queue.pop(0))
-    items[:] = spread + queue
+    placed, done = 0, 0
+    for _, chunk in itertools.groupby(others, key=lambda item: item.path):  # file by file
+        tests = list(chunk)
+        spread += tests
+        done += len(tests)
+        while placed < len(locked) and done >= step * (placed + 1):
+            spread.append(locked[placed])
+            placed += 1
+    items[:] = spread + locked[placed:]
