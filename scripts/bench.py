@@ -17,6 +17,7 @@ from pathlib import Path
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
 from pathsc_apps.cli import in_range, make_parser
+from pathsc_apps.experiments.timing import machine_facts
 
 # suite -> (module, function); imported only when run, so that --help stays fast.
 SUITES = {
@@ -46,7 +47,11 @@ def main() -> int:
         parser.error(f"--seconds must be positive, not {args.seconds:g}")
     module, function = SUITES[args.suite]
     options = {"seconds": args.seconds} if args.suite == "soak" else {}
-    result = {"suite": args.suite, **getattr(importlib.import_module(module), function)(**options)}
+    result = {
+        "suite": args.suite,
+        "machine": machine_facts(),
+        **getattr(importlib.import_module(module), function)(**options),
+    }
     text = json.dumps(result, indent=2)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import platform
-
 import numpy as np
 
 from pathsc.maps import generate_map
@@ -22,7 +20,6 @@ def planning(
     result: dict = {
         "map_size": map_size,
         "repeats": repeats,
-        "machine": platform.processor() or platform.machine(),
         "threads": 1,
     }
     for cell in cell_sizes:
