@@ -1,4 +1,4 @@
-"""One packet across the uplink: what the channel node does, callable without ROS.
+"""Packets across the uplink: what the channel node does, callable without ROS.
 
 Every packet pays in complex channel uses for what really crosses the channel, and its
 airtime is channel uses / bandwidth:
@@ -14,13 +14,16 @@ airtime is channel uses / bandwidth:
   adaptation (:func:`capacity_rate`): an upper bound to label as such, not a baseline.
 
 Each packet's noise and fading come from a generator seeded by (seed, epoch, uav_id), so the
-result does not depend on the order in which packets arrive: the ROS system and the direct
-pipeline agree exactly.
+result does not depend on the order in which packets arrive, nor on whether they cross one by
+one (the channel node, as each arrives) or together (:meth:`Uplink.send_many`: the direct
+pipeline's epoch, whose side information is decoded in shared calls): the ROS system and the
+direct pipeline agree exactly.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -28,10 +31,13 @@ import numpy as np
 from pathsc.channels import ChannelConfig, complex_to_reals, reals_to_complex, transmit
 from pathsc.codecs.base import DIGITAL_CODECS, NO_MCS, Packet, side_information
 from pathsc.digital.accounting import analog_channel_uses
-from pathsc.digital.ldpc import CodedLink
+from pathsc.digital.ldpc import CodedLink, CodedOutput, InFlight
 from pathsc.digital.mcs import LinkAdaptation, Mcs, mcs
 
 DIGITAL_LINKS = ("ldpc", "capacity_bound")
+# What a packet awaits from the coded link: the function that finishes it, and its payload
+# in flight (None: nothing to decode)
+Pending = tuple[Callable[[CodedOutput | None], Packet], InFlight | None]
 
 
 def capacity_rate(config: ChannelConfig, target_loss: float) -> float:
@@ -69,31 +75,55 @@ class Uplink:
         return self.adaptation.choose(self.config.snr_db, self.config.model, payload_bits)
 
     def send(self, packet: Packet) -> Packet:
+        return self.send_many([packet])[0]
+
+    def send_many(self, packets: Sequence[Packet]) -> list[Packet]:
+        """:meth:`send` for packets that cross together (an epoch's tiles), with the same
+        draws and results: each packet's noise comes from its own generator, and only the
+        coded link's decoding is shared (:meth:`CodedLink.receive`, one decoder call for
+        every packet's side information rather than one each)."""
+        pending = [self._transmit(packet) for packet in packets]
+        flights = [flight for _, flight in pending if flight is not None]
+        decoded = iter(self.coded.receive(flights))
+        received = [finish(None if flight is None else next(decoded)) for finish, flight in pending]
+        return [
+            packet.with_channel(
+                snr_db=self.config.snr_db,
+                channel_model=self.config.model,
+                airtime_s=packet.channel_uses / self.config.bandwidth_hz,
+            )
+            for packet in received
+        ]
+
+    def _transmit(self, packet: Packet) -> Pending:
+        """Everything of ``packet``'s crossing up to the coded link's decoder: a function
+        that makes the received packet from the decoder's outcome, and what to decode
+        (None: nothing digital, the packet is known already)."""
         rng = np.random.default_rng([self.seed, packet.epoch, packet.uav_id])
         if packet.codec in DIGITAL_CODECS:
-            sent = self._send_digital(packet, rng)
-        else:
-            sent = self._send_semantic(packet, rng)
-        return sent.with_channel(
-            snr_db=self.config.snr_db,
-            channel_model=self.config.model,
-            airtime_s=sent.channel_uses / self.config.bandwidth_hz,
-        )
+            return self._transmit_digital(packet, rng)
+        return self._transmit_semantic(packet, rng)
 
-    def _send_digital(self, packet: Packet, rng: np.random.Generator) -> Packet:
+    def _transmit_digital(self, packet: Packet, rng: np.random.Generator) -> Pending:
         payload = bytes(packet.payload)
         if self.digital == "capacity_bound":
-            return self._send_ideal(packet, payload, rng)
+            ideal = self._send_ideal(packet, payload, rng)
+            return (lambda _: ideal), None
         scheme = self.scheme_for(packet, 8 * len(payload))
-        out = self.coded.send(payload, scheme, self.config, rng)
-        lost = out.payload is None
-        return packet.with_channel(
-            payload=b"" if lost else out.payload,
-            erased=lost,
-            fading_gain=out.fading_gain,
-            channel_uses=out.channel_uses,
-            mcs=scheme.index,
-        )
+        flight = self.coded.transmit(payload, scheme, self.config, rng)
+
+        def finish(out: CodedOutput | None) -> Packet:
+            assert out is not None  # a coded payload always has an outcome
+            lost = out.payload is None
+            return packet.with_channel(
+                payload=b"" if lost else out.payload,
+                erased=lost,
+                fading_gain=out.fading_gain,
+                channel_uses=out.channel_uses,
+                mcs=scheme.index,
+            )
+
+        return finish, flight
 
     def _send_ideal(self, packet: Packet, payload: bytes, rng: np.random.Generator) -> Packet:
         config = self.config
@@ -110,11 +140,21 @@ class Uplink:
             mcs=NO_MCS,
         )
 
-    def _send_semantic(self, packet: Packet, rng: np.random.Generator) -> Packet:
+    def _transmit_semantic(self, packet: Packet, rng: np.random.Generator) -> Pending:
         out = transmit(reals_to_complex(packet.symbols), self.config, rng)
         uses = analog_channel_uses(len(packet.symbols))
         header = side_information(packet.kept_indices, packet.token_rows * packet.token_cols)
-        scheme_index, header_lost = NO_MCS, False
+        symbols = complex_to_reals(out.symbols, len(packet.symbols)).astype(np.float32)
+
+        def received(extra_uses: int, scheme_index: int, header_lost: bool) -> Packet:
+            return packet.with_channel(
+                symbols=symbols,
+                erased=out.erased or header_lost,
+                fading_gain=out.fading_gain,
+                channel_uses=uses + extra_uses,
+                mcs=scheme_index,
+            )
+
         if header and self.digital == "capacity_bound":
             # At capacity the side information shares the packet's fade: it is lost exactly
             # when the ideal code's rate exceeds the fade's capacity.
@@ -122,20 +162,20 @@ class Uplink:
             gain_sq = (
                 float(np.abs(out.gain[0]) ** 2) if self.config.model == "rayleigh_block" else 1.0
             )
-            uses += math.ceil(8 * len(header) / rate)
-            header_lost = bool(np.log2(1 + gain_sq * self.config.linear_snr) < rate)
-        elif header:
-            scheme = self.scheme_for(packet, 8 * len(header))
-            # The side information shares the packet's fading block and its one erasure draw.
-            link = replace(self.config, erasure_probability=0.0)
-            block = out.gain if self.config.model == "rayleigh_block" else None
-            sent = self.coded.send(header, scheme, link, rng, gain=block)
-            uses += sent.channel_uses
-            scheme_index, header_lost = scheme.index, sent.payload is None
-        return packet.with_channel(
-            symbols=complex_to_reals(out.symbols, len(packet.symbols)).astype(np.float32),
-            erased=out.erased or header_lost,
-            fading_gain=out.fading_gain,
-            channel_uses=uses,
-            mcs=scheme_index,
-        )
+            lost = bool(np.log2(1 + gain_sq * self.config.linear_snr) < rate)
+            ideal = received(math.ceil(8 * len(header) / rate), NO_MCS, lost)
+            return (lambda _: ideal), None
+        if not header:
+            plain = received(0, NO_MCS, False)
+            return (lambda _: plain), None
+        scheme = self.scheme_for(packet, 8 * len(header))
+        # The side information shares the packet's fading block and its one erasure draw.
+        link = replace(self.config, erasure_probability=0.0)
+        block = out.gain if self.config.model == "rayleigh_block" else None
+        flight = self.coded.transmit(header, scheme, link, rng, gain=block)
+
+        def finish(sent: CodedOutput | None) -> Packet:
+            assert sent is not None  # the side information always has an outcome
+            return received(sent.channel_uses, scheme.index, sent.payload is None)
+
+        return finish, flight

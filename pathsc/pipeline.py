@@ -128,15 +128,16 @@ def send_map(
     epoch's tiles as one batch and stitches them: one epoch of the transmission, timed.
     ``key`` names the scene (a sweep's map); each capture's random draws are keyed by it,
     the epoch and the UAV, as the UAV nodes key theirs by epoch and UAV."""
-    packets, encode = [], []
+    captured, encode = [], []
     for uav_id, tile in enumerate(grid.split(image)):
         t0 = time.perf_counter()
         packet = codec.encode(tile, float(delta[uav_id]), (*key, epoch, uav_id))
         encode.append((time.perf_counter() - t0) * 1e3)
         row, col = grid.position(uav_id)
-        packets.append(
-            uplink.send(packet.with_channel(uav_id=uav_id, epoch=epoch, tile_row=row, tile_col=col))
-        )
+        captured.append(packet.with_channel(uav_id=uav_id, epoch=epoch, tile_row=row, tile_col=col))
+    # The epoch's packets cross together: the same draws as one by one, their coded side
+    # information decoded in shared calls.
+    packets = uplink.send_many(captured)
     t1 = time.perf_counter()
     decoded = codec.decode_batch(packets)
     decode_ms = (time.perf_counter() - t1) * 1e3

@@ -22,7 +22,7 @@ from pathsc.digital.accounting import (
     payload_capacity_bits,
     segment,
 )
-from pathsc.digital.ldpc import block_error_rate
+from pathsc.digital.ldpc import CodedLink, block_error_rate
 from pathsc.digital.mcs import MCS_TABLE, LinkAdaptation, mcs
 from pathsc.link import Uplink
 from pathsc.maps import generate_map
@@ -117,6 +117,51 @@ def test_side_information_lost_in_a_deep_fade_loses_the_semantic_packet():
     assert 0 < sum(lost) <= 15
     clean = [Uplink(ChannelConfig("awgn", 12.0), seed=s).send(packet).erased for s in range(20)]
     assert not any(clean)  # the control: no fading, no loss
+
+
+def test_payloads_decoded_together_get_the_outcomes_they_get_alone():
+    """The coded link decodes payloads in flight together, those of one code in shared
+    decoder calls; each payload's outcome must be the one it gets decoded alone, in the
+    order given, with payloads of two codes, an erased one and an empty one among them."""
+    link, rng = CodedLink(), np.random.default_rng(11)
+    waterfall = ChannelConfig("awgn", 1.0)  # QPSK r = 1/2 of these blocks fails about half
+    flights = []
+    for i in range(24):
+        payload = rng.integers(0, 256, 29 + 40 * (i % 3), dtype=np.uint8).tobytes()
+        scheme = QPSK_HALF if i % 4 else mcs(0)
+        flights.append(link.transmit(payload, scheme, waterfall, np.random.default_rng(i)))
+    erased = ChannelConfig("awgn", 1.0, erasure_probability=1.0)
+    flights.insert(5, link.transmit(b"\x01" * 29, QPSK_HALF, erased, np.random.default_rng(0)))
+    flights.insert(9, link.transmit(b"", QPSK_HALF, waterfall, np.random.default_rng(0)))
+    together = link.receive(flights)
+    alone = [link.receive([flight])[0] for flight in flights]
+    assert together == alone
+    failed = [out.payload is None for out in alone]
+    # The control: the waterfall loses some payloads and keeps others, so an outcome handed
+    # to the wrong payload would show.
+    assert 3 <= sum(failed) <= len(failed) - 3
+    assert all(o.payload == f.payload for o, f in zip(alone, flights, strict=True) if o.payload)
+    assert together[5].payload is None and together[9] == alone[9] and together[9].blocks == 0
+
+
+def test_an_epochs_packets_sent_together_equal_the_packets_sent_one_by_one():
+    packets = [_semantic(45 + k).with_channel(uav_id=k, epoch=2) for k in range(40)]
+    avif = Packet("avif", 1.0, 375, 375, payload=bytes(range(256)) * 4, payload_bits=8192)
+    packets.insert(7, avif.with_channel(uav_id=40, epoch=2))
+    uplink = Uplink(ChannelConfig("rayleigh_block", 12.0), seed=3)
+    alone = [uplink.send(packet) for packet in packets]
+    together = uplink.send_many(packets)
+    for a, b in zip(alone, together, strict=True):
+        assert (a.erased, a.channel_uses, a.mcs, a.fading_gain, a.airtime_s) == (
+            b.erased,
+            b.channel_uses,
+            b.mcs,
+            b.fading_gain,
+            b.airtime_s,
+        )
+        assert np.array_equal(a.symbols, b.symbols) and a.payload == b.payload
+    lost = sum(p.erased for p in alone)
+    assert 0 < lost < len(alone)  # the control: block fading lost some side information
 
 
 def test_link_adaptation_picks_faster_schemes_at_higher_snr_and_hedges_against_fading():

@@ -14,6 +14,7 @@ it with what was sent.
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -75,8 +76,28 @@ def _blocks(payload: bytes, layout: Segmentation) -> np.ndarray:
     return info.reshape(layout.blocks, -1)
 
 
+@dataclass(frozen=True)
+class InFlight:
+    """A payload between the channel and the decoder: the receiver's LLRs, or the outcome
+    when it is known without decoding (an empty payload, an erasure, the ideal channel)."""
+
+    payload: bytes
+    uses: int
+    fading_gain: float
+    blocks: int
+    code: _Code | None = None  # what decodes ``llr``; None: ``known`` is the outcome
+    llr: Any = None  # (C, n) torch float32
+    known: CodedOutput | None = None
+
+
 class CodedLink:
-    """Sends a byte payload with one MCS through the channel and decodes it."""
+    """Sends a byte payload with one MCS through the channel and decodes it.
+
+    :meth:`send` is one payload. :meth:`transmit` and :meth:`receive` split it where the
+    channel ends, so that payloads that cross together (an epoch's tiles) are decoded in one
+    belief-propagation call: the decoder's 20 iterations over a handful of blocks cost the
+    same for one block or sixteen (27 ms per side information decoded alone on this CPU), and
+    each block's decoding is its own, so the results do not change."""
 
     def prepare(self) -> None:
         """Import Sionna now (seconds), not when the first packet is waiting."""
@@ -93,12 +114,24 @@ class CodedLink:
     ) -> CodedOutput:
         """``layout``: how to cut the payload into blocks, by default :func:`segment`'s;
         ``gain``: a block-fading coefficient already drawn for the packet."""
+        return self.receive([self.transmit(payload, scheme, config, rng, layout, gain)])[0]
+
+    def transmit(
+        self,
+        payload: bytes,
+        scheme: Mcs,
+        config: ChannelConfig,
+        rng: np.random.Generator,
+        layout: Segmentation | None = None,
+        gain: np.ndarray | None = None,
+    ) -> InFlight:
+        """Encode, map and send ``payload``; demap what arrives (:meth:`send`'s arguments)."""
         import torch
 
         layout = layout or segment(8 * len(payload), scheme)
         uses = layout.channel_uses
         if not payload:
-            return CodedOutput(payload, 0, 1.0, 0, 0)
+            return InFlight(payload, 0, 1.0, 0, known=CodedOutput(payload, 0, 1.0, 0, 0))
         code = _code(
             layout.block_bits, layout.coded_bits, scheme.bits_per_symbol, scheme.constellation
         )
@@ -107,24 +140,53 @@ class CodedLink:
             symbols = code.mapper(code.encoder(words))  # (C, n / m) complex
         sent = symbols.numpy().astype(np.complex128).ravel()
         out = transmit(sent, replace(config, equaliser="zf"), rng, gain)
+        blocks = layout.blocks
         if out.erased:
-            return CodedOutput(None, uses, out.fading_gain, layout.blocks, layout.blocks)
+            lost = CodedOutput(None, uses, out.fading_gain, blocks, blocks)
+            return InFlight(payload, uses, out.fading_gain, blocks, known=lost)
         if config.model == "ideal":
-            return CodedOutput(payload, uses, 1.0, 0, layout.blocks)
+            clean = CodedOutput(payload, uses, 1.0, 0, blocks)
+            return InFlight(payload, uses, 1.0, blocks, known=clean)
         noise = np.broadcast_to(config.noise_power / np.abs(out.gain) ** 2, sent.shape)
         received = torch.from_numpy(out.symbols.astype(np.complex64).reshape(symbols.shape))
         variance = torch.from_numpy(noise.astype(np.float32).reshape(symbols.shape))
         with torch.no_grad():
             llr = code.demapper(received, variance)  # (C, n)
-            decoded = torch.cat(
-                [code.decoder(chunk) for chunk in torch.split(llr, DECODE_BATCH)]
-            )  # (C, k) hard bits
-            info, crc_ok = code.crc_decoder(decoded)
-        failed = int((~crc_ok.bool()).sum())
-        if failed:
-            return CodedOutput(None, uses, out.fading_gain, failed, layout.blocks)
-        bits = info.numpy().astype(np.uint8).ravel()[: 8 * len(payload)]
-        return CodedOutput(np.packbits(bits).tobytes(), uses, out.fading_gain, 0, layout.blocks)
+        return InFlight(payload, uses, out.fading_gain, blocks, code=code, llr=llr)
+
+    def receive(self, flights: Sequence[InFlight]) -> list[CodedOutput]:
+        """Decode and CRC-check payloads in flight, those of one code together, in
+        ``DECODE_BATCH`` blocks per decoder call; outcomes in the order given."""
+        import torch
+
+        outcomes = {i: f.known for i, f in enumerate(flights) if f.known is not None}
+        by_code: dict[int, list[int]] = {}
+        for i, flight in enumerate(flights):
+            if flight.known is None:
+                by_code.setdefault(id(flight.code), []).append(i)
+        for members in by_code.values():
+            code = flights[members[0]].code
+            assert code is not None  # only flights with LLRs are grouped
+            llr = torch.cat([flights[i].llr for i in members])  # (Σ C, n)
+            with torch.no_grad():
+                decoded = torch.cat(
+                    [code.decoder(chunk) for chunk in torch.split(llr, DECODE_BATCH)]
+                )  # (Σ C, k) hard bits
+                info, crc_ok = code.crc_decoder(decoded)
+            offsets = np.cumsum([0] + [flights[i].blocks for i in members])
+            for i, start, stop in zip(members, offsets[:-1], offsets[1:], strict=True):
+                outcomes[i] = _outcome(flights[i], info[start:stop], crc_ok[start:stop])
+        return [outcomes[i] for i in range(len(flights))]
+
+
+def _outcome(flight: InFlight, info: Any, crc_ok: Any) -> CodedOutput:
+    """One payload's decoded information bits and CRC flags -> what the receiver got."""
+    failed = int((~crc_ok.bool()).sum())
+    if failed:
+        return CodedOutput(None, flight.uses, flight.fading_gain, failed, flight.blocks)
+    bits = info.numpy().astype(np.uint8).ravel()[: 8 * len(flight.payload)]
+    payload = np.packbits(bits).tobytes()
+    return CodedOutput(payload, flight.uses, flight.fading_gain, 0, flight.blocks)
 
 
 def block_error_rate(
