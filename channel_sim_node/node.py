@@ -5,6 +5,12 @@ each packet is seeded by (seed, epoch, uav_id) (see :mod:`pathsc.link`).
 
 The channel is a medium, not a participant: it keeps no running epoch (the decoder's window
 judges epochs), but it drops epochs no node could ever admit (``pathsc.epochs.EPOCH_LIMIT``).
+
+Packets that arrive together cross together (``batch_window_s``): a packet waits up to that
+long for more, or until one per UAV is in, and then they all go through
+:meth:`pathsc.link.Uplink.send_many`, which decodes their coded side information in shared
+calls. Each keeps its own draws, so what the UGV receives is the same as one by one; the
+epoch's last packet no longer waits behind fifteen separate decodes (about 30 ms each).
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from typing import Any
 
 from pathsc_msgs.msg import SemanticPacket
 
+from pathsc.codecs.base import Packet
 from pathsc.epochs import EPOCH_LIMIT, Admission
 from pathsc.link import Uplink
 from pathsc_ros.names import UGV_RX_PACKET, uav_topic
@@ -34,6 +41,11 @@ class ChannelSimNode(PathScNode):
         if self.uplink.digital == "ldpc":
             self.uplink.coded.prepare()  # before subscribing: no packet waits for Sionna
         self.forwarded = 0
+        self.batches = 0  # how many times the uplink ran: batches of one or more packets
+        self._waiting: list[tuple[Any, Packet]] = []  # (header, packet) until the batch goes
+        # A one-shot timer: started by the first packet of a batch, cancelled when it goes.
+        self._batch_timer = self.create_timer(max(self.config.batch_window_s, 1e-3), self._flush)
+        self._batch_timer.cancel()
         self.publisher = self.create_publisher(SemanticPacket, UGV_RX_PACKET, FLEET_STREAM)
         for uav_id in range(self.config.uavs):
             self.create_subscription(
@@ -53,6 +65,7 @@ class ChannelSimNode(PathScNode):
         self._change(erasure_probability=float(value))
 
     def _change(self, **values: float) -> None:
+        self._flush()  # packets that arrived before the change cross the link they met
         self.config = self.config.replace(**values)
         self.uplink = self._uplink()
         self.get_logger().warning(  # a changed link changes every result: never silently
@@ -74,15 +87,36 @@ class ChannelSimNode(PathScNode):
         except (ValueError, TypeError) as error:
             self.drops.drop("malformed_packet", str(error))
             return
-        received = self.uplink.send(packet)
-        out = packet_to_msg(received)
-        out.header = msg.header
-        self.publisher.publish(out)
-        self.forwarded += 1
+        self._waiting.append((msg.header, packet))
+        if self.config.batch_window_s <= 0 or len(self._waiting) >= self.config.uavs:
+            self._flush()
+        elif len(self._waiting) == 1:
+            self._batch_timer.reset()
+
+    def _flush(self) -> None:
+        """Send every waiting packet through the uplink together and forward them."""
+        self._batch_timer.cancel()
+        batch, self._waiting = self._waiting, []
+        if not batch:
+            return
+        self.batches += 1
+        for (header, _), received in zip(
+            batch, self.uplink.send_many([packet for _, packet in batch]), strict=True
+        ):
+            out = packet_to_msg(received)
+            out.header = header
+            self.publisher.publish(out)
+            self.forwarded += 1
+
+    def destroy_node(self) -> None:
+        if self._waiting and self.context.ok():
+            self._flush()  # a node stopped, not a shut-down process, still forwards them
+        super().destroy_node()
 
     def diagnostics_values(self) -> dict[str, object]:
         return {
             "forwarded": self.forwarded,
+            "batches": self.batches,
             "snr_db": self.config.snr_db,
             "model": self.config.channel_model,
         }

@@ -236,6 +236,15 @@ class SystemConfig:
         low=1e-6,
         high=0.999,
     )
+    batch_window_s: float = setting(
+        0.005,
+        "channel: how long a packet waits for the others of its epoch before they cross "
+        "together, their side information decoded in shared calls (all n² in: at once); "
+        "0: each packet crosses as it arrives",
+        nodes=("channel",),
+        low=0.0,
+        high=5.0,
+    )
     # -- UGV decoder -------------------------------------------------------------------
     timeout_s: float = setting(
         2.0,

@@ -1090,6 +1090,66 @@ def _check_the_bag_layers_line_up(bag: Path) -> None:
         assert steps.max() == 1
 
 
+def test_the_channel_sends_an_epochs_packets_together_as_it_would_one_by_one(ros_context, executor):
+    """One per UAV in: they cross at once, in one batch; an epoch that stays short crosses
+    when its window ends. Either way each packet gets what it would get alone."""
+    from pathsc_msgs.msg import SemanticPacket
+
+    from channel_sim_node.node import ChannelSimNode
+    from pathsc.codecs.base import Packet
+    from pathsc_ros.packets import packet_from_msg, packet_to_msg
+    from pathsc_ros.qos import STREAM
+
+    observer = _observer(ros_context, executor)
+    received = _collect(observer, SemanticPacket, "/ugv/rx_packet")
+    # A long window, so that a loaded machine's slow delivery cannot split the batch.
+    channel = ChannelSimNode(overrides={"grid_n": 2, "batch_window_s": 2.0}, context=ros_context)
+    executor.add_node(channel)
+    uplinks = [
+        observer.create_publisher(SemanticPacket, f"/uav_{k}/packet", STREAM) for k in range(4)
+    ]
+    assert spin_until(executor, lambda: all(u.get_subscription_count() for u in uplinks), 20)
+    rng = np.random.default_rng(4)
+
+    def packet(uav: int, epoch: int) -> Packet:
+        kept = 40 + 10 * uav
+        return Packet(
+            codec="path_sc",
+            delta=kept / 225,
+            tile_height=375,
+            tile_width=375,
+            token_rows=15,
+            token_cols=15,
+            kept_indices=np.sort(rng.choice(225, kept, replace=False)).astype(np.uint16),
+            symbol_dim=32,
+            symbols=rng.standard_normal(kept * 32).astype(np.float32),
+            uav_id=uav,
+            epoch=epoch,
+        )
+
+    sent = [packet(k, 0) for k in range(4)] + [packet(k, 1) for k in range(3)]
+    for p in sent[:4]:
+        uplinks[p.uav_id].publish(packet_to_msg(p))
+    assert spin_until(executor, lambda: len(received) == 4, timeout_s=30)
+    assert channel.batches == 1  # all four in: one batch, at once
+    started = time.monotonic()
+    for p in sent[4:]:
+        uplinks[p.uav_id].publish(packet_to_msg(p))
+    assert spin_until(executor, lambda: len(received) == 7, timeout_s=30)
+    assert channel.batches == 2 and time.monotonic() - started >= 1.9  # the window ran out
+    alone = {(p.epoch, p.uav_id): channel.uplink.send(p) for p in sent}
+    for msg in received:
+        got = packet_from_msg(msg)
+        expected = alone[(got.epoch, got.uav_id)]
+        assert (got.erased, got.channel_uses, got.mcs) == (
+            expected.erased,
+            expected.channel_uses,
+            expected.mcs,
+        )
+        assert np.array_equal(got.symbols, expected.symbols)
+    assert sorted((m.epoch, m.uav_id) for m in received) == sorted(alone)
+
+
 def test_a_starved_node_reports_error_and_recovers_when_input_arrives(ros_context, executor):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from pathsc_msgs.msg import SemanticPacket
