@@ -311,6 +311,14 @@ class SystemConfig:
         "the received map hid an obstacle there (pathsc/allocation/hidden_obstacles.json)",
         nodes=("planner",),
     )
+    crossing_chance: float = setting(
+        PlannerConfig.crossing_chance,
+        "chance-constrained planning (our extension, with obstacle_risk): the most modelled "
+        "chance the route may have of crossing a hidden obstacle; 0: no bound",
+        nodes=("planner",),
+        low=0.0,
+        high=0.5,
+    )
     fuse_epochs: bool = setting(
         PlannerConfig.fuse_epochs,
         "fused planning (our extension): plan on τ̂ fused over the epochs received, each "
@@ -401,6 +409,7 @@ class SystemConfig:
             seed=self.seed,
             risk_z=self.risk_z,
             obstacle_risk=self.obstacle_risk,
+            crossing_chance=self.crossing_chance,
             fuse_epochs=self.fuse_epochs,
             sensor=self.sensor,
         )

@@ -17,6 +17,19 @@ tiles not received take p = the expected obstacle share of the cells that were, 
 lost tile is not cheaper to cross than ground the UGV has seen. Both extensions may be
 combined; both off is the paper's planner.
 
+Chance-constrained planning (``crossing_chance`` = α > 0, with expected cost; our extension):
+the expected cost is the Bayes choice for the mean route weight, and it will cross a river
+cell with p = 0.005 when the detour costs more than 0.005 · c_blocked. A fleet that must not
+hit obstacles wants a bound instead: the route's chance of crossing a hidden obstacle,
+1 − Π_v (1 − p_v) over its cells, at most α. With r_v = −log(1 − p_v) that is Σ_v r_v ≤
+−log(1 − α), an additive constraint, and the planner takes the cheapest route on the
+expected cost that keeps it (:func:`pathsc.planning.constrained_shortest_path`), or the
+least-risk route where none does. Cells read as blocked count p = 1. MC-LBC samples on the
+Lagrangian costs E[c] + λ·r of the chosen route's λ, so it weighs tiles by the same trade;
+λ is 0, and everything as expected cost alone, on maps where the cheapest route already
+keeps the bound; where no route keeps it, MC-LBC samples on the expected cost, since the
+least-risk route's λ (risk alone deciding) would drown the costs it compares.
+
 Fused planning (``fuse_epochs``, our extension): the UGV plans on τ̂ fused over the epochs
 it received (:mod:`pathsc.traversability.fusion`), each epoch weighted by its tiles' σ_τ²,
 changes of the scene restarting the cells they touch; MC-LBC reads the same fused map. With
@@ -47,12 +60,23 @@ from pathsc.allocation.hidden_obstacles import (
 )
 from pathsc.allocation.perturbation import PerturbationModel, default_perturbation
 from pathsc.allocation.sampler import load_kernels
-from pathsc.planning import CostModel, PlannedPath, choose_endpoints, grid_graph, shortest_path
+from pathsc.planning import (
+    CostModel,
+    PlannedPath,
+    choose_endpoints,
+    constrained_shortest_path,
+    grid_graph,
+    path_risk,
+    shortest_path,
+)
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
 from pathsc.traversability.fusion import TraversabilityFusion
 
 Cell = tuple[int, int]
+# p of a cell read as blocked, in the route's crossing risk: certain, kept below 1 so that
+# r = −log(1 − p) stays finite
+_CERTAIN = 1.0 - 1e-9
 
 
 @dataclass(frozen=True)
@@ -69,6 +93,8 @@ class PlannerConfig:
     risk_z: float = 0.0  # plan on τ̂ − z·σ_τ (0: the paper's plain cost)
     obstacle_risk: bool = False  # plan on the expected cost given hidden obstacles
     fuse_epochs: bool = False  # plan on τ̂ fused over the epochs received so far
+    # With obstacle_risk: the most chance the route may have of crossing a hidden obstacle
+    crossing_chance: float = 0.0  # 0: no bound (expected cost alone)
     sensor: str = "rgb"  # the UAVs' camera: which land-cover cues the estimator reads
 
 
@@ -83,6 +109,8 @@ class PlanResult:
     tile_importance: np.ndarray  # Ψ_k (n²,)
     allocation: AllocationResult | None
     timings_ms: dict[str, float]
+    # With expected cost: the model's chance that the route crosses a hidden obstacle
+    crossing_chance: float | None = None
 
     @property
     def ugv_ms(self) -> float:
@@ -102,6 +130,14 @@ class UgvPlanner:
             raise ValueError("unknown_tau must be in (0, 1]")
         if not 0 <= self.config.risk_z <= 10:
             raise ValueError(f"risk_z must be in [0, 10], not {self.config.risk_z}")
+        if not 0 <= self.config.crossing_chance < 1:
+            raise ValueError(
+                f"crossing_chance must be in [0, 1), not {self.config.crossing_chance}"
+            )
+        if self.config.crossing_chance and not self.config.obstacle_risk:
+            raise ValueError(
+                "crossing_chance bounds the hidden-obstacle model's p: it needs obstacle_risk"
+            )
         self.perturbation = perturbation or default_perturbation()
         self.hidden_obstacles: HiddenObstacleModel | None = (
             load_hidden_obstacles() if self.config.obstacle_risk else None
@@ -168,7 +204,22 @@ class UgvPlanner:
         timings["graph"] = (t2 - t1) * 1e3
         if self.start is None or self.goal is None:
             self.start, self.goal = choose_endpoints(c.cost.traversable(tau), c.endpoint_seed)
-        path = shortest_path(costs, self.start, self.goal, graph=graph)
+        crossing_chance = None
+        if self.hidden_obstacles is not None:
+            risk = -np.log1p(
+                -np.where(tau < c.cost.tau_min, _CERTAIN, np.minimum(p_blocked, _CERTAIN))
+            )
+        if c.crossing_chance:
+            bounded = constrained_shortest_path(
+                costs, risk, self.start, self.goal, -np.log1p(-c.crossing_chance), graph=graph
+            )
+            path = bounded.path
+            if bounded.feasible:  # MC-LBC samples on the trade the route was chosen by
+                costs = costs + bounded.multiplier * risk
+        else:
+            path = shortest_path(costs, self.start, self.goal, graph=graph)
+        if self.hidden_obstacles is not None:
+            crossing_chance = float(-np.expm1(-path_risk(risk, path.vertices)))
         t3 = time.perf_counter()
         timings["dijkstra"] = (t3 - t2) * 1e3
         allocation = None
@@ -190,7 +241,16 @@ class UgvPlanner:
             self._commanded = delta_next.copy()
             timings["allocation"] = (time.perf_counter() - t3) * 1e3
         return PlanResult(
-            epoch, tau, path, self.start, self.goal, delta_next, importance, allocation, timings
+            epoch,
+            tau,
+            path,
+            self.start,
+            self.goal,
+            delta_next,
+            importance,
+            allocation,
+            timings,
+            crossing_chance,
         )
 
     def fuse(

@@ -74,6 +74,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_fused",
         "path_sc_fused_route",
         "path_sc_fused_expected",
+        "path_sc_chance",
         "deit_sc",
         "deit_sc_fused",
         "mae_sc",
@@ -82,6 +83,15 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_path_only",
         "path_sc_oracle",
     }
+
+    # The model's chance of crossing a hidden obstacle, for the routes of expected-cost planners
+    # alone (it is theirs: the others read no hidden-obstacle model)
+    for row in rows:
+        modelled = row["modelled_crossing_chance"]
+        if row["codec"] in ("path_sc_expected", "path_sc_fused_expected", "path_sc_chance"):
+            assert 0.0 < float(modelled) <= 1.0, row
+        else:
+            assert modelled == "", row
 
     # The ablations and the planner extensions (with fused planning's control) ran only where
     # asked (12 dB AWGN), the paper's variants everywhere.
@@ -124,6 +134,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_fused",
         "path_sc_fused_route",
         "path_sc_fused_expected",
+        "path_sc_chance",
     }
     assert all(a["blocked_read_open"] is not None for a in anatomy.values())
     # The quick sweep's budgets run at 12 dB AWGN only (the full sweep's at 0 dB too).

@@ -33,7 +33,7 @@ from pathsc.link import Uplink
 from pathsc.maps import generate_map
 from pathsc.metrics import compare_paths
 from pathsc.pipeline import send_map
-from pathsc.planning import CostModel, choose_endpoints, shortest_path
+from pathsc.planning import CostModel, choose_endpoints, path_weight, shortest_path
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
 from pathsc.traversability.fusion import TraversabilityFusion
@@ -334,6 +334,56 @@ def test_mclbc_reads_given_costs_and_refuses_mis_shaped_ones(received_low_delta)
 def test_the_system_setting_reaches_the_planner():
     assert SystemConfig(obstacle_risk=True).planner_config().obstacle_risk
     assert not SystemConfig().planner_config().obstacle_risk
+    bounded = SystemConfig(obstacle_risk=True, crossing_chance=0.02).planner_config()
+    assert bounded.crossing_chance == 0.02
+    assert SystemConfig().planner_config().crossing_chance == 0.0
+
+
+def chance_of(route: np.ndarray, p: np.ndarray, tau: np.ndarray) -> float:
+    """1 − Π (1 − p) over the route's cells, those read as blocked counting p = 1."""
+    on_route = np.where(tau < COST.tau_min, 1.0, p)[route[:, 0], route[:, 1]]
+    return float(1.0 - np.prod(1.0 - on_route))
+
+
+def test_the_chance_bound_reroutes_where_expected_cost_takes_the_risk(received_low_delta):
+    grid, tau, reference, sigma, delta, image = received_low_delta
+    start, goal = choose_endpoints(COST.traversable(reference), 3)
+    everything = np.ones(grid.count, bool)
+    p = load_hidden_obstacles().probability(tau, sigma, image, COST.tau_min)
+    careful = expected_costs(COST.vertex_costs(tau), p, COST.blocked_cost)
+
+    def plan(chance: float):
+        config = PlannerConfig(
+            obstacle_risk=True, crossing_chance=chance, start=start, goal=goal, seed=1
+        )
+        return planned(grid, config, image, everything, delta)
+
+    free, free_inputs = plan(0.0)
+    assert free.crossing_chance == pytest.approx(chance_of(free.path.vertices, p, tau))
+    assert free.crossing_chance > 0.01  # the control: expected cost takes a real risk here
+    np.testing.assert_allclose(free_inputs.costs, careful)
+    # No route keeps a bound of 1e-6 (at δ 0.17 every cell keeps some p): the least-risk one,
+    # 0.086 here against expected cost's 0.096
+    least, least_inputs = plan(1e-6)
+    assert least.crossing_chance < 0.95 * free.crossing_chance
+    np.testing.assert_allclose(least_inputs.costs, careful)  # MC-LBC: the expected cost
+    bound = (least.crossing_chance + free.crossing_chance) / 2
+    bounded, inputs = plan(bound)
+    assert bounded.crossing_chance == pytest.approx(chance_of(bounded.path.vertices, p, tau))
+    assert bounded.crossing_chance <= bound
+    assert path_weight(careful, bounded.path.vertices) > path_weight(careful, free.path.vertices)
+    # MC-LBC samples on E[c] + λ·r, one λ > 0 for every cell
+    risk = -np.log1p(-np.where(tau < COST.tau_min, 1 - 1e-9, p))
+    added = (inputs.costs - careful)[risk > 1e-6] / risk[risk > 1e-6]
+    assert added.min() > 0 and np.ptp(added) <= 1e-6 * added.max()
+
+
+def test_the_chance_bound_needs_expected_cost_and_a_chance_below_one(received_low_delta):
+    grid = received_low_delta[0]
+    with pytest.raises(ValueError, match="crossing_chance bounds the hidden-obstacle model's p"):
+        UgvPlanner(grid, PlannerConfig(crossing_chance=0.02))
+    with pytest.raises(ValueError, match=r"crossing_chance must be in \[0, 1\), not 1.0"):
+        UgvPlanner(grid, PlannerConfig(obstacle_risk=True, crossing_chance=1.0))
 
 
 def test_missing_or_malformed_model_files_raise_hidden_obstacle_errors(tmp_path):

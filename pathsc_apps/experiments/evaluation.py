@@ -14,7 +14,8 @@ same bytes over an ideal code at capacity (an upper bound, not a baseline). Our 
 extensions run Path-SC's same closed loop (``EXTENSIONS``): ``path_sc_risk``,
 ``path_sc_expected``, ``path_sc_fused`` (τ̂ fused over the epochs received) and
 ``path_sc_fused_route`` (the same, with the route's tiles sent at δ_max: route first) and
-``path_sc_fused_expected`` (expected cost on the fused τ̂, p pooled over the epochs);
+``path_sc_fused_expected`` (expected cost on the fused τ̂, p pooled over the epochs) and
+``path_sc_chance`` (expected cost, the route's chance of crossing a hidden obstacle bounded);
 ``deit_sc_fused`` is fusion's control, DeiT-SC sent at every epoch and planned on the fused map.
 
 Equal-budget sweep (``budgets``, complex channel uses per map): at every channel, SNR and
@@ -92,8 +93,8 @@ ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
 # codec and link; path_sc_risk, path_sc_expected, path_sc_fused, path_sc_fused_route,
-# path_sc_fused_expected: Path-SC's UGV with our extensions; deit_sc_fused: fused planning's
-# control (DeiT-SC sent every epoch)
+# path_sc_fused_expected, path_sc_chance: Path-SC's UGV with our extensions; deit_sc_fused:
+# fused planning's control (DeiT-SC sent every epoch)
 VARIANTS = (
     "path_sc",
     "path_sc_risk",
@@ -101,6 +102,7 @@ VARIANTS = (
     "path_sc_fused",
     "path_sc_fused_route",
     "path_sc_fused_expected",
+    "path_sc_chance",
     "deit_sc",
     "deit_sc_fused",
     "mae_sc",
@@ -120,12 +122,18 @@ VARIANT_CODEC = {
     "path_sc_fused": "path_sc",
     "path_sc_fused_route": "path_sc",
     "path_sc_fused_expected": "path_sc",
+    "path_sc_chance": "path_sc",
     "deit_sc_fused": "deit_sc",
     **{a: "path_sc" for a in ABLATIONS},
 }
 # z of the risk-aware Path-SC variant (our extension): its UGV plans, and MC-LBC samples, on
 # τ̂ − z·σ_τ (pathsc.ugv); the same transmissions' epoch 0 as Path-SC's.
 RISK_Z = 1.0
+# The chance-constrained variant's bound on its route's modelled chance of crossing a hidden
+# obstacle: of 0.02 (issue #15's goal), 0.005 and 0.001, the one with the fewest crossings on
+# 36 calibration maps (README, "Chance-constrained planning"); the model's route chances run
+# about half the crossings observed.
+CROSSING_CHANCE = 0.005
 # Path-SC's closed loop with our planner extensions (PlannerConfig options, pathsc.ugv): the
 # same loop, sampler seeds and epoch-0 transmission as path_sc, so they compare paired.
 EXTENSIONS: dict[str, dict[str, float | bool]] = dict(
@@ -137,6 +145,7 @@ EXTENSIONS: dict[str, dict[str, float | bool]] = dict(
             {"fuse_epochs": True},
             {"fuse_epochs": True},
             {"fuse_epochs": True, "obstacle_risk": True},
+            {"obstacle_risk": True, "crossing_chance": CROSSING_CHANCE},
         ),
         strict=True,
     )
@@ -563,7 +572,10 @@ class MapEvaluation:
             self.references[pair],
             delta,
         )
-        return {**row, **self.crossing_anatomy(sent, plan)}
+        # The hidden-obstacle model's chance that the route crosses an obstacle (expected-cost
+        # planners only): what the chance-constrained variant bounds, beside what happened
+        modelled = {"modelled_crossing_chance": plan.crossing_chance}
+        return {**row, **self.crossing_anatomy(sent, plan), **modelled}
 
     def crossing_anatomy(self, sent: SentMap, plan: PlanResult) -> dict:
         """What the planning map lost and what the route ran into.
