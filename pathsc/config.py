@@ -356,6 +356,11 @@ class SystemConfig:
             raise ConfigError(f"uav_id {self.uav_id} outside a {self.grid_n}x{self.grid_n} grid")
         if self.delta_min > self.delta_max:
             raise ConfigError(f"delta_min {self.delta_min} above delta_max {self.delta_max}")
+        if self.crossing_chance and not self.obstacle_risk:
+            raise ConfigError(
+                f"crossing_chance {self.crossing_chance} bounds expected-cost planning's "
+                "obstacle chances: set obstacle_risk too"
+            )
         if self.map_source not in MAP_SOURCES and not Path(self.map_source).is_file():
             raise ConfigError(
                 f"map_source {self.map_source!r}: no such image file (or use one of "

@@ -131,8 +131,8 @@ VARIANT_CODEC = {
 RISK_Z = 1.0
 # The chance-constrained variant's bound on its route's modelled chance of crossing a hidden
 # obstacle: of 0.02 (issue #15's goal), 0.005 and 0.001, the one with the fewest crossings on
-# 36 calibration maps (README, "Chance-constrained planning"); the model's route chances run
-# about half the crossings observed.
+# 36 calibration maps (README, "Chance-constrained planning"), where the model's route
+# chances added up to half the crossings observed.
 CROSSING_CHANCE = 0.005
 # Path-SC's closed loop with our planner extensions (PlannerConfig options, pathsc.ugv): the
 # same loop, sampler seeds and epoch-0 transmission as path_sc, so they compare paired.
