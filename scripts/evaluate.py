@@ -61,8 +61,7 @@ def main() -> int:
         help="only these Path-SC planner extensions (path_sc_risk, path_sc_expected, "
         "path_sc_fused, path_sc_fused_route, path_sc_fused_expected, path_sc_chance), with "
         "fused planning's control (deit_sc_fused) beside any of them; none: the paper's "
-        "comparison alone; "
-        "default: all of them",
+        "comparison alone; default: all of them",
     )
     parser.add_argument(
         "--sampler-stream",

@@ -20,7 +20,6 @@ from pathsc.planning import (
     constrained_shortest_path,
     cost_to_go,
     grid_graph,
-    path_risk,
     path_weight,
     shortest_path,
 )
@@ -244,7 +243,8 @@ def test_the_constrained_path_keeps_its_bound_and_nearly_the_exact_optimum():
         found = constrained_shortest_path(costs, risk, (0, 0), (5, 6), bound)
         assert found.feasible == (optimum is not None)
         assert found.path.weight == pytest.approx(path_weight(costs, found.path.vertices))
-        assert found.risk == path_risk(risk, found.path.vertices)
+        rows, cols = found.path.vertices.T
+        assert found.risk == pytest.approx(risk[rows, cols].sum())  # the returned path's own
         if optimum is None:
             continue
         feasible_cases += 1
