@@ -94,3 +94,23 @@ def test_the_model_card_tabulates_each_checkpoints_records():
     assert "| 250 | 31.5 | 17.25 | 21.50 |" in lines
     assert "| 500 | 63.0 | 18.75 | 22.00 |" in lines
     assert "mae_sc: not recorded (trained before checkpoints carried them)." in lines
+
+
+def test_held_out_tiles_are_the_tiles_a_uav_photographs():
+    import torch
+
+    from pathsc.config import SystemConfig
+    from pathsc.maps import generate_map
+    from pathsc.tiling import TileGrid
+    from pathsc_apps.experiments.map_sets import calibration_seed
+    from pathsc_apps.experiments.training import held_out_tiles
+
+    system = SystemConfig()
+    tiles = held_out_tiles(system.map_size // system.grid_n, count=2)
+    urban = generate_map(system.map_size, seed=calibration_seed(1), preset="urban")
+    first_uav = TileGrid(system.map_size, system.map_size, system.grid_n).split(urban.image)[0]
+    assert torch.equal(tiles[1], torch.from_numpy(first_uav).permute(2, 0, 1).float() / 255.0)
+    # The control: the same map generated at the tile's size, which once stood in for it,
+    # is another picture (a whole map's layout at four times a UAV's density).
+    small = generate_map(tiles.shape[-1], seed=calibration_seed(1), preset="urban").image
+    assert np.abs(small.astype(float) - first_uav).mean() > 20.0

@@ -30,6 +30,7 @@ reconstruction and the original, the two things the traversability estimator loo
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
@@ -47,6 +48,7 @@ from pathsc.codecs.checkpoints import load_modules, save_checkpoint
 from pathsc.codecs.semantic import MAE_KEEP, architecture
 from pathsc.codecs.symbols import normalise_and_quantise
 from pathsc.codecs.vit import EncoderOutput, ModelConfig, SemanticDecoder, SemanticEncoder
+from pathsc.config import SystemConfig
 from pathsc.maps import generate_map, panchromatic
 from pathsc.seeds import derive_seed
 from pathsc_apps.experiments.map_sets import (
@@ -82,7 +84,7 @@ class TileSampler:
         self.grey_share, self.jitter = grey_share, jitter
         presets = ["rural", "urban", "rural"]
         self.images = [
-            generate_map(1500, seed=TRAIN_SEED_BASE + i, preset=presets[i % 3]).image
+            generate_map(TRAINING_MAP_SIZE, seed=TRAIN_SEED_BASE + i, preset=presets[i % 3]).image
             for i in tqdm(range(maps), desc="training maps", leave=False, disable=None)
         ]
         self.real: list[np.ndarray] = []
@@ -129,15 +131,25 @@ class TileSampler:
 
 
 HELD_OUT_TILES = 8
+# The side of the maps the tiles are cut from: the system's default map size.
+TRAINING_MAP_SIZE = SystemConfig().map_size
 
 
+@functools.lru_cache(maxsize=2)
 def held_out_tiles(tile: int, count: int = HELD_OUT_TILES) -> torch.Tensor:
-    """(count, 3, tile, tile) in [0, 1]: calibration-seed maps (held out from training),
-    rural and urban in turn, generated at the tile's size (16x cheaper than a 1500 px map)."""
+    """(count, 3, tile, tile) in [0, 1]: the first UAV's tile of calibration-seed maps (held
+    out from training), rural and urban in turn, at the size the system flies.
+
+    A whole map generated at the tile's size would be cheaper, but it packs a map's fields,
+    rivers and roads into one tile at four times the density of anything a UAV photographs
+    (the shipped Path-SC reads 3 dB lower on it), so its figures would not be the ones users
+    get. Cached, since every trainer of a process measures on the same tiles."""
     presets = ("rural", "urban")
     images = [
-        generate_map(tile, seed=calibration_seed(i), preset=presets[i % 2]).image
-        for i in range(count)
+        generate_map(TRAINING_MAP_SIZE, seed=calibration_seed(i), preset=presets[i % 2]).image[
+            :tile, :tile
+        ]
+        for i in tqdm(range(count), desc="held-out tiles", leave=False, disable=None)
     ]
     return torch.from_numpy(np.stack(images)).permute(0, 3, 1, 2).float() / 255.0
 
@@ -392,8 +404,8 @@ class Trainer:
                 )
                 sent = normalise_and_quantise(out.symbols, out.keep)
                 snr = torch.full((batch,), 12.0, device=images.device)
-                awgn = torch.zeros(batch, dtype=torch.bool, device=images.device)
-                received = simulate_channel(sent, out.keep, snr, awgn)
+                rayleigh = torch.zeros(batch, dtype=torch.bool, device=images.device)
+                received = simulate_channel(sent, out.keep, snr, rayleigh)  # AWGN
                 reconstruction = self.decoder(received, out.keep).clamp(0.0, 1.0)
                 mse = F.mse_loss(reconstruction, images).item()
                 figures[f"{keep:g}"] = 10.0 * math.log10(1.0 / max(mse, 1e-12))
