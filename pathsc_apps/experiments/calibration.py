@@ -6,6 +6,15 @@ compared cell by cell with the original's τ: ε_u = τ̂_u − τ_u. Var(ε) pe
 channel) is the perturbation model of Section IV (:class:`CalibrationTable`); the share of
 cells whose traversable/non-traversable class survives, the τ MAE and the PSNR are the model
 card's quality figures.
+
+Every figure is taken over the tiles that arrived, and the share that did not is its own
+figure. Under block fading a tile whose coded side information (Path-SC's keep mask, MAE-SC's
+mask) falls in an outage does not arrive; the UGV knows that and treats it by its own rule
+(:mod:`pathsc.ugv`: the prior τ and the unseen-ground obstacle share), so σ_τ² describes a
+tile that was received. Counting the mid-grey stand-in as decoder error would inflate σ_τ²
+(Path-SC at 0 dB block Rayleigh, δ = 0.5, on the two calibration maps: 10 of 32 tiles lost,
+0.109 against 0.087 over the arrived ones) and would lift the frontier's noise level to
+|Δτ̂| ≈ 1, which no change exceeds.
 """
 
 from __future__ import annotations
@@ -32,6 +41,7 @@ class Quality:
     tau_mae: float
     tau_variance: float  # Var(τ̂ − τ)
     bits_per_map: float
+    tiles_lost: float = 0.0  # share of tiles that did not arrive (the figures above exclude them)
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
@@ -48,19 +58,30 @@ def measure(
     seed: int = 0,
     digital: str = "ldpc",
 ) -> Quality:
-    """Send every image at a uniform δ and compare what arrives with the original."""
+    """Send every image at a uniform δ and compare what arrives with the original, over the
+    tiles that arrived (see the module's docstring)."""
     model = CostModel()
-    errors, agreement, psnrs, bits = [], [], [], []
+    errors, agreement, psnrs, bits, lost = [], [], [], [], []
     for index, image in enumerate(images):
         grid = TileGrid(image.shape[0], image.shape[1], 4)
         uplink = Uplink(ChannelConfig(channel, snr_db), digital, seed + index)
         sent = send_map(codec, grid, image, np.full(grid.count, delta), uplink)
+        arrived = sent.assembled.received
+        lost.append(1.0 - float(np.mean(arrived)))
+        bits.append(sent.assembled.data_bits)
+        if not arrived.any():
+            continue
         tau = estimate_traversability(image)
         tau_hat = estimate_traversability(sent.assembled.image)
-        errors.append((tau_hat - tau).ravel())
-        agreement.append(np.mean(model.traversable(tau) == model.traversable(tau_hat)))
-        psnrs.append(psnr(sent.assembled.image, image))
-        bits.append(sent.assembled.data_bits)
+        cells = arrived[grid.cell_owners(*tau.shape)]
+        errors.append(tau_hat[cells] - tau[cells])
+        agreement.append(
+            np.mean(model.traversable(tau)[cells] == model.traversable(tau_hat)[cells])
+        )
+        pixels = arrived[grid.cell_owners(*image.shape[:2])]
+        psnrs.append(psnr(sent.assembled.image[pixels], image[pixels]))
+    if not errors:
+        raise ValueError(f"no tile arrived at {channel} {snr_db:g} dB, δ = {delta:g}")
     error = np.concatenate(errors)
     return Quality(
         float(np.mean(psnrs)),
@@ -68,6 +89,7 @@ def measure(
         float(np.mean(np.abs(error))),
         float(np.var(error)),
         float(np.mean(bits)),
+        float(np.mean(lost)),
     )
 
 
@@ -127,7 +149,9 @@ def noise_quantile(
     seed: int = 0,
 ) -> float:
     """The ``quantile`` of |τ̂_a − τ̂_b| over cells, for each image sent twice at the same δ
-    through independent channel draws (epochs 0 and 1): what noise alone moves τ̂ by."""
+    through independent channel draws (epochs 0 and 1): what noise alone moves τ̂ by. Cells
+    of a tile lost in either epoch are left out: the UGV knows it lost the tile, and the
+    mid-grey stand-in's |Δτ̂| is no noise level."""
     changes = []
     for index, image in enumerate(images):
         grid = TileGrid(image.shape[0], image.shape[1], 4)
@@ -136,8 +160,12 @@ def noise_quantile(
         first, second = (send_map(codec, grid, image, delta_k, uplink, epoch) for epoch in (0, 1))
         a = estimate_traversability(first.assembled.image)
         b = estimate_traversability(second.assembled.image)
-        changes.append(np.abs(a - b).ravel())
-    return float(np.quantile(np.concatenate(changes), quantile))
+        both = (first.assembled.received & second.assembled.received)[grid.cell_owners(*a.shape)]
+        changes.append(np.abs(a - b)[both])
+    change = np.concatenate(changes)
+    if change.size == 0:
+        raise ValueError(f"no tile arrived twice at {channel} {snr_db:g} dB, δ = {delta:g}")
+    return float(np.quantile(change, quantile))
 
 
 def frontier_noise(

@@ -116,10 +116,13 @@ def model_card(
             "",
             "Class agreement: share of grid cells whose "
             "traversable/non-traversable class under the default estimator matches the "
-            "original's. Path-SC at δ = 0.5.",
+            "original's. Path-SC at δ = 0.5. PSNR, class agreement and τ MAE are taken over "
+            "the tiles that arrived; tiles lost: the share that did not (under block fading, "
+            "a tile whose coded side information falls in an outage).",
             "",
-            "| codec | channel | SNR (dB) | PSNR (dB) | class agreement | τ MAE | kb/map |",
-            "|---|---|---|---|---|---|---|",
+            "| codec | channel | SNR (dB) | PSNR (dB) | class agreement | τ MAE | tiles lost "
+            "| kb/map |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         at_12_db = {}
         for name in ("deit_sc", "path_sc", "mae_sc"):
@@ -130,7 +133,7 @@ def model_card(
                         at_12_db[name] = q.class_agreement
                     lines.append(
                         f"| {name} | {channel} | {snr:g} | {q.psnr_db:.2f} | "
-                        f"{q.class_agreement:.4f} | {q.tau_mae:.4f} | "
+                        f"{q.class_agreement:.4f} | {q.tau_mae:.4f} | {q.tiles_lost:.3f} | "
                         f"{q.bits_per_map / 1e3:.1f} |"
                     )
         lines += ["", *quality_bars(at_12_db), ""]
