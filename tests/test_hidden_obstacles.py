@@ -265,11 +265,12 @@ def test_fused_expected_cost_pools_each_receptions_own_probability(received_low_
     asked_of_fused = model.probability(fused, sigma_mid, image_mid, COST.tau_min)
     control = expected_costs(COST.vertex_costs(fused), asked_of_fused, COST.blocked_cost)
     assert np.abs(control - costs).max() > 100.0
-    # Cells epoch 0 read as blocked and the fused τ̂ calls open (15 here): the pooled p keeps
-    # epoch 0's evidence (median 0.47); asked of the averaged τ̂, the model says 0.21
+    # Cells epoch 0 read as blocked and the fused τ̂ calls open (14 here): the pooled p keeps
+    # epoch 0's evidence (median 0.39 with the shipped model); asked of the averaged τ̂, the
+    # model says 0.27 (the margin is the fitted model's: 0.47 against 0.21 before its refit)
     outvoted = (tau_low < COST.tau_min) & (fused >= COST.tau_min)
     assert outvoted.sum() >= 5
-    assert np.median(pooled[outvoted]) > 1.5 * np.median(asked_of_fused[outvoted])
+    assert np.median(pooled[outvoted]) > 1.3 * np.median(asked_of_fused[outvoted])
 
 
 def test_unseen_obstacle_share_by_hand():
@@ -417,3 +418,24 @@ def test_missing_or_malformed_model_files_raise_hidden_obstacle_errors(tmp_path)
         colour_only.probability(
             np.full((4, 4), 0.5), np.full((4, 4), 0.2), GREY_FIELD[:40, :40], 0.1, "grey"
         )
+
+
+def test_the_fit_takes_no_samples_from_tiles_that_did_not_arrive():
+    from pathsc_apps.experiments.hidden_obstacles import Collection, Received
+
+    tau = np.full((3, 4), 0.8)
+    tau[0, 0] = 0.05  # read as blocked: no sample either way
+    reference = np.full((3, 4), 0.8)
+    reference[:, 3] = 0.02  # the right column is an obstacle on the original
+    lost = np.zeros((3, 4), bool)
+    lost[1:, 3] = True  # two of its cells belong to a tile that did not arrive
+    seen = np.zeros((3, 4, len(IMAGE_FEATURES)), np.float32)
+
+    def samples(arrived: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        received = Received("m", "rgb", "r", tau, reference, np.full((3, 4), 0.3), seen, arrived)
+        return Collection([received]).samples("rgb", COST.tau_min)
+
+    inputs, targets = samples(~lost)
+    assert len(inputs) == len(targets) == 9 and targets.sum() == 1  # 11 open, 2 lost
+    inputs, targets = samples(np.ones((3, 4), bool))  # control: every tile arrived
+    assert len(inputs) == len(targets) == 11 and targets.sum() == 3

@@ -4,11 +4,14 @@ The data are synthetic maps received through the shipped Path-SC as the UGV woul
 them (:data:`RECEPTIONS`: one δ for every tile, or δ drawn per tile from a mix, over 12 dB
 AWGN and a 6 dB AWGN and a 12 dB block-Rayleigh link), with a colour and a grey camera. Each
 cell that the received map calls traversable is a sample; its target is whether the estimator
-on the original (same camera) calls it an obstacle. The model is fitted per camera on
-training-seed maps and measured on held-out calibration-seed maps: the hidden-obstacle rate,
-the AUC, the calibration (mean p against the observed rate in bands of p) and what it does to
-routes: per received map, four start/goal pairs planned on the plain and on the expected cost,
-weighed on the original graph.
+on the original (same camera) calls it an obstacle. Cells of a tile that did not arrive (under
+block fading, its coded side information in an outage) are no samples: the UGV reads them as
+``unknown_tau`` and prices them by the unseen-ground share (:func:`unseen_obstacle_share`),
+never by this model, and the routes measured here treat them the same way. The model is
+fitted per camera on training-seed maps and measured on held-out calibration-seed maps: the
+hidden-obstacle rate, the AUC, the calibration (mean p against the observed rate in bands of
+p) and what it does to routes: per received map, four start/goal pairs planned on the plain
+and on the expected cost, weighed on the original graph.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from pathsc.allocation.hidden_obstacles import (
     image_features,
     model_inputs,
     tau_features,
+    unseen_obstacle_share,
 )
 from pathsc.allocation.perturbation import default_perturbation
 from pathsc.channels import ChannelConfig
@@ -38,6 +42,7 @@ from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
+from pathsc.ugv import PlannerConfig
 from pathsc_apps.experiments.mlp_fit import fit_tanh_mlp, roc_auc
 
 CELL_PX = 10
@@ -64,10 +69,11 @@ class Received:
     map_label: str
     sensor: str
     reception: str
-    tau: np.ndarray  # (R, C) τ̂ on the received map
+    tau: np.ndarray  # (R, C) τ̂ on the received map, unknown_tau where the tile was lost
     reference: np.ndarray  # (R, C) τ on the original, same camera
     sigma_tau: np.ndarray  # (R, C) σ_τ of each cell's tile as sent
     image_features: np.ndarray  # (R, C, len(IMAGE_FEATURES)) float32, of the received image
+    arrived: np.ndarray  # (R, C) bool: the cell's tile arrived
 
     def features(self, tau_min: float) -> np.ndarray:
         """(R, C, len(FEATURES)): the model's features of this reception."""
@@ -81,13 +87,14 @@ class Collection:
     received: list[Received] = field(default_factory=list)
 
     def samples(self, sensor: str, tau_min: float) -> tuple[np.ndarray, np.ndarray]:
-        """(inputs, targets) of every cell the received maps of ``sensor`` call traversable."""
+        """(inputs, targets) of every cell the received maps of ``sensor`` call traversable,
+        of the tiles that arrived."""
         inputs, targets = [], []
         for r in self.received:
             if r.sensor != sensor:
                 continue
             features = model_inputs(r.features(tau_min))
-            open_ = r.tau >= tau_min
+            open_ = (r.tau >= tau_min) & r.arrived
             inputs.append(features[open_])
             targets.append((r.reference < tau_min)[open_])
         return np.concatenate(inputs), np.concatenate(targets).astype(np.float64)
@@ -117,11 +124,13 @@ def collect(
                 uplink = Uplink(link, "ldpc", derive_seed("hidden-obstacles-link", label, name))
                 sent = send_map(codec, grid, image, delta, uplink, key=(label, sensor, name))
                 received = sent.assembled.image
+                arrived = sent.assembled.received[owners]
                 tau = estimate_traversability(received, CELL_PX, sensor=sensor)
+                tau[~arrived] = PlannerConfig.unknown_tau  # as the UGV reads a lost tile
                 sigma = np.sqrt(perturbation.tau_variance(CODEC, delta, link.snr_db, link.model))
                 seen = image_features(received, tau.shape, sensor, CELL_PX).astype(np.float32)
                 collection.received.append(
-                    Received(label, sensor, name, tau, reference, sigma[owners], seen)
+                    Received(label, sensor, name, tau, reference, sigma[owners], seen, arrived)
                 )
         progress(
             f"  {label}: {len(SENSORS) * len(RECEPTIONS)} receptions in "
@@ -170,7 +179,8 @@ def held_out_figures(
             crossings = {"plain": 0, "expected": 0}
             for r in group:
                 p = model.probability_of(r.features(cost.tau_min), r.tau, cost.tau_min, sensor)
-                open_ = r.tau >= cost.tau_min
+                p[~r.arrived] = unseen_obstacle_share(p, r.tau, cost.tau_min, r.arrived)
+                open_ = (r.tau >= cost.tau_min) & r.arrived
                 p_cells.append(p[open_])
                 hidden.append((r.reference < cost.tau_min)[open_])
                 original, blocked = cost.vertex_costs(r.reference), ~cost.traversable(r.reference)
