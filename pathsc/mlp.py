@@ -31,6 +31,18 @@ class TanhMlp:
         hidden = np.tanh(z @ self.hidden_weight.T + self.hidden_bias)
         return hidden @ self.out_weight.T + self.out_bias
 
+    def rescaled(self, slope: float, intercept: float) -> TanhMlp:
+        """The network whose logits are ``slope`` · these + ``intercept`` (a Platt
+        recalibration folded into the output layer, so the file format stays one network)."""
+        return TanhMlp(
+            mean=self.mean,
+            scale=self.scale,
+            hidden_weight=self.hidden_weight,
+            hidden_bias=self.hidden_bias,
+            out_weight=(slope * self.out_weight.astype(np.float64)).astype(np.float32),
+            out_bias=(slope * self.out_bias.astype(np.float64) + intercept).astype(np.float32),
+        )
+
     def as_dict(self) -> dict[str, list]:
         return {key: getattr(self, key).tolist() for key in ARRAYS}
 

@@ -4,8 +4,10 @@
 Receives training-seed synthetic maps through the shipped Path-SC at mixed δ over AWGN and
 block-Rayleigh links, with a colour and a grey camera; fits, per camera, the probability that
 a cell the received map calls traversable is an obstacle on the original
-(pathsc.allocation.hidden_obstacles); measures it on held-out calibration-seed maps, cells and
-routes, and writes the model with those figures. Refit after retraining the transceivers.
+(pathsc.allocation.hidden_obstacles); Platt-recalibrates it on further training-seed maps the
+network did not see; measures it on held-out calibration-seed maps, cells and routes, before
+and after the recalibration, and writes the model with those figures. Refit after retraining
+the transceivers.
 """
 
 from __future__ import annotations
@@ -16,8 +18,12 @@ import time
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
-from pathsc.allocation.hidden_obstacles import SHIPPED_MODEL, load_hidden_obstacles
-from pathsc_apps.cli import cue_fit_parser
+from pathsc.allocation.hidden_obstacles import (
+    SHIPPED_MODEL,
+    HiddenObstacleModel,
+    load_hidden_obstacles,
+)
+from pathsc_apps.cli import cue_fit_parser, in_range
 
 
 def main() -> int:
@@ -29,6 +35,13 @@ def main() -> int:
         hidden=16,
         out=SHIPPED_MODEL,
     )
+    parser.add_argument(
+        "--recalibration-maps",
+        type=in_range(int, 0, 1000),
+        metavar="N",
+        default=12,
+        help="training-seed maps after the fit's own that recalibrate it (0: none)",
+    )
     args = parser.parse_args()
 
     import torch
@@ -38,6 +51,7 @@ def main() -> int:
         collect,
         fit,
         held_out_figures,
+        recalibrate,
     )
     from pathsc_apps.experiments.map_sets import held_out_seeds, training_seeds
 
@@ -47,18 +61,37 @@ def main() -> int:
     def progress(line: str) -> None:
         print(line, flush=True)
 
+    unrecalibrated = None  # the network before its recalibration, where the model has one
     document = json.loads(args.out.read_text()) if args.measure_only else None
     if document is not None:
         model = load_hidden_obstacles(args.out)
+        if document.get("recalibration"):  # each Platt map undone: the network before it
+            unrecalibrated = HiddenObstacleModel(
+                {
+                    sensor: network.rescaled(
+                        1.0 / platt["slope"], -platt["intercept"] / platt["slope"]
+                    )
+                    for sensor, network in model.networks.items()
+                    for platt in (document["recalibration"][sensor],)
+                }
+            )
     else:
         progress(f"training maps ({args.maps}):")
         train = collect(training_seeds(args.maps), progress=progress)
         progress("fitting ...")
-        model = fit(train, hidden=args.hidden)
+        network = fit(train, hidden=args.hidden)
+        model, recalibration, recalibration_maps = network, {}, []
+        if args.recalibration_maps:
+            recalibration_maps = training_seeds(args.maps + args.recalibration_maps)[args.maps :]
+            progress(f"recalibration maps ({args.recalibration_maps}):")
+            model, recalibration = recalibrate(network, collect(recalibration_maps, progress))
+            unrecalibrated = network
         document = {
             "what": "P(obstacle on the original | received) of pathsc.allocation.hidden_obstacles",
             "codec": "path_sc",
             "training_maps": [f"{p}-{s}" for p, s in training_seeds(args.maps)],
+            "recalibration_maps": [f"{p}-{s}" for p, s in recalibration_maps],
+            "recalibration": recalibration,
             "receptions": [name for name, _, _ in RECEPTIONS],
             "hidden": args.hidden,
             "fit_seconds": round(time.perf_counter() - t0, 1),
@@ -70,6 +103,11 @@ def main() -> int:
     document.update(
         held_out_maps=[f"{p}-{s}" for p, s in held_out_seeds(args.held_out)], held_out=figures
     )
+    if unrecalibrated is not None:
+        document["held_out_before_recalibration"] = held_out_figures(unrecalibrated, held_out)
+        print("before the recalibration:")
+        print_figures(document["held_out_before_recalibration"])
+        print("after:")
     args.out.write_text(json.dumps(document, indent=1) + "\n")
     print_figures(figures)
     print(f"model: {args.out}" + (" (figures measured again)" if args.measure_only else ""))

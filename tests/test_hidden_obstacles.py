@@ -439,3 +439,85 @@ def test_the_fit_takes_no_samples_from_tiles_that_did_not_arrive():
     assert len(inputs) == len(targets) == 9 and targets.sum() == 1  # 11 open, 2 lost
     inputs, targets = samples(np.ones((3, 4), bool))  # control: every tile arrived
     assert len(inputs) == len(targets) == 11 and targets.sum() == 3
+
+
+def drawn(logits: np.ndarray, slope: float, intercept: float, seed: int) -> np.ndarray:
+    """0/1 outcomes whose chance is σ(slope · logit + intercept)."""
+    chance = 1.0 / (1.0 + np.exp(-(slope * logits + intercept)))
+    return (np.random.default_rng(seed).random(logits.shape) < chance).astype(np.float64)
+
+
+def test_platt_recovers_the_over_confidence_it_is_fitted_on():
+    from pathsc_apps.experiments.mlp_fit import fit_platt
+
+    logits = np.random.default_rng(1).normal(-4.0, 2.5, 200_000)
+    slope, intercept = fit_platt(logits, drawn(logits, 0.7, -0.5, 2))
+    assert slope == pytest.approx(0.7, abs=0.03) and intercept == pytest.approx(-0.5, abs=0.1)
+    # Control: outcomes the logits already describe leave them as they are.
+    slope, intercept = fit_platt(logits, drawn(logits, 1.0, 0.0, 3))
+    assert slope == pytest.approx(1.0, abs=0.03) and intercept == pytest.approx(0.0, abs=0.1)
+
+
+def test_platt_weights_count_as_repeated_samples():
+    from pathsc_apps.experiments.mlp_fit import fit_platt
+
+    logits = np.random.default_rng(4).normal(-2.0, 1.5, 4_000)
+    targets = drawn(logits, 0.6, 0.3, 5)
+    twice = np.arange(4_000) < 1_000  # the first thousand weigh 2, as if sent twice
+    weighted = fit_platt(logits, targets, np.where(twice, 2.0, 1.0))
+    repeated = fit_platt(
+        np.concatenate([logits, logits[twice]]), np.concatenate([targets, targets[twice]])
+    )
+    assert weighted == pytest.approx(repeated, rel=1e-4)
+    assert weighted != pytest.approx(fit_platt(logits, targets), rel=1e-3)
+
+
+def test_platt_needs_both_classes_and_matching_lengths():
+    from pathsc_apps.experiments.mlp_fit import fit_platt
+
+    logits = np.linspace(-5.0, 1.0, 50)
+    with pytest.raises(ValueError, match="needs both classes"):
+        fit_platt(logits, np.zeros(50))
+    with pytest.raises(ValueError, match="needs both classes"):
+        fit_platt(logits, np.ones(50))
+    with pytest.raises(ValueError, match="50 logits, 49 targets and 50 weights"):
+        fit_platt(logits, np.zeros(49))
+
+
+def test_recalibration_folds_the_fitted_platt_map_into_each_network():
+    from pathsc.allocation.hidden_obstacles import HiddenObstacleModel, model_inputs
+    from pathsc.mlp import TanhMlp
+    from pathsc_apps.experiments.hidden_obstacles import Collection, Received, recalibrate
+
+    network = load_hidden_obstacles().networks["rgb"]
+    rng = np.random.default_rng(6)
+    tau = rng.uniform(COST.tau_min, 1.0, (200, 200))  # every cell open and arrived
+    sigma = rng.uniform(0.05, 0.4, (200, 200))
+    seen = rng.uniform(0.0, 0.6, (200, 200, len(IMAGE_FEATURES))).astype(np.float32)
+    arrived = np.ones((200, 200), bool)
+    reception = Received("m", "rgb", "r", tau, tau, sigma, seen, arrived)
+    logits = network.logits(model_inputs(reception.features(COST.tau_min)))[..., 0]
+    reference = np.where(drawn(logits, 0.6, -0.8, 7) > 0, 0.0, tau)  # blocked at σ(0.6 z − 0.8)
+    reception = Received("m", "rgb", "r", tau, reference, sigma, seen, arrived)
+
+    model, figures = recalibrate(HiddenObstacleModel({"rgb": network}), Collection([reception]))
+    assert figures["rgb"]["cells"] == 40_000
+    slope, intercept = figures["rgb"]["slope"], figures["rgb"]["intercept"]
+    assert slope == pytest.approx(0.6, abs=0.03) and intercept == pytest.approx(-0.8, abs=0.1)
+    p = model.probability_of(reception.features(COST.tau_min), tau, COST.tau_min, "rgb")
+    np.testing.assert_allclose(p, 1.0 / (1.0 + np.exp(-(slope * logits + intercept))), rtol=1e-4)
+    rescaled = model.networks["rgb"]
+    assert isinstance(rescaled, TanhMlp) and rescaled.hidden_weight is network.hidden_weight
+
+
+def test_the_shipped_models_maps_are_apart_from_each_other_and_the_evaluation():
+    from pathsc_apps.experiments.map_sets import EVALUATION_SEEDS
+
+    document = json.loads(SHIPPED_MODEL.read_text())
+    fitted, recalibrated = set(document["training_maps"]), set(document["recalibration_maps"])
+    held_out = set(document["held_out_maps"])
+    assert recalibrated and not (fitted & recalibrated or fitted & held_out)
+    assert not recalibrated & held_out
+    evaluated = {f"{preset}-{seed}" for preset, seeds in EVALUATION_SEEDS.items() for seed in seeds}
+    assert not (fitted | recalibrated | held_out) & evaluated
+    assert set(document["recalibration"]) == set(document["model"]["networks"])

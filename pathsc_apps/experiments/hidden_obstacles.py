@@ -8,7 +8,8 @@ on the original (same camera) calls it an obstacle. Cells of a tile that did not
 block fading, its coded side information in an outage) are no samples: the UGV reads them as
 ``unknown_tau`` and prices them by the unseen-ground share (:func:`unseen_obstacle_share`),
 never by this model, and the routes measured here treat them the same way. The model is
-fitted per camera on training-seed maps and measured on held-out calibration-seed maps: the
+fitted per camera on training-seed maps, Platt-recalibrated (:func:`recalibrate`) on other
+training-seed maps, and measured on held-out calibration-seed maps: the
 hidden-obstacle rate, the AUC, the calibration (mean p against the observed rate in bands of
 p) and what it does to routes: per received map, four start/goal pairs planned on the plain
 and on the expected cost, weighed on the original graph.
@@ -43,7 +44,7 @@ from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
 from pathsc.ugv import PlannerConfig
-from pathsc_apps.experiments.mlp_fit import fit_tanh_mlp, roc_auc
+from pathsc_apps.experiments.mlp_fit import fit_platt, fit_tanh_mlp, roc_auc
 
 CELL_PX = 10
 CODEC = "path_sc"
@@ -160,6 +161,22 @@ def fit(
             weights=weights,
         )
     return HiddenObstacleModel(networks)
+
+
+def recalibrate(
+    model: HiddenObstacleModel, collection: Collection, cost: CostModel | None = None
+) -> tuple[HiddenObstacleModel, dict]:
+    """``model`` with each camera's network Platt-recalibrated (:func:`fit_platt`) on
+    ``collection``, maps the network was not fitted on; and, per camera, the slope, the
+    intercept and the number of cells they were fitted on."""
+    cost = cost or CostModel()
+    networks, figures = {}, {}
+    for sensor, network in model.networks.items():
+        inputs, targets = collection.samples(sensor, cost.tau_min)
+        slope, intercept = fit_platt(network.logits(inputs)[:, 0], targets)
+        networks[sensor] = network.rescaled(slope, intercept)
+        figures[sensor] = {"slope": slope, "intercept": intercept, "cells": len(targets)}
+    return HiddenObstacleModel(networks), figures
 
 
 def held_out_figures(
