@@ -4,10 +4,12 @@
 Receives training-seed synthetic maps through the shipped Path-SC at mixed δ over AWGN and
 block-Rayleigh links, with a colour and a grey camera; fits, per camera, the probability that
 a cell the received map calls traversable is an obstacle on the original
-(pathsc.allocation.hidden_obstacles); Platt-recalibrates it on further training-seed maps the
-network did not see; measures it on held-out calibration-seed maps, cells and routes, before
-and after the recalibration, and writes the model with those figures. Refit after retraining
-the transceivers.
+(pathsc.allocation.hidden_obstacles); with --recalibration-maps N, Platt-recalibrates it on N
+further training-seed maps the network did not see (off in the shipped model: it calibrated
+the cells but raised both planners' error on most held-out maps; README, "The same sweep on
+the recalibrated model"); measures it on held-out calibration-seed maps, cells and routes,
+before and after any recalibration, and writes the model with those figures. Refit after
+retraining the transceivers.
 """
 
 from __future__ import annotations
@@ -39,8 +41,8 @@ def main() -> int:
         "--recalibration-maps",
         type=in_range(int, 0, 1000),
         metavar="N",
-        default=12,
-        help="training-seed maps after the fit's own that recalibrate it (0: none)",
+        default=0,
+        help="training-seed maps after the fit's own that Platt-recalibrate it (0: none)",
     )
     args = parser.parse_args()
 

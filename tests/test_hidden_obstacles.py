@@ -516,8 +516,10 @@ def test_the_shipped_models_maps_are_apart_from_each_other_and_the_evaluation():
     document = json.loads(SHIPPED_MODEL.read_text())
     fitted, recalibrated = set(document["training_maps"]), set(document["recalibration_maps"])
     held_out = set(document["held_out_maps"])
-    assert recalibrated and not (fitted & recalibrated or fitted & held_out)
+    assert fitted and held_out and not (fitted & recalibrated or fitted & held_out)
     assert not recalibrated & held_out
     evaluated = {f"{preset}-{seed}" for preset, seeds in EVALUATION_SEEDS.items() for seed in seeds}
     assert not (fitted | recalibrated | held_out) & evaluated
-    assert set(document["recalibration"]) == set(document["model"]["networks"])
+    # Recalibrated on maps, per camera, or not at all (the shipped model: README says why).
+    cameras = set(document["recalibration"])
+    assert cameras == (set(document["model"]["networks"]) if recalibrated else set())

@@ -19,12 +19,11 @@ one logistic output) gives, per cell, P(blocked on the original | what was recei
 perturbation model, and of the received image's brightness and colour about the cell (a grey
 camera's colour features are 0). ``scripts/fit_hidden_obstacles.py`` fits it on
 training-seed synthetic maps received through the shipped Path-SC at mixed δ over the AWGN
-and Rayleigh links, one model per camera (colour and grey), recalibrates its logit on
-further training-seed maps (Platt: σ(a·logit + b), folded into the output layer; a network
-fitted on a few dozen maps is over-confident on new ones, its rarest risks coming true more
-often than it says, and a route is a sum of such rare risks), and measures it on held-out
-calibration-seed maps; the weights and figures are in ``hidden_obstacles.json`` beside this
-module.
+and Rayleigh links, one model per camera (colour and grey), can recalibrate its logit on
+further training-seed maps (Platt: σ(a·logit + b), folded into the output layer; off in the
+shipped model, which the evaluation measured better for the planners without it), and
+measures it on held-out calibration-seed maps; the weights and figures are in
+``hidden_obstacles.json`` beside this module.
 
 Expected-cost planning (our extension, ``PlannerConfig.obstacle_risk``): each vertex costs
 E[c] = (1 − p)·(κ/τ̂)² + p·c_blocked, the expected cost on the real map when the cell is an
