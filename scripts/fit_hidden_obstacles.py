@@ -20,11 +20,7 @@ import time
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
-from pathsc.allocation.hidden_obstacles import (
-    SHIPPED_MODEL,
-    HiddenObstacleModel,
-    load_hidden_obstacles,
-)
+from pathsc.allocation.hidden_obstacles import SHIPPED_MODEL, load_hidden_obstacles
 from pathsc_apps.cli import cue_fit_parser, in_range
 
 
@@ -54,6 +50,7 @@ def main() -> int:
         fit,
         held_out_figures,
         recalibrate,
+        without_recalibration,
     )
     from pathsc_apps.experiments.map_sets import held_out_seeds, training_seeds
 
@@ -67,16 +64,8 @@ def main() -> int:
     document = json.loads(args.out.read_text()) if args.measure_only else None
     if document is not None:
         model = load_hidden_obstacles(args.out)
-        if document.get("recalibration"):  # each Platt map undone: the network before it
-            unrecalibrated = HiddenObstacleModel(
-                {
-                    sensor: network.rescaled(
-                        1.0 / platt["slope"], -platt["intercept"] / platt["slope"]
-                    )
-                    for sensor, network in model.networks.items()
-                    for platt in (document["recalibration"][sensor],)
-                }
-            )
+        if document.get("recalibration"):
+            unrecalibrated = without_recalibration(model, document["recalibration"])
     else:
         progress(f"training maps ({args.maps}):")
         train = collect(training_seeds(args.maps), progress=progress)

@@ -487,7 +487,12 @@ def test_platt_needs_both_classes_and_matching_lengths():
 def test_recalibration_folds_the_fitted_platt_map_into_each_network():
     from pathsc.allocation.hidden_obstacles import HiddenObstacleModel, model_inputs
     from pathsc.mlp import TanhMlp
-    from pathsc_apps.experiments.hidden_obstacles import Collection, Received, recalibrate
+    from pathsc_apps.experiments.hidden_obstacles import (
+        Collection,
+        Received,
+        recalibrate,
+        without_recalibration,
+    )
 
     network = load_hidden_obstacles().networks["rgb"]
     rng = np.random.default_rng(6)
@@ -508,6 +513,10 @@ def test_recalibration_folds_the_fitted_platt_map_into_each_network():
     np.testing.assert_allclose(p, 1.0 / (1.0 + np.exp(-(slope * logits + intercept))), rtol=1e-4)
     rescaled = model.networks["rgb"]
     assert isinstance(rescaled, TanhMlp) and rescaled.hidden_weight is network.hidden_weight
+    # --measure-only undoes the fold to remeasure the network before it.
+    undone = without_recalibration(model, figures).networks["rgb"]
+    inputs = model_inputs(reception.features(COST.tau_min))
+    np.testing.assert_allclose(undone.logits(inputs), network.logits(inputs), atol=1e-4)
 
 
 def test_the_shipped_models_maps_are_apart_from_each_other_and_the_evaluation():

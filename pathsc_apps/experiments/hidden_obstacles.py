@@ -179,6 +179,20 @@ def recalibrate(
     return HiddenObstacleModel(networks), figures
 
 
+def without_recalibration(model: HiddenObstacleModel, figures: dict) -> HiddenObstacleModel:
+    """The networks before :func:`recalibrate` folded ``figures`` (its per-camera slope and
+    intercept) into them: each Platt map inverted, z = (logit − intercept) / slope."""
+    return HiddenObstacleModel(
+        {
+            sensor: network.rescaled(
+                1.0 / figures[sensor]["slope"],
+                -figures[sensor]["intercept"] / figures[sensor]["slope"],
+            )
+            for sensor, network in model.networks.items()
+        }
+    )
+
+
 def held_out_figures(
     model: HiddenObstacleModel, collection: Collection, cost: CostModel | None = None
 ) -> dict:
