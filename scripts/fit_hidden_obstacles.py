@@ -40,6 +40,14 @@ def main() -> int:
         default=0,
         help="training-seed maps after the fit's own that Platt-recalibrate it (0: none)",
     )
+    parser.add_argument(
+        "--route-share",
+        type=in_range(float, 0.0, 0.99),
+        metavar="S",
+        default=0.0,
+        help="share of the fit's weight on the cells of routes planned on the training maps "
+        "(0: every cell alike)",
+    )
     args = parser.parse_args()
 
     import torch
@@ -70,7 +78,7 @@ def main() -> int:
         progress(f"training maps ({args.maps}):")
         train = collect(training_seeds(args.maps), progress=progress)
         progress("fitting ...")
-        network = fit(train, hidden=args.hidden)
+        network = fit(train, hidden=args.hidden, route_share=args.route_share)
         model, recalibration, recalibration_maps = network, {}, []
         if args.recalibration_maps:
             recalibration_maps = training_seeds(args.maps + args.recalibration_maps)[args.maps :]
@@ -85,6 +93,7 @@ def main() -> int:
             "recalibration": recalibration,
             "receptions": [name for name, _, _ in RECEPTIONS],
             "hidden": args.hidden,
+            "route_share": args.route_share,
             "fit_seconds": round(time.perf_counter() - t0, 1),
             "model": model.as_dict(),
         }

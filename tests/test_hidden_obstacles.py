@@ -34,6 +34,7 @@ from pathsc.maps import generate_map
 from pathsc.metrics import compare_paths
 from pathsc.pipeline import send_map
 from pathsc.planning import CostModel, choose_endpoints, path_weight, shortest_path
+from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
 from pathsc.traversability.fusion import TraversabilityFusion
@@ -532,3 +533,70 @@ def test_the_shipped_models_maps_are_apart_from_each_other_and_the_evaluation():
     # Recalibrated on maps, per camera, or not at all (the shipped model: README says why).
     cameras = set(document["recalibration"])
     assert cameras == (set(document["model"]["networks"]) if recalibrated else set())
+
+
+def test_sample_weights_keep_obstacles_and_routes_and_give_routes_their_share():
+    from pathsc_apps.experiments.hidden_obstacles import NEGATIVE_SHARE, sample_weights
+
+    rng = np.random.default_rng(8)
+    targets = (rng.random(50_000) < 0.01).astype(np.float64)
+    visits = np.where(rng.random(50_000) < 0.05, rng.integers(1, 6, 50_000), 0).astype(float)
+    kept, plain = sample_weights(targets, np.zeros(50_000), np.random.default_rng(9))
+    # Every cell alike: the weights sum to about the cells there are (Horvitz-Thompson).
+    assert kept[targets > 0].all()
+    assert plain.sum() == pytest.approx(50_000, rel=0.02)
+    assert set(np.unique(plain)) == {1.0, 1.0 / NEGATIVE_SHARE}
+    kept, weights = sample_weights(targets, visits, np.random.default_rng(9), route_share=0.4)
+    assert kept[(targets > 0) | (visits > 0)].all()
+    on_route = visits[kept] > 0
+    base = np.where((targets[kept] > 0) | on_route, 1.0, 1.0 / NEGATIVE_SHARE)
+    route = weights - 0.6 * base  # what the routes add, in proportion to their visits
+    assert route[~on_route] == pytest.approx(0.0, abs=1e-12)
+    assert route.sum() == pytest.approx(0.4 * weights.sum())
+    ratio = route[on_route] / visits[kept][on_route]
+    assert ratio == pytest.approx(np.full(on_route.sum(), ratio[0]))
+    # Control: route_share 0 leaves the routes' cells at weight 1, not their visits.
+    _, unweighted = sample_weights(targets, visits, np.random.default_rng(9))
+    assert unweighted == pytest.approx(base)
+
+
+def test_sample_weights_refuse_a_share_they_cannot_give():
+    from pathsc_apps.experiments.hidden_obstacles import sample_weights
+
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match=r"route_share must lie in \[0, 1\), got 1.0"):
+        sample_weights(np.zeros(10), np.ones(10), rng, route_share=1.0)
+    with pytest.raises(ValueError, match="no sample lies on a route"):
+        sample_weights(np.zeros(10), np.zeros(10), rng, route_share=0.5)
+
+
+def test_route_visits_count_the_routes_through_a_fords_cell():
+    from pathsc.allocation.hidden_obstacles import HiddenObstacleModel
+    from pathsc_apps.experiments.hidden_obstacles import Received, route_visits
+
+    # A river across the map, with one cell the reception shows open (a ford it painted
+    # over); on the original the river has a bridge elsewhere, so start/goal pairs exist.
+    tau = np.full((60, 60), 0.9)
+    tau[30, :] = 0.05
+    tau[30, 20] = 0.9  # the received ford
+    reference = tau.copy()
+    reference[30, 20] = 0.05
+    reference[30, 45] = 0.9  # the original's bridge
+    seen = np.full((60, 60, len(IMAGE_FEATURES)), 0.4, np.float32)
+    arrived = np.ones((60, 60), bool)
+    reception = Received("ford", "rgb", "r", tau, reference, np.full(tau.shape, 0.2), seen, arrived)
+    # A guide that suspects nothing (every logit −20): expected cost plans as plain cost does.
+    trusting = load_hidden_obstacles().networks["rgb"].rescaled(0.0, -20.0)
+    visits = route_visits(HiddenObstacleModel({"rgb": trusting}), reception, COST, pairs=3)
+    # Start and goal lie in opposite corners, across the river: every plain and expected-cost
+    # route takes the received ford, none the bridge the reception does not show.
+    assert visits[30, 20] == 6
+    assert visits[30, 45] == 0
+    # Each route counts each of its cells once: the plain routes, planned here, twice over.
+    lengths = 0
+    for pair in range(3):
+        s, g = choose_endpoints(
+            reference >= COST.tau_min, derive_seed("hidden-obstacles-route-pair", "ford", pair)
+        )
+        lengths += len(shortest_path(COST.vertex_costs(tau), s, g).vertices)
+    assert visits.sum() == 2 * lengths

@@ -58,6 +58,7 @@ RECEPTIONS: tuple[tuple[str, tuple[float, ...], ChannelConfig], ...] = (
     ("rayleigh12_mix", MIX, ChannelConfig("rayleigh_block", 12.0)),
 )
 PAIRS = 4  # start/goal pairs per held-out received map
+ROUTE_PAIRS = 8  # start/goal pairs per training map whose routes a route-weighted fit weighs
 # The fit keeps every hidden obstacle and this share of the other cells, weighted by its
 # inverse, so the likelihood is that of all cells (p stays calibrated) at a fifth of the data.
 NEGATIVE_SHARE = 0.2
@@ -87,16 +88,16 @@ class Received:
 class Collection:
     received: list[Received] = field(default_factory=list)
 
-    def samples(self, sensor: str, tau_min: float) -> tuple[np.ndarray, np.ndarray]:
-        """(inputs, targets) of every cell the received maps of ``sensor`` call traversable,
+    def open_cells(self, sensor: str, tau_min: float) -> list[tuple[Received, np.ndarray]]:
+        """Each received map of ``sensor`` with its samples: the cells it calls traversable,
         of the tiles that arrived."""
+        return [(r, (r.tau >= tau_min) & r.arrived) for r in self.received if r.sensor == sensor]
+
+    def samples(self, sensor: str, tau_min: float) -> tuple[np.ndarray, np.ndarray]:
+        """(inputs, targets) of every sample of ``sensor`` (:meth:`open_cells`)."""
         inputs, targets = [], []
-        for r in self.received:
-            if r.sensor != sensor:
-                continue
-            features = model_inputs(r.features(tau_min))
-            open_ = (r.tau >= tau_min) & r.arrived
-            inputs.append(features[open_])
+        for r, open_ in self.open_cells(sensor, tau_min):
+            inputs.append(model_inputs(r.features(tau_min))[open_])
             targets.append((r.reference < tau_min)[open_])
         return np.concatenate(inputs), np.concatenate(targets).astype(np.float64)
 
@@ -141,16 +142,38 @@ def collect(
 
 
 def fit(
-    collection: Collection, hidden: int = 16, cost: CostModel | None = None, seed: int = 0
+    collection: Collection,
+    hidden: int = 16,
+    cost: CostModel | None = None,
+    seed: int = 0,
+    route_share: float = 0.0,
+    guide: HiddenObstacleModel | None = None,
 ) -> HiddenObstacleModel:
-    """One logistic-output network per camera (:func:`fit_tanh_mlp`, binary cross-entropy)."""
+    """One logistic-output network per camera (:func:`fit_tanh_mlp`, binary cross-entropy).
+
+    With ``route_share`` > 0 the fit is weighted towards where the planner looks: the cells
+    on the routes planned on the plain and on the expected cost (:func:`route_visits`, with
+    the ``guide`` model, by default this fit without the weighting) carry that share of the
+    total weight, in proportion to the routes through them. A planner picks, among the cells
+    that open a shortcut, those whose p the model underrates (the optimiser's curse), so a fit
+    calibrated over all cells is least right on the cells routes take."""
     cost = cost or CostModel()
+    check_route_share(route_share)  # before the guide's fit, not after it
+    if route_share > 0.0 and guide is None:
+        guide = fit(collection, hidden, cost, seed)
     networks = {}
     for sensor in SENSORS:
         inputs, targets = collection.samples(sensor, cost.tau_min)
+        visits = np.zeros(len(targets))
+        if route_share > 0.0 and guide is not None:
+            visits = np.concatenate(
+                [
+                    route_visits(guide, r, cost)[open_]
+                    for r, open_ in collection.open_cells(sensor, cost.tau_min)
+                ]
+            )
         rng = np.random.default_rng(derive_seed("hidden-obstacles-subsample", sensor, seed))
-        kept = (targets > 0) | (rng.random(len(targets)) < NEGATIVE_SHARE)
-        weights = np.where(targets[kept] > 0, 1.0, 1.0 / NEGATIVE_SHARE)
+        kept, weights = sample_weights(targets, visits, rng, route_share)
         networks[sensor] = fit_tanh_mlp(
             inputs[kept],
             targets[kept],
@@ -161,6 +184,61 @@ def fit(
             weights=weights,
         )
     return HiddenObstacleModel(networks)
+
+
+def check_route_share(route_share: float) -> None:
+    if not 0.0 <= route_share < 1.0:
+        raise ValueError(f"route_share must lie in [0, 1), got {route_share}")
+
+
+def sample_weights(
+    targets: np.ndarray, visits: np.ndarray, rng: np.random.Generator, route_share: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which samples a fit keeps and their weights. Every hidden obstacle and every route cell
+    (``visits`` > 0) is kept at weight 1, the others at random with chance NEGATIVE_SHARE and
+    weight 1 / NEGATIVE_SHARE, so the weighted likelihood is that of all cells. With
+    ``route_share`` > 0 those weights are scaled by 1 − route_share and the route cells get
+    route_share of their total besides, in proportion to their visits."""
+    check_route_share(route_share)
+    targets, visits = np.asarray(targets), np.asarray(visits, np.float64)
+    if route_share > 0.0 and not visits.any():
+        raise ValueError("route_share > 0 but no sample lies on a route")
+    always = (targets > 0) | (visits > 0)
+    kept = always | (rng.random(len(targets)) < NEGATIVE_SHARE)
+    weights = np.where(always[kept], 1.0, 1.0 / NEGATIVE_SHARE)
+    if route_share > 0.0:
+        route = visits[kept] * weights.sum() / visits[kept].sum()
+        weights = (1.0 - route_share) * weights + route_share * route
+    return kept, weights
+
+
+def planning_costs(
+    model: HiddenObstacleModel, received: Received, cost: CostModel
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The model's p on a received map (lost tiles at the unseen-obstacle share, as the UGV
+    prices them) and the vertex costs the two planners plan on: plain and expected."""
+    r = received
+    p = model.probability_of(r.features(cost.tau_min), r.tau, cost.tau_min, r.sensor)
+    p[~r.arrived] = unseen_obstacle_share(p, r.tau, cost.tau_min, r.arrived)
+    plain = cost.vertex_costs(r.tau)
+    return p, {"plain": plain, "expected": expected_costs(plain, p, cost.blocked_cost)}
+
+
+def route_visits(
+    model: HiddenObstacleModel, received: Received, cost: CostModel, pairs: int = ROUTE_PAIRS
+) -> np.ndarray:
+    """(R, C) how many of the plain and expected-cost routes of ``pairs`` start/goal pairs
+    (:func:`choose_endpoints` on the original, as the evaluation picks them) pass each cell."""
+    _, planned = planning_costs(model, received, cost)
+    traversable = cost.traversable(received.reference)
+    visits = np.zeros(received.tau.shape)
+    for pair in range(pairs):
+        seed = derive_seed("hidden-obstacles-route-pair", received.map_label, pair)
+        s, g = choose_endpoints(traversable, seed)
+        for costs in planned.values():
+            route = shortest_path(costs, s, g).vertices
+            np.add.at(visits, (route[:, 0], route[:, 1]), 1.0)
+    return visits
 
 
 def recalibrate(
@@ -198,7 +276,6 @@ def held_out_figures(
 ) -> dict:
     """Per camera and reception: the cells' figures and the routes' (plain against expected)."""
     cost = cost or CostModel()
-    blocked_cost = cost.blocked_cost
     figures: dict = {}
     for sensor in SENSORS:
         for name, _, _ in RECEPTIONS:
@@ -209,14 +286,11 @@ def held_out_figures(
             weights: dict[str, list[float]] = {"plain": [], "expected": []}
             crossings = {"plain": 0, "expected": 0}
             for r in group:
-                p = model.probability_of(r.features(cost.tau_min), r.tau, cost.tau_min, sensor)
-                p[~r.arrived] = unseen_obstacle_share(p, r.tau, cost.tau_min, r.arrived)
+                p, planned = planning_costs(model, r, cost)
                 open_ = (r.tau >= cost.tau_min) & r.arrived
                 p_cells.append(p[open_])
                 hidden.append((r.reference < cost.tau_min)[open_])
                 original, blocked = cost.vertex_costs(r.reference), ~cost.traversable(r.reference)
-                plain = cost.vertex_costs(r.tau)
-                planned = {"plain": plain, "expected": expected_costs(plain, p, blocked_cost)}
                 for pair in range(PAIRS):
                     pair_seed = derive_seed("hidden-obstacles-pair", r.map_label, pair)
                     s, g = choose_endpoints(~blocked, pair_seed)
