@@ -7,9 +7,11 @@ a cell the received map calls traversable is an obstacle on the original
 (pathsc.allocation.hidden_obstacles); with --recalibration-maps N, Platt-recalibrates it on N
 further training-seed maps the network did not see (off in the shipped model: it calibrated
 the cells but raised both planners' error on most held-out maps; README, "The same sweep on
-the recalibrated model"); measures it on held-out calibration-seed maps, cells and routes,
-before and after any recalibration, and writes the model with those figures. Refit after
-retraining the transceivers.
+the recalibrated model"); with --route-share S, gives the cells of routes planned on the
+training maps the share S of the fit's weight (off in the shipped model: README, "A fit
+weighted to the routes, not shipped"); measures it on held-out calibration-seed maps, cells
+and routes, before and after any recalibration, and writes the model with those figures.
+Refit after retraining the transceivers.
 """
 
 from __future__ import annotations

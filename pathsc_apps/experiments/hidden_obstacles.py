@@ -8,11 +8,12 @@ on the original (same camera) calls it an obstacle. Cells of a tile that did not
 block fading, its coded side information in an outage) are no samples: the UGV reads them as
 ``unknown_tau`` and prices them by the unseen-ground share (:func:`unseen_obstacle_share`),
 never by this model, and the routes measured here treat them the same way. The model is
-fitted per camera on training-seed maps, optionally Platt-recalibrated (:func:`recalibrate`)
-on other training-seed maps, and measured on held-out calibration-seed maps: the
-hidden-obstacle rate, the AUC, the calibration (mean p against the observed rate in bands of
-p) and what it does to routes: per received map, four start/goal pairs planned on the plain
-and on the expected cost, weighed on the original graph.
+fitted per camera on training-seed maps, optionally weighted towards the cells planned routes
+take (:func:`route_visits`, :func:`sample_weights`), optionally Platt-recalibrated
+(:func:`recalibrate`) on other training-seed maps, and measured on held-out calibration-seed
+maps: the hidden-obstacle rate, the AUC, the calibration (mean p against the observed rate in
+bands of p) and what it does to routes: per received map, four start/goal pairs planned on
+the plain and on the expected cost, weighed on the original graph.
 """
 
 from __future__ import annotations
