@@ -84,22 +84,26 @@ class Received:
             [tau_features(self.tau, self.sigma_tau, tau_min), self.image_features], axis=-1
         )
 
+    def sampled(self, tau_min: float) -> np.ndarray:
+        """(R, C) bool: the cells that are samples, those the received map calls traversable,
+        of the tiles that arrived."""
+        return (self.tau >= tau_min) & self.arrived
+
 
 @dataclass
 class Collection:
     received: list[Received] = field(default_factory=list)
 
-    def open_cells(self, sensor: str, tau_min: float) -> list[tuple[Received, np.ndarray]]:
-        """Each received map of ``sensor`` with its samples: the cells it calls traversable,
-        of the tiles that arrived."""
-        return [(r, (r.tau >= tau_min) & r.arrived) for r in self.received if r.sensor == sensor]
+    def of_sensor(self, sensor: str) -> list[Received]:
+        return [r for r in self.received if r.sensor == sensor]
 
     def samples(self, sensor: str, tau_min: float) -> tuple[np.ndarray, np.ndarray]:
-        """(inputs, targets) of every sample of ``sensor`` (:meth:`open_cells`)."""
+        """(inputs, targets) of every sample of ``sensor`` (:meth:`Received.sampled`)."""
         inputs, targets = [], []
-        for r, open_ in self.open_cells(sensor, tau_min):
-            inputs.append(model_inputs(r.features(tau_min))[open_])
-            targets.append((r.reference < tau_min)[open_])
+        for r in self.of_sensor(sensor):
+            sampled = r.sampled(tau_min)
+            inputs.append(model_inputs(r.features(tau_min))[sampled])
+            targets.append((r.reference < tau_min)[sampled])
         return np.concatenate(inputs), np.concatenate(targets).astype(np.float64)
 
 
@@ -169,8 +173,8 @@ def fit(
         if route_share > 0.0 and guide is not None:
             visits = np.concatenate(
                 [
-                    route_visits(guide, r, cost)[open_]
-                    for r, open_ in collection.open_cells(sensor, cost.tau_min)
+                    route_visits(guide, r, cost)[r.sampled(cost.tau_min)]
+                    for r in collection.of_sensor(sensor)
                 ]
             )
         rng = np.random.default_rng(derive_seed("hidden-obstacles-subsample", sensor, seed))
@@ -280,7 +284,7 @@ def held_out_figures(
     figures: dict = {}
     for sensor in SENSORS:
         for name, _, _ in RECEPTIONS:
-            group = [r for r in collection.received if r.sensor == sensor and r.reception == name]
+            group = [r for r in collection.of_sensor(sensor) if r.reception == name]
             if not group:
                 continue
             p_cells, hidden = [], []
@@ -288,9 +292,9 @@ def held_out_figures(
             crossings = {"plain": 0, "expected": 0}
             for r in group:
                 p, planned = planning_costs(model, r, cost)
-                open_ = (r.tau >= cost.tau_min) & r.arrived
-                p_cells.append(p[open_])
-                hidden.append((r.reference < cost.tau_min)[open_])
+                sampled = r.sampled(cost.tau_min)
+                p_cells.append(p[sampled])
+                hidden.append((r.reference < cost.tau_min)[sampled])
                 original, blocked = cost.vertex_costs(r.reference), ~cost.traversable(r.reference)
                 for pair in range(PAIRS):
                     pair_seed = derive_seed("hidden-obstacles-pair", r.map_label, pair)
