@@ -395,11 +395,17 @@ def test_route_first_under_a_budget_takes_from_the_other_tiles():
     assert delta.mean() == pytest.approx(0.4, abs=1e-6)  # the budget holds
     # The others keep eq. 19's order at the budget's remainder.
     assert np.all(np.diff(delta[~on_route]) <= 0)
-    # A budget the route alone exceeds: the others fall to δ_min, the mean above the budget.
-    tight = AllocationParams(budget=0.1, route_delta=1.0)
+    # A budget the route at route_delta would exceed: the others fall to δ_min and the route's
+    # tiles share the rest, (8 x 0.3 - 4 x 0.1) / 4 = 0.5, so the mean stays the budget's.
+    tight = AllocationParams(budget=0.3, route_delta=1.0)
     wide_route = np.array([1, 1, 1, 1, 0, 0, 0, 0], bool)
-    delta = route_first_delta(np.full(8, 0.1), importance, wide_route, tight)
-    np.testing.assert_allclose(delta, [1, 1, 1, 1, 0.1, 0.1, 0.1, 0.1])
+    plain = delta_from_importance(importance, tight)
+    delta = route_first_delta(plain, importance, wide_route, tight)
+    np.testing.assert_allclose(delta, [0.5, 0.5, 0.5, 0.5, 0.1, 0.1, 0.1, 0.1])
+    assert delta.mean() == pytest.approx(0.3)
+    # Every tile on the route: nothing to prefer, eq. 19 at the budget is returned unchanged.
+    every = np.ones(8, bool)
+    np.testing.assert_array_equal(route_first_delta(plain, importance, every, tight), plain)
 
 
 def test_route_delta_outside_the_delta_range_is_refused():

@@ -75,6 +75,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_fused_route",
         "path_sc_fused_expected",
         "path_sc_chance",
+        "path_sc_expected_route",
         "deit_sc",
         "deit_sc_fused",
         "mae_sc",
@@ -88,10 +89,21 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     # alone (it is theirs: the others read no hidden-obstacle model)
     for row in rows:
         modelled = row["modelled_crossing_chance"]
-        if row["codec"] in ("path_sc_expected", "path_sc_fused_expected", "path_sc_chance"):
+        if row["codec"] in (
+            "path_sc_expected",
+            "path_sc_fused_expected",
+            "path_sc_chance",
+            "path_sc_expected_route",
+        ):
             assert 0.0 < float(modelled) <= 1.0, row
         else:
             assert modelled == "", row
+
+    # Route first within a budget sends what the budget allows, which the free loop does not.
+    budgeted = [float(r["mean_delta"]) for r in rows if r["codec"] == "path_sc_expected_route"]
+    free = [float(r["mean_delta"]) for r in rows if r["codec"] == "path_sc_expected"]
+    assert budgeted and np.allclose(budgeted, 0.45, atol=1e-6), budgeted
+    assert not np.allclose(free, 0.45, atol=1e-3), free
 
     # The ablations and the planner extensions (with fused planning's control) ran only where
     # asked (12 dB AWGN), the paper's variants everywhere.
@@ -135,6 +147,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_fused_route",
         "path_sc_fused_expected",
         "path_sc_chance",
+        "path_sc_expected_route",
     }
     assert all(a["blocked_read_open"] is not None for a in anatomy.values())
     # The quick sweep's budgets run at 12 dB AWGN only (the full sweep's at 0 dB too).

@@ -21,7 +21,9 @@ Per epoch, on the received traversability τ̂_t:
    sent at least at ``route_delta``, whatever eq. (19) gave them, so that the route the UGV
    is about to drive is seen at (near) full fidelity in the next epoch. Without a budget the
    other tiles keep eq. (19)'s δ, so the data volume grows; with one, they share what the
-   budget leaves (bisection again), clipped at δ_min (the mean then exceeds the budget).
+   budget leaves (bisection again) down to δ_min, and the budget holds: where the route's
+   tiles at ``route_delta`` and the others at δ_min would exceed it, the route's tiles share
+   what the others at δ_min leave (still above the budget's mean, since δ_min is below it).
 
 Offline/online (Algorithm 1): ``offline`` samples over the whole map of a prior snapshot and
 stores ψ^off. ``online`` at epoch t builds the corridor C_t (vertices within r_c of p̂*_t),
@@ -368,14 +370,27 @@ def route_first_delta(
     delta: np.ndarray, importance: np.ndarray, on_route: np.ndarray, params: AllocationParams
 ) -> np.ndarray:
     """Step 6 of the module docstring: the route's tiles at least ``params.route_delta``; with
-    a budget, the other tiles re-allocated by eq. (19) to what it leaves."""
+    a budget, the other tiles re-allocated by eq. (19) to what it leaves, and the route's
+    tiles lowered to a common level where even the others at δ_min leave too little."""
     if params.route_delta is None:
         return np.asarray(delta, float)
     out = np.asarray(delta, float).copy()
     out[on_route] = np.maximum(out[on_route], params.route_delta)
     others = ~on_route
-    if params.budget is not None and others.any():
-        left = (out.size * params.budget - out[on_route].sum()) / others.sum()
-        share = float(np.clip(left, params.delta_min, params.delta_max))
-        out[others] = delta_from_importance(importance[others], replace(params, budget=share))
+    if params.budget is None:
+        return out
+    total = out.size * params.budget
+    if not others.any():
+        # Every tile is on the route: nothing to prefer, eq. (19) at the budget stands.
+        return np.asarray(delta, float)
+    floor = others.sum() * params.delta_min  # the least the other tiles can be sent at
+    if out[on_route].sum() + floor > total:
+        # The route alone would break the budget: its tiles share what the others at δ_min
+        # leave, in equal parts (above the budget's mean, since δ_min is below it).
+        out[on_route] = (total - floor) / on_route.sum()
+        out[others] = params.delta_min
+        return out
+    left = (total - out[on_route].sum()) / others.sum()
+    share = float(np.clip(left, params.delta_min, params.delta_max))
+    out[others] = delta_from_importance(importance[others], replace(params, budget=share))
     return out

@@ -15,7 +15,9 @@ extensions run Path-SC's same closed loop (``EXTENSIONS``): ``path_sc_risk``,
 ``path_sc_expected``, ``path_sc_fused`` (τ̂ fused over the epochs received) and
 ``path_sc_fused_route`` (the same, with the route's tiles sent at δ_max: route first) and
 ``path_sc_fused_expected`` (expected cost on the fused τ̂, p pooled over the epochs) and
-``path_sc_chance`` (expected cost, the route's chance of crossing a hidden obstacle bounded);
+``path_sc_chance`` (expected cost, the route's chance of crossing a hidden obstacle bounded)
+and ``path_sc_expected_route`` (expected cost, the route's tiles sent first within the plain
+loop's mean δ: route first under a budget);
 ``deit_sc_fused`` is fusion's control, DeiT-SC sent at every epoch and planned on the fused map.
 
 Equal-budget sweep (``budgets``, complex channel uses per map): at every channel, SNR and
@@ -93,7 +95,8 @@ ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
 # codec and link; path_sc_risk, path_sc_expected, path_sc_fused, path_sc_fused_route,
-# path_sc_fused_expected, path_sc_chance: Path-SC's UGV with our extensions; deit_sc_fused:
+# path_sc_fused_expected, path_sc_chance, path_sc_expected_route: Path-SC's UGV with our
+# extensions; deit_sc_fused:
 # fused planning's control (DeiT-SC sent every epoch)
 VARIANTS = (
     "path_sc",
@@ -103,6 +106,7 @@ VARIANTS = (
     "path_sc_fused_route",
     "path_sc_fused_expected",
     "path_sc_chance",
+    "path_sc_expected_route",
     "deit_sc",
     "deit_sc_fused",
     "mae_sc",
@@ -123,6 +127,7 @@ VARIANT_CODEC = {
     "path_sc_fused_route": "path_sc",
     "path_sc_fused_expected": "path_sc",
     "path_sc_chance": "path_sc",
+    "path_sc_expected_route": "path_sc",
     "deit_sc_fused": "deit_sc",
     **{a: "path_sc" for a in ABLATIONS},
 }
@@ -146,6 +151,7 @@ EXTENSIONS: dict[str, dict[str, float | bool]] = dict(
             {"fuse_epochs": True},
             {"fuse_epochs": True, "obstacle_risk": True},
             {"obstacle_risk": True, "crossing_chance": CROSSING_CHANCE},
+            {"obstacle_risk": True},
         ),
         strict=True,
     )
@@ -156,10 +162,15 @@ CLOSED_LOOP = ("path_sc", *EXTENSIONS)  # run by path_sc_rows, not sent once per
 # reconstruction does not change between epochs from what Path-SC's changing δ_k give.
 FUSED_CONTROLS = {"deit_sc_fused": "deit_sc"}
 # A variant's allocation options (AllocationParams): the fused route-first variant sends the
-# tiles its route crosses at δ_max
+# tiles its route crosses at δ_max, on top of eq. (19)'s spend; the budgeted one (expected
+# cost, route first) does so within ROUTE_BUDGET, the mean δ the plain loop spends (0.4495 on
+# the 104 held-out maps, docs/results/map_groups_refit_awgn12.json), so it moves δ towards
+# the route's tiles without sending more.
 ROUTE_DELTA = 1.0
+ROUTE_BUDGET = 0.45
 ALLOCATION_OPTIONS: dict[str, dict[str, float]] = {
-    "path_sc_fused_route": {"route_delta": ROUTE_DELTA}
+    "path_sc_fused_route": {"route_delta": ROUTE_DELTA},
+    "path_sc_expected_route": {"route_delta": ROUTE_DELTA, "budget": ROUTE_BUDGET},
 }
 PLANNER_OPTIONS = {**EXTENSIONS, **{v: {"fuse_epochs": True} for v in FUSED_CONTROLS}}
 # Complex channel uses per map of the equal-budget sweep: about Path-SC's own cost at δ 0.5
@@ -491,7 +502,10 @@ class MapEvaluation:
         (map, pair, channel, SNR, mean δ and, past 0, the sweep's sampler stream), not by a
         stream shared with other runs."""
         start, goal = self.pairs[pair]
-        allocation = AllocationParams(budget=mean_delta, **ALLOCATION_OPTIONS.get(variant, {}))
+        # A variant's own budget (ALLOCATION_OPTIONS) replaces the free loop's None.
+        allocation = AllocationParams(
+            **{"budget": mean_delta, **ALLOCATION_OPTIONS.get(variant, {})}
+        )
         identity = (None, None) if link is None else (link.model, float(link.snr_db))
         stream = () if self.config.sampler_stream == 0 else ("stream", self.config.sampler_stream)
         seed = derive_seed(
