@@ -60,7 +60,7 @@ def main() -> int:
         metavar="VARIANT",
         help="only these Path-SC planner extensions (path_sc_risk, path_sc_expected, "
         "path_sc_fused, path_sc_fused_route, path_sc_fused_expected, path_sc_chance, "
-        "path_sc_expected_route), with "
+        "path_sc_expected_route, path_sc_fused_expected_route), with "
         "fused planning's control (deit_sc_fused) beside any of them; none: the paper's "
         "comparison alone; default: all of them",
     )

@@ -76,6 +76,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_fused_expected",
         "path_sc_chance",
         "path_sc_expected_route",
+        "path_sc_fused_expected_route",
         "deit_sc",
         "deit_sc_fused",
         "mae_sc",
@@ -94,13 +95,15 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
             "path_sc_fused_expected",
             "path_sc_chance",
             "path_sc_expected_route",
+            "path_sc_fused_expected_route",
         ):
             assert 0.0 < float(modelled) <= 1.0, row
         else:
             assert modelled == "", row
 
     # Route first within a budget sends what the budget allows, which the free loop does not.
-    budgeted = [float(r["mean_delta"]) for r in rows if r["codec"] == "path_sc_expected_route"]
+    route = ("path_sc_expected_route", "path_sc_fused_expected_route")
+    budgeted = [float(r["mean_delta"]) for r in rows if r["codec"] in route]
     free = [float(r["mean_delta"]) for r in rows if r["codec"] == "path_sc_expected"]
     assert budgeted and np.allclose(budgeted, 0.45, atol=1e-6), budgeted
     assert not np.allclose(free, 0.45, atol=1e-3), free
@@ -148,6 +151,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_fused_expected",
         "path_sc_chance",
         "path_sc_expected_route",
+        "path_sc_fused_expected_route",
     }
     assert all(a["blocked_read_open"] is not None for a in anatomy.values())
     # The quick sweep's budgets run at 12 dB AWGN only (the full sweep's at 0 dB too).

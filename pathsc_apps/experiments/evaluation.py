@@ -17,7 +17,8 @@ extensions run Path-SC's same closed loop (``EXTENSIONS``): ``path_sc_risk``,
 ``path_sc_fused_expected`` (expected cost on the fused τ̂, p pooled over the epochs) and
 ``path_sc_chance`` (expected cost, the route's chance of crossing a hidden obstacle bounded)
 and ``path_sc_expected_route`` (expected cost, the route's tiles sent first within the plain
-loop's mean δ: route first under a budget);
+loop's mean δ: route first under a budget) and ``path_sc_fused_expected_route`` (the same on
+the fused τ̂, p pooled over the epochs);
 ``deit_sc_fused`` is fusion's control, DeiT-SC sent at every epoch and planned on the fused map.
 
 Equal-budget sweep (``budgets``, complex channel uses per map): at every channel, SNR and
@@ -95,8 +96,8 @@ ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
 # codec and link; path_sc_risk, path_sc_expected, path_sc_fused, path_sc_fused_route,
-# path_sc_fused_expected, path_sc_chance, path_sc_expected_route: Path-SC's UGV with our
-# extensions; deit_sc_fused:
+# path_sc_fused_expected, path_sc_chance, path_sc_expected_route,
+# path_sc_fused_expected_route: Path-SC's UGV with our extensions; deit_sc_fused:
 # fused planning's control (DeiT-SC sent every epoch)
 VARIANTS = (
     "path_sc",
@@ -107,6 +108,7 @@ VARIANTS = (
     "path_sc_fused_expected",
     "path_sc_chance",
     "path_sc_expected_route",
+    "path_sc_fused_expected_route",
     "deit_sc",
     "deit_sc_fused",
     "mae_sc",
@@ -128,6 +130,7 @@ VARIANT_CODEC = {
     "path_sc_fused_expected": "path_sc",
     "path_sc_chance": "path_sc",
     "path_sc_expected_route": "path_sc",
+    "path_sc_fused_expected_route": "path_sc",
     "deit_sc_fused": "deit_sc",
     **{a: "path_sc" for a in ABLATIONS},
 }
@@ -152,6 +155,7 @@ EXTENSIONS: dict[str, dict[str, float | bool]] = dict(
             {"fuse_epochs": True, "obstacle_risk": True},
             {"obstacle_risk": True, "crossing_chance": CROSSING_CHANCE},
             {"obstacle_risk": True},
+            {"fuse_epochs": True, "obstacle_risk": True},
         ),
         strict=True,
     )
@@ -171,6 +175,7 @@ ROUTE_BUDGET = 0.45
 ALLOCATION_OPTIONS: dict[str, dict[str, float]] = {
     "path_sc_fused_route": {"route_delta": ROUTE_DELTA},
     "path_sc_expected_route": {"route_delta": ROUTE_DELTA, "budget": ROUTE_BUDGET},
+    "path_sc_fused_expected_route": {"route_delta": ROUTE_DELTA, "budget": ROUTE_BUDGET},
 }
 PLANNER_OPTIONS = {**EXTENSIONS, **{v: {"fuse_epochs": True} for v in FUSED_CONTROLS}}
 # Complex channel uses per map of the equal-budget sweep: about Path-SC's own cost at δ 0.5

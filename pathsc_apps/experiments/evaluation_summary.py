@@ -53,6 +53,7 @@ EXTENSION_VARIANTS = (
     "path_sc_fused_expected",
     "path_sc_chance",
     "path_sc_expected_route",
+    "path_sc_fused_expected_route",
 )
 # DeiT-SC sent at every epoch and planned on the fused map: fused planning's control
 FUSED_CONTROL = "deit_sc_fused"
