@@ -95,20 +95,11 @@ CONDITIONS = (
 ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
-# codec and link; path_sc_risk, path_sc_expected, path_sc_fused, path_sc_fused_route,
-# path_sc_fused_expected, path_sc_chance, path_sc_expected_route,
-# path_sc_fused_expected_route: Path-SC's UGV with our extensions; deit_sc_fused:
+# codec and link; EXTENSION_VARIANTS: Path-SC's UGV with our extensions; deit_sc_fused:
 # fused planning's control (DeiT-SC sent every epoch)
 VARIANTS = (
     "path_sc",
-    "path_sc_risk",
-    "path_sc_expected",
-    "path_sc_fused",
-    "path_sc_fused_route",
-    "path_sc_fused_expected",
-    "path_sc_chance",
-    "path_sc_expected_route",
-    "path_sc_fused_expected_route",
+    *EXTENSION_VARIANTS,
     "deit_sc",
     "deit_sc_fused",
     "mae_sc",
@@ -123,14 +114,7 @@ VARIANT_CODEC = {
     "jpeg": "jpeg",
     "jpeg_capacity_bound": "jpeg",
     "avif": "avif",
-    "path_sc_risk": "path_sc",
-    "path_sc_expected": "path_sc",
-    "path_sc_fused": "path_sc",
-    "path_sc_fused_route": "path_sc",
-    "path_sc_fused_expected": "path_sc",
-    "path_sc_chance": "path_sc",
-    "path_sc_expected_route": "path_sc",
-    "path_sc_fused_expected_route": "path_sc",
+    **{v: "path_sc" for v in EXTENSION_VARIANTS},
     "deit_sc_fused": "deit_sc",
     **{a: "path_sc" for a in ABLATIONS},
 }

@@ -14,7 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc_apps.experiments.evaluation_summary import TABLE_I_CONDITION, summarise
+from pathsc_apps.experiments.evaluation_summary import (
+    EXTENSION_VARIANTS,
+    TABLE_I_CONDITION,
+    summarise,
+)
 
 LABELS = {
     "path_sc": "Path-SC (MC-LBC)",
@@ -39,14 +43,7 @@ LABELS = {
 MAIN = (
     "deit_sc",
     "path_sc",
-    "path_sc_risk",
-    "path_sc_expected",
-    "path_sc_fused",
-    "path_sc_fused_route",
-    "path_sc_fused_expected",
-    "path_sc_chance",
-    "path_sc_expected_route",
-    "path_sc_fused_expected_route",
+    *EXTENSION_VARIANTS,
     "deit_sc_fused",
     "mae_sc",
     "jpeg",
