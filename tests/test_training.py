@@ -114,3 +114,85 @@ def test_held_out_tiles_are_the_tiles_a_uav_photographs():
     # is another picture (a whole map's layout at four times a UAV's density).
     small = generate_map(tiles.shape[-1], seed=calibration_seed(1), preset="urban").image
     assert np.abs(small.astype(float) - first_uav).mean() > 20.0
+
+
+def _water_and_field(blue: float) -> np.ndarray:
+    """(1, 3, 20, 40) image: a dark water cell of the given blue beside a bright field."""
+    image = np.zeros((1, 3, 20, 40), np.float32)
+    image[0, :, :, :20] = np.array([0.12, 0.16, blue])[:, None, None]  # water, dark
+    image[0, :, :, 20:] = np.array([0.55, 0.6, 0.4])[:, None, None]  # open field, bright
+    return image
+
+
+def test_the_cue_term_weighs_the_cells_an_obstacle_cue_reads():
+    import torch
+
+    from pathsc_apps.experiments.training import cue_loss
+
+    water = torch.from_numpy(_water_and_field(blue=0.45))
+    greyed = torch.from_numpy(_water_and_field(blue=0.16))  # the water's blue lost
+    assert cue_loss(water, water).item() == 0.0
+    lost = cue_loss(greyed, water).item()
+    # The same colour shift on the open field alone: weighed by its (zero) cue strength.
+    shifted_field = water.clone()
+    shifted_field[..., 20:] += torch.tensor([0.0, -0.2, 0.2])[:, None, None]
+    assert lost > 0.5  # excess blue 0.55 -> 0.0: the water cue's whole range
+    assert cue_loss(shifted_field, water).item() < 0.05 * lost
+    # The gradient reaches the water's pixels and pushes their blue back up.
+    greyed.requires_grad_(True)
+    cue_loss(greyed, water).backward()
+    assert greyed.grad[0, 2, :, :20].sum() < 0 and greyed.grad[0, :, :, 20:].abs().max() == 0
+
+
+def test_the_colour_cues_read_the_same_from_numpy_and_torch():
+    import torch
+
+    from pathsc.traversability.estimator import EstimatorParams, colour_factor, colour_indices
+
+    rgb = np.random.default_rng(3).random((40, 40, 3)).astype(np.float32) * 0.6
+    factor = colour_factor(rgb, EstimatorParams())
+    assert factor.min() < 0.1 < 0.9 < factor.max()  # cues that fire and cells they leave
+    assert np.array_equal(factor, colour_factor(torch.from_numpy(rgb), EstimatorParams()).numpy())
+    for a, b in zip(colour_indices(rgb), colour_indices(torch.from_numpy(rgb)), strict=True):
+        assert np.array_equal(a, b.numpy())
+
+
+def test_a_fine_tune_starts_from_its_checkpoint_and_refuses_another_architecture(tmp_path):
+    import torch
+
+    from pathsc.codecs.checkpoints import CheckpointError
+    from pathsc.codecs.semantic import CHECKPOINT_DIR
+    from pathsc_apps.experiments.training import TrainConfig, Trainer
+
+    shipped = CHECKPOINT_DIR / "path_sc.pt"
+    config = TrainConfig(codec="path_sc", steps=0, topk_steps=5, init_from=str(shipped))
+    tuned = Trainer(config, tmp_path)
+    fresh = Trainer(TrainConfig(codec="path_sc", steps=0, topk_steps=5), tmp_path)
+    # The decoder starts as the shipped Path-SC's, not as the teacher's (fresh).
+    tuned_w, fresh_w = tuned.decoder.state_dict(), fresh.decoder.state_dict()
+    assert any(not torch.equal(tuned_w[k], fresh_w[k]) for k in tuned_w)
+    assert tuned.topk_progress() == 0.0  # steps 0: the top-k phase from the first step
+    with pytest.raises(CheckpointError, match="holds architecture"):
+        Trainer(TrainConfig(codec="mae_sc", steps=0, init_from=str(shipped)), tmp_path)
+
+
+def test_a_decoder_only_fine_tune_leaves_the_encoder_as_it_was(tmp_path):
+    import torch
+
+    from pathsc_apps.experiments.training import TrainConfig, Trainer
+
+    images = TileSampler(maps=1, tile=375, seed=0, real_share=0.0).batch(2)
+    moved = {}
+    for decoder_only in (False, True):  # the control trains both
+        config = TrainConfig(codec="deit_sc", steps=2, batch=2, lr=1e-3, decoder_only=decoder_only)
+        trainer = Trainer(config, tmp_path / str(decoder_only))
+        before = [
+            p.detach().clone()
+            for p in (*trainer.encoder.parameters(), *trainer.decoder.parameters())
+        ]
+        trainer.train_step(images)
+        after = [*trainer.encoder.parameters(), *trainer.decoder.parameters()]
+        encoder_count = len(list(trainer.encoder.parameters()))
+        changed = [not torch.equal(a, b) for a, b in zip(before, after, strict=True)]
+        moved[decoder_only] = (any(changed[:encoder_count]), any(changed[encoder_count:]))
+    assert moved == {False: (True, True), True: (False, True)}

@@ -34,6 +34,7 @@ A cell with τ < τ_min is non-traversable (see :mod:`pathsc.planning`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -42,6 +43,8 @@ from pathsc.traversability.cells import cell_means, grid_shape, pad_to_cells
 from pathsc.traversability.grey_cues import BLOCKED_CLASSES, CLASSES, load_grey_cues
 
 SENSORS = ("rgb", "grey")
+# A numpy array or a torch tensor: the colour cues use only the methods both share.
+CueArray = Any
 
 
 @dataclass(frozen=True)
@@ -136,28 +139,28 @@ def grey_cue_tau(probabilities: np.ndarray, params: EstimatorParams) -> np.ndarr
     return np.where(p_blocked > 0.5, blocked_tau, free_tau).astype(np.float32)
 
 
-def colour_factor(rgb: np.ndarray, params: EstimatorParams) -> np.ndarray:
-    """The colour cues' multiplier in (0, 1] for per-cell mean colours (..., 3) in [0, 1]."""
+def colour_factor(rgb: CueArray, params: EstimatorParams) -> CueArray:
+    """The colour cues' multiplier in (0, 1] for per-cell mean colours (..., 3) in [0, 1].
+
+    Written with array methods only, so that it takes a numpy array or a torch tensor: the
+    training's cue term (``pathsc_apps.experiments.training.cue_loss``) reads the same cues."""
     brightness, excess_green, excess_blue = colour_indices(rgb)
-    darkness = np.clip((0.42 - brightness) / 0.17, 0.0, 1.0)  # 1 at brightness <= 0.25
+    darkness = ((0.42 - brightness) / 0.17).clip(0.0, 1.0)  # 1 at brightness <= 0.25
 
-    vegetation = np.clip(excess_green / 0.12, 0.0, 1.0) * darkness
-    water = np.clip((excess_blue + 0.02) / 0.1, 0.0, 1.0) * darkness
-    shadow = np.clip((0.16 - brightness) / 0.08, 0.0, 1.0)
+    vegetation = (excess_green / 0.12).clip(0.0, 1.0) * darkness
+    water = ((excess_blue + 0.02) / 0.1).clip(0.0, 1.0) * darkness
+    shadow = ((0.16 - brightness) / 0.08).clip(0.0, 1.0)
 
-    factor = np.ones_like(brightness)
-    for cue, tau_cue in (
-        (vegetation, params.vegetation_tau),
-        (water, params.water_tau),
-        (shadow, params.shadow_tau),
-    ):
-        factor *= 1.0 - cue * (1.0 - tau_cue)
+    factor = 1.0 - vegetation * (1.0 - params.vegetation_tau)
+    for cue, tau_cue in ((water, params.water_tau), (shadow, params.shadow_tau)):
+        factor = factor * (1.0 - cue * (1.0 - tau_cue))
     return factor
 
 
-def colour_indices(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def colour_indices(rgb: CueArray) -> tuple[CueArray, CueArray, CueArray]:
     """(brightness, excess green, excess blue) of mean colours (..., 3) in [0, 1]: the mean
-    channel, (2G − R − B) / (R + G + B) and (2B − R − G) / (R + G + B)."""
+    channel, (2G − R − B) / (R + G + B) and (2B − R − G) / (R + G + B). Array methods only,
+    as :func:`colour_factor`."""
     red, green, blue = rgb[..., 0], rgb[..., 1], rgb[..., 2]
-    total = np.maximum(red + green + blue, 1e-6)
-    return rgb.mean(axis=-1), (2 * green - red - blue) / total, (2 * blue - red - green) / total
+    total = (red + green + blue).clip(1e-6)
+    return rgb.mean(-1), (2 * green - red - blue) / total, (2 * blue - red - green) / total

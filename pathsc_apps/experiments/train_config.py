@@ -13,7 +13,11 @@ from pathsc.config import setting
 class TrainConfig:
     codec: str = setting("deit_sc", "the codec to train", choices=SEMANTIC_CODECS, flag=False)
     steps: int = setting(
-        2000, "optimiser steps (Path-SC: of the Gumbel-softmax phase)", low=1, high=10**7
+        2000,
+        "optimiser steps (Path-SC: of the Gumbel-softmax phase; 0 with --topk-steps and "
+        "--init-from: fine-tune in the top-k phase only)",
+        low=0,
+        high=10**7,
     )
     batch: int = setting(8, "tiles per step", low=1, high=4096)
     lr: float = setting(5e-4, "peak learning rate (cosine schedule)", low=1e-7, high=1.0)
@@ -28,6 +32,13 @@ class TrainConfig:
     lambda_distill: float = setting(0.5, "weight of the token distillation loss", low=0.0, high=1e3)
     task_weight: float = setting(
         0.0, "weight of the traversability (task) loss; 0: off", low=0.0, high=1e3
+    )
+    cue_weight: float = setting(
+        0.0,
+        "weight of the colour-cue term: per-cell brightness, excess green and excess blue, "
+        "weighted by how strongly the cell carries a colour cue; 0: off",
+        low=0.0,
+        high=1e3,
     )
     maps: int = setting(24, "synthetic training maps", low=1, high=10**5)
     real_share: float = setting(0.25, "share of tiles from real NEON imagery", low=0.0, high=1.0)
@@ -45,6 +56,17 @@ class TrainConfig:
         high=0.9,
     )
     seed: int = setting(0, "seed of the map draws and the tile sampler", low=0, high=2**31 - 1)
+    init_from: str = setting(
+        "",
+        "start from this checkpoint's weights (the same codec) instead of the teacher's: a "
+        "fine-tune; empty: from the teacher (Path-SC, MAE-SC) or from scratch (DeiT-SC)",
+    )
+    decoder_only: bool = setting(
+        False,
+        "train the decoder alone, the encoder frozen and its top-k masks noise-free: a "
+        "fine-tune that keeps which tokens a UAV sends and how, and changes what the UGV "
+        "makes of them",
+    )
     device: str = setting("cpu", "torch device: cpu or cuda")
     checkpoint_every: int = setting(250, "save a resumable state every N steps", low=1, high=10**7)
     topk_steps: int = setting(

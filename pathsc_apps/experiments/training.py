@@ -26,6 +26,18 @@ Path-SC's loss (eq. 23):
 The optional task-aware term (``task_weight`` > 0, off by default so that the paper's recipe is
 reproducible) penalises the difference of per-cell grey dispersion and mean colour between the
 reconstruction and the original, the two things the traversability estimator looks at.
+The optional colour-cue term (``cue_weight`` > 0, our addition) aims at what the crossings
+measured: a decoder that keeps a river's darkness but loses its blue turns water into
+passable ground (a diagnostic on calibration maps, not a results file: the excess blue of the
+water cells a 12 dB AWGN reconstruction at δ = 1 reads as open fell by a median 0.15, their
+brightness rose by 0.01). Per cell it compares the three colour indices the estimator's cues
+read (:func:`pathsc.traversability.estimator.colour_indices`), weighted by how strongly the
+original carries a cue (1 − the cues' factor: 0 on open ground, 0.98 on water), so that it
+acts on the cells the planner's obstacles come from, where the mean-squared loss spreads over
+the open fields that fill most tiles. ``decoder_only`` fine-tunes the decoder alone from
+``init_from``: on calibration maps, fine-tunes of encoder and decoder with this term lost
+more obstacles at low δ than the shipped model (δ = 0.17: 89-92 % of them against 59 %), the
+decoder-only one did not.
 """
 
 from __future__ import annotations
@@ -51,6 +63,7 @@ from pathsc.codecs.vit import EncoderOutput, ModelConfig, SemanticDecoder, Seman
 from pathsc.config import SystemConfig
 from pathsc.maps import generate_map, panchromatic
 from pathsc.seeds import derive_seed
+from pathsc.traversability.estimator import EstimatorParams, colour_factor, colour_indices
 from pathsc_apps.experiments.map_sets import (
     TRAIN_SEED_BASE,
     TRAINING_REAL_MAPS,
@@ -196,6 +209,21 @@ def task_loss(reconstruction: torch.Tensor, original: torch.Tensor, cell: int = 
     return F.l1_loss(spread_a, spread_b) + F.l1_loss(colour_a, colour_b)
 
 
+def cue_loss(reconstruction: torch.Tensor, original: torch.Tensor, cell: int = 10) -> torch.Tensor:
+    """The estimator's colour indices per (cell x cell) cell of (B, 3, H, W) images in [0, 1],
+    as a mean absolute gap weighted by the cells' cue strength (module docstring)."""
+    ours = F.avg_pool2d(reconstruction, cell, ceil_mode=True).permute(0, 2, 3, 1)  # (B, R, C, 3)
+    theirs = F.avg_pool2d(original, cell, ceil_mode=True).permute(0, 2, 3, 1)
+    # (B, R, C): 0 on open ground, up to 1 - water_tau on water. Of the original only: a lost
+    # obstacle costs a route the prohibitive cost, a painted one a detour.
+    weight = 1.0 - colour_factor(theirs, EstimatorParams())
+    gap = sum(
+        ((a - b).abs() for a, b in zip(colour_indices(ours), colour_indices(theirs), strict=True)),
+        torch.zeros_like(weight),
+    )
+    return (weight * gap).sum() / weight.sum().clamp_min(1e-6)
+
+
 def keep_ratio_loss(stage_keep: list[torch.Tensor], delta: torch.Tensor) -> torch.Tensor:
     """DynamicViT's ratio loss: stage s of S keeps δ^(s/S) of the tokens, (B,) δ per image."""
     stages = len(stage_keep)
@@ -262,7 +290,19 @@ class Trainer:
         self.teacher: tuple[SemanticEncoder, SemanticDecoder] | None = None
         if config.codec in ("path_sc", "mae_sc"):
             self._init_from_teacher(teacher_checkpoint or CHECKPOINT_DIR / "deit_sc.pt")
-        parameters = list(self.encoder.parameters()) + list(self.decoder.parameters())
+        if config.init_from:
+            # A fine-tune: the weights of a trained checkpoint of this codec (the teacher, if
+            # any, stays the one loaded above).
+            load_modules(
+                Path(config.init_from),
+                {"encoder": self.encoder, "decoder": self.decoder},
+                self.model_config,
+            )
+        if config.decoder_only:
+            self.encoder.requires_grad_(False)
+        parameters = [
+            p for p in [*self.encoder.parameters(), *self.decoder.parameters()] if p.requires_grad
+        ]
         self.optimiser = torch.optim.AdamW(
             parameters, lr=config.lr, weight_decay=config.weight_decay
         )
@@ -300,7 +340,8 @@ class Trainer:
             delta,
             random_keep=MAE_KEEP if c.codec == "mae_sc" else None,
             exact_count=topk_progress is not None,
-            noise=1.0 - (topk_progress or 0.0),
+            # A frozen encoder sends inference's own masks; a trained one anneals its noise.
+            noise=0.0 if c.decoder_only else 1.0 - (topk_progress or 0.0),
         )
         sent = normalise_and_quantise(out.symbols, out.keep, straight_through=True)
         reconstruction = self.decoder(simulate_channel(sent, out.keep, snr, rayleigh), out.keep)
@@ -318,6 +359,8 @@ class Trainer:
                 terms["rank"] = (c.lambda_rank, rank)
         if c.task_weight > 0:
             terms["task"] = (c.task_weight, task_loss(reconstruction, images))
+        if c.cue_weight > 0:
+            terms["cue"] = (c.cue_weight, cue_loss(reconstruction, images))
         total = sum((weight * value for weight, value in terms.values()), torch.zeros(()))
         parts = {name: value.item() for name, (_, value) in terms.items()}
         if self.teacher is not None:
@@ -362,7 +405,7 @@ class Trainer:
         return self.config.lr * 0.5 * (1 + math.cos(math.pi * min(1.0, progress)))
 
     def train_step(self, images: torch.Tensor) -> dict:
-        self.encoder.train()
+        self.encoder.train(not self.config.decoder_only)
         self.decoder.train()
         for group in self.optimiser.param_groups:
             group["lr"] = self.learning_rate()
