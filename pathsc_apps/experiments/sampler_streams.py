@@ -14,8 +14,6 @@ set, so that a goal missed or met by a few hundredths can be set beside the walk
 
 from __future__ import annotations
 
-import csv
-import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -23,50 +21,40 @@ import numpy as np
 
 from pathsc_apps.experiments.evaluation_summary import (
     EXTENSION_VARIANTS,
-    is_budget_row,
     ratio_or_none,
 )
 from pathsc_apps.experiments.statistics import describe, paired_test
+from pathsc_apps.experiments.sweep_comparison import (
+    OUTCOMES,
+    SweepComparisonError,
+    Unit,
+    condition_runs,
+    read_summary,
+)
 
-Unit = tuple[str, int]  # (map, pair)
 CONTROL = "deit_sc"
 CLOSED_LOOPS = ("path_sc", *EXTENSION_VARIANTS)  # the variants whose runs draw MC-LBC walks
 TOP_UNITS = 5  # units listed as carrying most of a difference
-# What a run's outcome is (its timings differ from run to run and are not compared)
-OUTCOMES = ("weight_error", "non_traversable_traversals", "channel_uses", "data_kb", "mean_delta")
 
 
-class StreamComparisonError(ValueError):
+class StreamComparisonError(SweepComparisonError):
     """The sweeps cannot be compared as sampler streams of one sweep."""
 
 
 def _runs(folder: Path, codec: str, channel: str, snr_db: float) -> dict[str, dict[Unit, dict]]:
     """``codec``'s and the control's main (not budgeted) runs at (``channel``, ``snr_db``), by
     codec and unit; runs.csv is read once for both."""
-    path = folder / "runs.csv"
     try:
-        with path.open(newline="") as handle:
-            rows = list(csv.DictReader(handle))
-    except OSError as error:
-        raise StreamComparisonError(f"{path}: {error.strerror or error}") from error
-    runs: dict[str, dict[Unit, dict]] = {codec: {}, CONTROL: {}}
-    for row in rows:
-        if (
-            row["codec"] in runs
-            and row["channel"] == channel
-            and float(row["snr_db"]) == snr_db
-            and not is_budget_row(row)
-        ):
-            runs[row["codec"]][(row["map"], int(row["pair"]))] = row
-    return runs
+        return condition_runs(folder, channel, snr_db, {codec, CONTROL})
+    except SweepComparisonError as error:
+        raise StreamComparisonError(str(error)) from error
 
 
 def _sweep(folder: Path) -> dict:
-    path = folder / "summary.json"
     try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as error:
-        raise StreamComparisonError(f"{path}: unreadable ({error})") from error
+        return read_summary(folder)
+    except SweepComparisonError as error:
+        raise StreamComparisonError(str(error)) from error
 
 
 def compare_streams(
