@@ -1,0 +1,98 @@
+"""Issue #15's three goal figures per map group, drawn for chosen variants from results files.
+
+Each variant's figures come from the ``by_map_group_awgn_12db`` section of a sweep's
+summary.json or of a results file that copies it (``docs/results/map_groups_*.json``): its
+mean and median weight-error ratios to DeiT-SC and the share of its runs whose route crossed a
+cell blocked on the original, one bar each, green within the goal
+(:data:`~pathsc_apps.experiments.evaluation_summary.GROUP_RATIO_GOALS`,
+:data:`~pathsc_apps.experiments.evaluation_summary.GROUP_CROSSING_GOAL`), red beyond it, with
+DeiT-SC's own crossing share beside the crossing goal. The files are named on the figure.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+from pathsc_apps.experiments.evaluation_report import LABELS, _plt
+from pathsc_apps.experiments.evaluation_summary import GROUP_CROSSING_GOAL, GROUP_RATIO_GOALS
+
+SECTION = "by_map_group_awgn_12db"
+GROUP_TITLES = {
+    "synthetic": "synthetic",
+    "synthetic_grey": "synthetic, grey",
+    "real": "real",
+    "real_grey": "real, grey",
+}
+ROWS = ("mean ratio to DeiT-SC", "median ratio to DeiT-SC", "runs crossing an obstacle")
+
+
+class GoalFigureError(ValueError):
+    """A results file lacks the figures a variant's bars need."""
+
+
+def variant_figures(path: Path, variant: str) -> dict[str, tuple[float, float, float]]:
+    """Per map group: (mean ratio, median ratio, crossing share) of ``variant`` in ``path``."""
+    try:
+        groups = json.loads(path.read_text())[SECTION]
+    except (OSError, json.JSONDecodeError, KeyError) as error:
+        raise GoalFigureError(f"{path}: no {SECTION} section ({error!r})") from error
+    out = {}
+    for group, row in groups.items():
+        figures = row if variant == "path_sc" else row.get(variant)
+        if figures is None:
+            raise GoalFigureError(f"{path}: group {group!r} has no figures of {variant!r}")
+        out[group] = (
+            figures["mean_ratio_to_deit_sc"],
+            figures["median_ratio_to_deit_sc"],
+            figures["path_sc_crossing_share"],
+        )
+    return out
+
+
+def draw_goals(sources: Sequence[tuple[str, Path]], out: Path, title: str = "") -> None:
+    """Bars of each (variant, results file) in ``sources``, one column per map group."""
+    if not sources:
+        raise GoalFigureError("no variant to draw")
+    figures = [variant_figures(path, variant) for variant, path in sources]
+    groups = [g for g in GROUP_TITLES if all(g in f for f in figures)]
+    first = json.loads(sources[0][1].read_text())[SECTION]
+    plt = _plt()
+    from matplotlib.ticker import FormatStrFormatter
+
+    fig, axes = plt.subplots(3, len(groups), figsize=(3.8 * len(groups), 9), sharex=True)
+    axes = axes.reshape(3, len(groups))
+    for col, group in enumerate(groups):
+        maps = first[group].get("maps")
+        for row, name in enumerate(ROWS):
+            axis = axes[row, col]
+            limit = GROUP_CROSSING_GOAL if row == 2 else GROUP_RATIO_GOALS[group]
+            values = [f[group][row] for f in figures]
+            colours = ["tab:green" if v <= limit else "tab:red" for v in values]
+            axis.bar(range(len(values)), values, color=colours)
+            axis.axhline(limit, color="k", ls="--", lw=1, label=f"goal {limit:g}")
+            if row == 0:
+                axis.set_yscale("log")
+                axis.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+                axis.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
+                axis.tick_params(axis="y", which="minor", labelsize=7)
+            elif row == 1:
+                axis.set_ylim(min(*values, limit) * 0.95, max(*values, limit) * 1.02)
+            else:
+                deit = first[group]["deit_sc_crossing_share"]
+                axis.axhline(deit, color="tab:blue", ls=":", lw=1.2, label=f"DeiT-SC {deit:.3f}")
+            axis.set_title(f"{GROUP_TITLES[group]} ({maps} maps): {name}", fontsize=9)
+            axis.legend(fontsize=7)
+    names = [LABELS.get(variant, variant).replace(" (ours)", "") for variant, _ in sources]
+    for axis in axes[-1]:
+        axis.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=7)
+    files = sorted({path.name for _, path in sources})
+    fig.suptitle(
+        f"{title or 'issue #15 goals at 12 dB AWGN'} (green: within the goal)\n"
+        f"from {', '.join(files)}",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

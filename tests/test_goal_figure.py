@@ -1,0 +1,69 @@
+"""The goal figure (scripts/plot_goals.py) reads each variant's figures from its file."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pathsc_apps.experiments.goal_figure import GoalFigureError, draw_goals, variant_figures
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _figures(mean: float, median: float, crossing: float) -> dict:
+    return {
+        "mean_ratio_to_deit_sc": mean,
+        "median_ratio_to_deit_sc": median,
+        "path_sc_crossing_share": crossing,
+    }
+
+
+def _results(path: Path) -> Path:
+    groups = {
+        group: {
+            "maps": 4,
+            "deit_sc_crossing_share": 0.05,
+            **_figures(3.0, 1.2, 0.1),
+            "path_sc_expected": _figures(0.9 + k, 1.05, 0.01),
+        }
+        for k, group in enumerate(("synthetic", "real"))
+    }
+    path.write_text(json.dumps({"by_map_group_awgn_12db": groups}))
+    return path
+
+
+def test_each_variant_reads_its_own_figures_per_group(tmp_path):
+    path = _results(tmp_path / "r.json")
+    assert variant_figures(path, "path_sc") == {
+        "synthetic": (3.0, 1.2, 0.1),
+        "real": (3.0, 1.2, 0.1),
+    }
+    assert variant_figures(path, "path_sc_expected")["real"] == (1.9, 1.05, 0.01)
+    out = tmp_path / "goals.png"
+    draw_goals([("path_sc", path), ("path_sc_expected", path)], out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_file_without_the_variant_or_the_section_is_refused(tmp_path):
+    path = _results(tmp_path / "r.json")
+    with pytest.raises(
+        GoalFigureError, match=r"group 'synthetic' has no figures of 'path_sc_chance'"
+    ):
+        variant_figures(path, "path_sc_chance")
+    (tmp_path / "bare.json").write_text("{}")
+    with pytest.raises(GoalFigureError, match=r"bare\.json: no by_map_group_awgn_12db section"):
+        variant_figures(tmp_path / "bare.json", "path_sc")
+    with pytest.raises(GoalFigureError, match=r"^no variant to draw$"):
+        draw_goals([], tmp_path / "none.png")
+    script = [sys.executable, str(ROOT / "scripts" / "plot_goals.py")]
+    refused = subprocess.run(
+        [*script, f"path_sc_risk={path}", "--out", str(tmp_path / "x.png")],
+        capture_output=True,
+        text=True,
+    )
+    assert refused.returncode == 2 and "no figures of 'path_sc_risk'" in refused.stderr
+    assert not (tmp_path / "x.png").exists()
