@@ -46,6 +46,23 @@ def make_parser(
     return OneLineErrors(prog=prog, description=description, formatter_class=HelpFormatter)
 
 
+def add_comparison_arguments(
+    parser: argparse.ArgumentParser,
+    source: Callable[[str], tuple[Any, str]],
+    metavar: str,
+    source_help: str,
+) -> None:
+    """The flags the sweep comparisons share: the JSON written, how each side was made
+    (``--source``, each parsed by ``source`` into a key and its text), and the condition,
+    Table I's by default."""
+    parser.add_argument("--out", type=Path, required=True, help="the JSON to write")
+    parser.add_argument(
+        "--source", type=source, action="append", default=[], metavar=metavar, help=source_help
+    )
+    parser.add_argument("--channel", default="awgn", help="the condition's channel")
+    parser.add_argument("--snr-db", type=float, default=12.0, help="the condition's SNR in dB")
+
+
 class OneLineErrors(argparse.ArgumentParser):
     """An argument error is one line and exit status 2: the usage of a tool with forty flags
     would bury it (``--help`` shows the usage)."""

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
-from pathsc_apps.cli import make_parser
+from pathsc_apps.cli import add_comparison_arguments, make_parser
 
 
 def _source(text: str) -> tuple[int, str]:
@@ -34,17 +34,12 @@ def _source(text: str) -> tuple[int, str]:
 def main() -> int:
     parser = make_parser("scripts/compare_streams.py", __doc__)
     parser.add_argument("folders", type=Path, nargs="+", metavar="OUT_DIR", help="sweep outputs")
-    parser.add_argument("--out", type=Path, required=True, help="the JSON to write")
-    parser.add_argument(
-        "--source",
-        type=_source,
-        action="append",
-        default=[],
-        metavar="K=TEXT",
-        help="how stream K's sweep was run, recorded in the JSON (default: its folder)",
+    add_comparison_arguments(
+        parser,
+        _source,
+        "K=TEXT",
+        "how stream K's sweep was run, recorded in the JSON (default: its folder)",
     )
-    parser.add_argument("--channel", default="awgn", help="the condition's channel")
-    parser.add_argument("--snr-db", type=float, default=12.0, help="the condition's SNR in dB")
     from pathsc_apps.experiments.sampler_streams import (
         CLOSED_LOOPS,
         StreamComparisonError,

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
-from pathsc_apps.cli import make_parser
+from pathsc_apps.cli import add_comparison_arguments, make_parser
 
 SIDES = ("base", "candidate")
 
@@ -37,23 +37,18 @@ def main() -> int:
     parser = make_parser("scripts/compare_sweeps.py", __doc__)
     parser.add_argument("base", type=Path, metavar="BASE_DIR", help="the sweep compared against")
     parser.add_argument("candidate", type=Path, metavar="CANDIDATE_DIR", help="the changed sweep")
-    parser.add_argument("--out", type=Path, required=True, help="the JSON to write")
     parser.add_argument(
         "--same",
         action="append",
         metavar="CODEC",
         help="a codec the change must leave alone, checked unit by unit (default: deit_sc)",
     )
-    parser.add_argument(
-        "--source",
-        type=_source,
-        action="append",
-        default=[],
-        metavar="SIDE=TEXT",
-        help="how a side was made, recorded in the JSON (default: its folder)",
+    add_comparison_arguments(
+        parser,
+        _source,
+        "SIDE=TEXT",
+        "how a side was made, recorded in the JSON (default: its folder)",
     )
-    parser.add_argument("--channel", default="awgn", help="the condition's channel")
-    parser.add_argument("--snr-db", type=float, default=12.0, help="the condition's SNR in dB")
     args = parser.parse_args()
 
     from pathsc_apps.experiments.sweep_comparison import SweepComparisonError, compare_sweeps

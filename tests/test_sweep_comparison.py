@@ -13,20 +13,6 @@ import pytest
 from pathsc_apps.experiments.sweep_comparison import SweepComparisonError, compare_sweeps
 
 ROOT = Path(__file__).resolve().parents[1]
-FIELDS = (
-    "map",
-    "group",
-    "pair",
-    "codec",
-    "channel",
-    "snr_db",
-    "budget",
-    "weight_error",
-    "non_traversable_traversals",
-    "channel_uses",
-    "data_kb",
-    "mean_delta",
-)
 UNITS = [(f"m{m}", pair) for m in range(1, 7) for pair in (0, 1)]
 GROUPS = {"m1": "synthetic", "m2": "synthetic", "m3": "synthetic", "m4": "synthetic"}
 DEIT = [float(10 * (i + 1)) for i in range(len(UNITS))]
@@ -58,7 +44,7 @@ def _sweep(folder: Path, codecs: dict[str, list[float]], crossed: dict[str, set[
     rows.append({**rows[-1], "budget": 30000, "weight_error": 1e9})
     rows.append({**rows[-1], "snr_db": 6.0, "weight_error": 1e9})
     with (folder / "runs.csv").open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=FIELDS)
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
     summary = {"timing": {"wall_s": 7.5}, "by_map_group_awgn_12db": {"synthetic": {"x": 1}}}
