@@ -2,7 +2,7 @@
 """Compare two sweeps that differ in one part: a candidate checkpoint, a refitted table.
 
     scripts/compare_sweeps.py BASE_DIR CANDIDATE_DIR --out FILE [--same CODEC ...]
-        [--source base=TEXT] [--source candidate=TEXT]
+        [--group GROUP ...] [--source base=TEXT] [--source candidate=TEXT]
 
 Each DIR is a sweep's output folder (runs.csv and summary.json) over the same maps, pairs and
 seeds. Writes FILE (JSON): per map group and for each codec whose runs changed, both sweeps'
@@ -43,6 +43,12 @@ def main() -> int:
         metavar="CODEC",
         help="a codec the change must leave alone, checked unit by unit (default: deit_sc)",
     )
+    parser.add_argument(
+        "--group",
+        action="append",
+        metavar="GROUP",
+        help="a map group compared (runs.csv's group; default: every group)",
+    )
     add_comparison_arguments(
         parser,
         _source,
@@ -61,6 +67,7 @@ def main() -> int:
             args.channel,
             args.snr_db,
             dict(args.source),
+            args.group,
         )
     except SweepComparisonError as error:
         print(f"scripts/compare_sweeps.py: {error}", file=sys.stderr)

@@ -101,6 +101,9 @@ def test_sweeps_whose_unchanged_codec_differs_differ_in_more_than_the_candidate(
         compare_sweeps(base, cand)
     # The control: with --same naming only a codec that did not change, they compare.
     assert list(compare_sweeps(base, cand, same=("path_sc",))["changed"]) == ["deit_sc"]
+    # DeiT-SC differs on a synthetic map only: the real maps compare, DeiT-SC unchanged there.
+    real = compare_sweeps(base, cand, groups=["real"])
+    assert real["unchanged"] == ["deit_sc", "path_sc"] and real["groups"] == ["real"]
     # A codec only one sweep ran is listed, not compared.
     lone = _sweep(tmp_path / "c", {"path_sc": SHIPPED, "deit_sc": DEIT, "mae_sc": DEIT}, {})
     assert compare_sweeps(base, lone)["only_in"] == {"base": [], "candidate": ["mae_sc"]}

@@ -35,10 +35,15 @@ class SweepComparisonError(ValueError):
 
 
 def condition_runs(
-    folder: Path, channel: str, snr_db: float, codecs: set[str] | None = None
+    folder: Path,
+    channel: str,
+    snr_db: float,
+    codecs: set[str] | None = None,
+    groups: set[str] | None = None,
 ) -> dict[str, dict[Unit, dict]]:
     """The main (not budgeted) runs.csv rows of one sweep at (``channel``, ``snr_db``), by
-    codec (those in ``codecs``, or every codec) and unit."""
+    codec (those in ``codecs``, or every codec) and unit, of the map groups in ``groups``
+    (or of every group)."""
     path = folder / "runs.csv"
     try:
         with path.open(newline="") as handle:
@@ -49,6 +54,7 @@ def condition_runs(
     for row in rows:
         if (
             (codecs is None or row["codec"] in codecs)
+            and (groups is None or row.get("group") in groups)
             and row["channel"] == channel
             and float(row["snr_db"]) == snr_db
             and not is_budget_row(row)
@@ -87,12 +93,19 @@ def compare_sweeps(
     channel: str = TABLE_I_CONDITION[0],
     snr_db: float = TABLE_I_CONDITION[1],
     sources: Mapping[str, str] | None = None,
+    groups: Sequence[str] | None = None,
 ) -> dict:
     """The comparison of the sweeps in ``base`` and ``candidate`` (each with runs.csv and
-    summary.json); ``same`` names the codecs the change must not touch, ``sources`` says
-    how each side was made (keys ``base``, ``candidate``)."""
+    summary.json) over the map ``groups`` (default: all); ``same`` names the codecs the change
+    must not touch there, ``sources`` says how each side was made (keys ``base``,
+    ``candidate``). A change that reaches every codec of some groups (a refitted grey-camera
+    cue moves every codec's grey maps) is compared on the other groups."""
     folders = dict(zip(SIDES, (base, candidate), strict=True))
-    runs = {side: condition_runs(folder, channel, snr_db) for side, folder in folders.items()}
+    chosen = set(groups) if groups else None
+    runs = {
+        side: condition_runs(folder, channel, snr_db, groups=chosen)
+        for side, folder in folders.items()
+    }
     summaries = {side: read_summary(folder) for side, folder in folders.items()}
     for codec in same:
         if not runs["base"].get(codec):
@@ -114,6 +127,7 @@ def compare_sweeps(
             f"runs changed, per map group; {', '.join(same)} identical in both (checked)"
         ),
         "sources": {side: (sources or {}).get(side, str(folders[side])) for side in SIDES},
+        "groups": sorted(chosen) if chosen else "all",
         "wall_s": {side: summaries[side].get("timing", {}).get("wall_s") for side in SIDES},
         "unchanged": [c for c in shared if c not in changed],
         "only_in": {
