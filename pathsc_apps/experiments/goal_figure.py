@@ -32,14 +32,21 @@ class GoalFigureError(ValueError):
     """A results file lacks the figures a variant's bars need."""
 
 
-def variant_figures(path: Path, variant: str) -> dict[str, tuple[float, float, float]]:
-    """Per map group: (mean ratio, median ratio, crossing share) of ``variant`` in ``path``."""
+def group_section(path: Path) -> dict:
+    """The ``by_map_group_awgn_12db`` section of a results file or summary."""
     try:
-        groups = json.loads(path.read_text())[SECTION]
+        return json.loads(path.read_text())[SECTION]
     except (OSError, json.JSONDecodeError, KeyError) as error:
         raise GoalFigureError(f"{path}: no {SECTION} section ({error!r})") from error
+
+
+def variant_figures(
+    path: Path, variant: str, groups: dict | None = None
+) -> dict[str, tuple[float, float, float]]:
+    """Per map group: (mean ratio, median ratio, crossing share) of ``variant`` in ``path``
+    (``groups``: its section, when already read)."""
     out = {}
-    for group, row in groups.items():
+    for group, row in (groups if groups is not None else group_section(path)).items():
         figures = row if variant == "path_sc" else row.get(variant)
         if figures is None:
             raise GoalFigureError(f"{path}: group {group!r} has no figures of {variant!r}")
@@ -55,9 +62,10 @@ def draw_goals(sources: Sequence[tuple[str, Path]], out: Path, title: str = "") 
     """Bars of each (variant, results file) in ``sources``, one column per map group."""
     if not sources:
         raise GoalFigureError("no variant to draw")
-    figures = [variant_figures(path, variant) for variant, path in sources]
+    sections = {path: group_section(path) for path in {path for _, path in sources}}
+    figures = [variant_figures(path, variant, sections[path]) for variant, path in sources]
     groups = [g for g in GROUP_TITLES if all(g in f for f in figures)]
-    first = json.loads(sources[0][1].read_text())[SECTION]
+    first = sections[sources[0][1]]
     plt = _plt()
     from matplotlib.ticker import FormatStrFormatter
 

@@ -29,6 +29,7 @@ from pathsc_apps.experiments.sweep_comparison import (
     SweepComparisonError,
     Unit,
     condition_runs,
+    crossed,
     read_summary,
 )
 
@@ -123,7 +124,7 @@ def compare_streams(
 
     per_stream = {}
     for row, k in enumerate(order):
-        crossed = sum(int(float(ours[k][u]["non_traversable_traversals"] or 0)) > 0 for u in units)
+        crossing_runs = sum(crossed(ours[k][u]) for u in units)
         per_stream[str(k)] = {
             "source": (sources or {}).get(k, str(streams[k])),
             "wall_s": summaries[k].get("timing", {}).get("wall_s"),
@@ -131,7 +132,7 @@ def compare_streams(
             f"{codec}_channel_uses_mean": float(
                 np.mean([float(ours[k][u]["channel_uses"]) for u in units])
             ),
-            f"{codec}_crossing_runs": int(crossed),
+            f"{codec}_crossing_runs": crossing_runs,
             "by_group": _by_group(ours[k], control[order[0]], units, weight[row]),
         }
     between = {}
@@ -195,11 +196,11 @@ def _by_group(
         mine = weight[rows]
         theirs = np.array([float(control[units[i]]["weight_error"]) for i in rows])
         medians = float(np.median(mine)), float(np.median(theirs))
-        crossed = [int(float(ours[units[i]]["non_traversable_traversals"] or 0)) > 0 for i in rows]
+        crossings = [crossed(ours[units[i]]) for i in rows]
         out[group] = {
             "units": len(rows),
             f"mean_ratio_to_{CONTROL}": ratio_or_none(float(mine.mean()), float(theirs.mean())),
             f"median_ratio_to_{CONTROL}": ratio_or_none(*medians),
-            "crossing_share": float(np.mean(crossed)),
+            "crossing_share": float(np.mean(crossings)),
         }
     return out
