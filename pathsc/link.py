@@ -5,8 +5,9 @@ airtime is channel uses / bandwidth:
 
 * Semantic packets: the real symbols travel as analog amplitudes, two per complex use
   (:func:`pathsc.channels.transmit`); the kept-index side information travels digitally,
-  coded (:class:`pathsc.digital.ldpc.CodedLink`), in the same fading block. A side
-  information that fails its CRC loses the packet: the decoder cannot place the tokens.
+  coded (:class:`pathsc.digital.ldpc.CodedLink`), in the same fading block, with the UAV's
+  obstacle hint where it sends one. A side information that fails its CRC loses the packet:
+  the decoder cannot place the tokens.
 * Digital packets (JPEG, AVIF): the bytes cross the coded link with the packet's MCS (the
   transmitter's choice when it adapted to a budget, else link adaptation's); a failed code
   block loses the packet. ``digital="capacity_bound"`` replaces the real code with an ideal
@@ -143,7 +144,8 @@ class Uplink:
     def _transmit_semantic(self, packet: Packet, rng: np.random.Generator) -> Pending:
         out = transmit(reals_to_complex(packet.symbols), self.config, rng)
         uses = analog_channel_uses(len(packet.symbols))
-        header = side_information(packet.kept_indices, packet.token_rows * packet.token_cols)
+        tokens = packet.token_rows * packet.token_cols
+        header = side_information(packet.kept_indices, tokens) + packet.obstacle_hint
         symbols = complex_to_reals(out.symbols, len(packet.symbols)).astype(np.float32)
 
         def received(extra_uses: int, scheme_index: int, header_lost: bool) -> Packet:

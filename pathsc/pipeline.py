@@ -20,6 +20,8 @@ from pathsc.maps.base import panchromatic
 from pathsc.scene_change import ChangeWatch
 from pathsc.seeds import Identity
 from pathsc.tiling import TileGrid
+from pathsc.traversability.cells import grid_shape
+from pathsc.traversability.hints import encode_hint, hint_map, tile_obstacles
 from pathsc.ugv import PlanResult, UgvPlanner
 
 
@@ -113,6 +115,10 @@ class SentMap:
     encode_ms: list[float]  # per tile (the UAVs encode in parallel)
     decode_ms: float  # the UGV decoding every tile of the epoch, as one batch
     assemble_ms: float  # the UGV stitching the decoded tiles into the map
+    # The UAVs' obstacle hints as received (HINT_UNKNOWN where none arrived); None: no UAV
+    # sent hints
+    hints: np.ndarray | None = None
+    hint_drops: int = 0  # hints that arrived and did not decode (left unknown)
 
 
 def send_map(
@@ -123,15 +129,26 @@ def send_map(
     uplink: Uplink,
     epoch: int = 0,
     key: tuple[Identity, ...] = (),
+    hint_sensor: str | None = None,
+    cell_px: int = 10,
+    tau_min: float = 0.1,
 ) -> SentMap:
     """Every UAV encodes its tile at its δ, the uplink carries it, the UGV decodes the
     epoch's tiles as one batch and stitches them: one epoch of the transmission, timed.
     ``key`` names the scene (a sweep's map); each capture's random draws are keyed by it,
-    the epoch and the UAV, as the UAV nodes key theirs by epoch and UAV."""
+    the epoch and the UAV, as the UAV nodes key theirs by epoch and UAV. With
+    ``hint_sensor`` (the camera: "rgb" or "grey") each UAV also sends its obstacle hint
+    (:mod:`pathsc.traversability.hints`) in the packet's side information, its encode time
+    included."""
     captured, encode = [], []
     for uav_id, tile in enumerate(grid.split(image)):
         t0 = time.perf_counter()
         packet = codec.encode(tile, float(delta[uav_id]), (*key, epoch, uav_id))
+        if hint_sensor is not None:
+            hint = encode_hint(tile_obstacles(tile, grid, uav_id, hint_sensor, tau_min, cell_px))
+            packet = packet.with_channel(
+                obstacle_hint=hint, payload_bits=packet.payload_bits + 8 * len(hint)
+            )
         encode.append((time.perf_counter() - t0) * 1e3)
         row, col = grid.position(uav_id)
         captured.append(packet.with_channel(uav_id=uav_id, epoch=epoch, tile_row=row, tile_col=col))
@@ -155,4 +172,12 @@ def send_map(
             received.airtime_s,
             now=0.0,
         )
-    return SentMap(packets, finished[-1], encode, decode_ms, (time.perf_counter() - t2) * 1e3)
+    assemble_ms = (time.perf_counter() - t2) * 1e3
+    if hint_sensor is None:
+        return SentMap(packets, finished[-1], encode, decode_ms, assemble_ms)
+    hints, dropped = hint_map(
+        {p.uav_id: p.obstacle_hint for p in packets if not p.erased and p.obstacle_hint},
+        grid,
+        grid_shape(image.shape, cell_px),
+    )
+    return SentMap(packets, finished[-1], encode, decode_ms, assemble_ms, hints, len(dropped))

@@ -30,6 +30,10 @@ Lagrangian costs E[c] + λ·r of the chosen route's λ, so it weighs tiles by th
 keeps the bound; where no route keeps it, MC-LBC samples on the expected cost, since the
 least-risk route's λ (risk alone deciding) would drown the costs it compares.
 
+Obstacle hints (our extension, :mod:`pathsc.traversability.hints`): where the UAVs sent
+their own reading of which cells of their tiles are obstacles, τ̂ takes its verdicts before
+anything else reads it (plan, MC-LBC, fusion, the hidden-obstacle model).
+
 Fused planning (``fuse_epochs``, our extension): the UGV plans on τ̂ fused over the epochs
 it received (:mod:`pathsc.traversability.fusion`), each epoch weighted by its tiles' σ_τ²,
 changes of the scene restarting the cells they touch; MC-LBC reads the same fused map. With
@@ -72,6 +76,7 @@ from pathsc.planning import (
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
 from pathsc.traversability.fusion import TraversabilityFusion
+from pathsc.traversability.hints import apply_hints
 
 Cell = tuple[int, int]
 # p of a cell read as blocked, in the route's crossing risk: certain, kept below 1 so that
@@ -162,12 +167,16 @@ class UgvPlanner:
         received: np.ndarray,
         delta_sent: np.ndarray,
         link: LinkState,
+        hints: np.ndarray | None = None,
     ) -> PlanResult:
-        """Plan on one received map; ``delta_sent`` is NaN on tiles that did not arrive."""
+        """Plan on one received map; ``delta_sent`` is NaN on tiles that did not arrive;
+        ``hints``: the UAVs' obstacle hints per cell, where they sent them."""
         c = self.config
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
         tau = estimate_traversability(image, c.cell_px, sensor=c.sensor)
+        if hints is not None:  # the UAVs' own reading of their obstacles overrides τ̂'s
+            tau = apply_hints(tau, hints, c.cost.tau_min)
         owners = self.grid.cell_owners(*tau.shape)
         arrived = np.asarray(received, bool)
         unknown = ~arrived[owners]

@@ -60,8 +60,9 @@ def main() -> int:
         metavar="VARIANT",
         help="only these Path-SC planner extensions (path_sc_risk, path_sc_expected, "
         "path_sc_fused, path_sc_fused_route, path_sc_fused_expected, path_sc_chance, "
-        "path_sc_expected_route, path_sc_fused_expected_route), with "
-        "fused planning's control (deit_sc_fused) beside any of them; none: the paper's "
+        "path_sc_expected_route, path_sc_fused_expected_route, path_sc_hints), with "
+        "fused planning's control (deit_sc_fused) beside any of them and the hints' "
+        "control (deit_sc_hints) beside path_sc_hints; none: the paper's "
         "comparison alone; default: all of them",
     )
     parser.add_argument(
@@ -101,7 +102,7 @@ def main() -> int:
         write_figures,
         write_outputs,
     )
-    from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS, FUSED_CONTROL
+    from pathsc_apps.experiments.evaluation_summary import CONTROLS, EXTENSION_VARIANTS
 
     extensions = EXTENSION_VARIANTS if args.extensions is None else tuple(args.extensions)
     try:
@@ -190,13 +191,14 @@ def main() -> int:
                     f"{other['path_sc_crossing_share']:.3f}: goal "
                     f"{'met' if other['goal_met'] else 'missed'}"
                 )
-        if f"{FUSED_CONTROL}_crossing_share" in goals:
-            print(
-                f"  {FUSED_CONTROL} (control): mean "
-                f"{goals[f'{FUSED_CONTROL}_mean_ratio_to_deit_sc']}, median "
-                f"{goals[f'{FUSED_CONTROL}_median_ratio_to_deit_sc']} of DeiT-SC sent once, "
-                f"crossings {goals[f'{FUSED_CONTROL}_crossing_share']:.3f}"
-            )
+        for control in CONTROLS:
+            if f"{control}_crossing_share" in goals:
+                print(
+                    f"  {control} (control): mean "
+                    f"{goals[f'{control}_mean_ratio_to_deit_sc']}, median "
+                    f"{goals[f'{control}_median_ratio_to_deit_sc']} of DeiT-SC sent once, "
+                    f"crossings {goals[f'{control}_crossing_share']:.3f}"
+                )
     if args.results_page:
         import shutil
 

@@ -77,8 +77,10 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_chance",
         "path_sc_expected_route",
         "path_sc_fused_expected_route",
+        "path_sc_hints",
         "deit_sc",
         "deit_sc_fused",
+        "deit_sc_hints",
         "mae_sc",
         "jpeg_capacity_bound",
         "path_sc_uniform",
@@ -108,12 +110,26 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert budgeted and np.allclose(budgeted, 0.45, atol=1e-6), budgeted
     assert not np.allclose(free, 0.45, atol=1e-3), free
 
+    # Only the hinted variants' UAVs sent obstacle hints, and they paid for them on the air:
+    # DeiT-SC with hints crossed the same channel draws in more channel uses.
+    for row in rows:
+        hinted = row["codec"] in ("path_sc_hints", "deit_sc_hints")
+        assert (int(row["hint_bits"]) > 0) == hinted, row
+        assert int(row["hint_drops"]) == 0, row
+    uses = {
+        (r["codec"], r["map"]): int(r["channel_uses"])
+        for r in rows
+        if not r["budget"] and (r["channel"], r["snr_db"]) == ("awgn", "12.0")
+    }
+    for name in {r["map"] for r in rows}:
+        assert uses["deit_sc_hints", name] > uses["deit_sc", name]
+
     # The ablations and the planner extensions (with fused planning's control) ran only where
     # asked (12 dB AWGN), the paper's variants everywhere.
     def where(codec: str) -> set[tuple[str, str]]:
         return {(r["channel"], r["snr_db"]) for r in rows if r["codec"] == codec}
 
-    for codec in ("path_sc_oracle", *EXTENSION_VARIANTS, "deit_sc_fused"):
+    for codec in ("path_sc_oracle", *EXTENSION_VARIANTS, "deit_sc_fused", "deit_sc_hints"):
         assert where(codec) == {("awgn", "12.0")}, codec
     for codec in ("path_sc", "deit_sc", "mae_sc"):
         assert where(codec) == {("awgn", "0.0"), ("awgn", "12.0"), ("rayleigh_block", "12.0")}
@@ -143,7 +159,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert "median" in groups["synthetic"]["path_sc_fused_ratios_to_deit_sc_fused"]
     # Every codec of the group has its crossing anatomy, read from the rows' fields
     anatomy = groups["synthetic"]["crossings"]
-    assert set(anatomy) == {"path_sc", "deit_sc", "mae_sc", "deit_sc_fused"} | {
+    assert set(anatomy) == {"path_sc", "deit_sc", "mae_sc", "deit_sc_fused", "deit_sc_hints"} | {
         "path_sc_risk",
         "path_sc_expected",
         "path_sc_fused",
@@ -152,6 +168,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_chance",
         "path_sc_expected_route",
         "path_sc_fused_expected_route",
+        "path_sc_hints",
     }
     assert all(a["blocked_read_open"] is not None for a in anatomy.values())
     # The quick sweep's budgets run at 12 dB AWGN only (the full sweep's at 0 dB too).

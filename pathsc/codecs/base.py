@@ -41,6 +41,10 @@ class Packet:
     symbols: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     payload: bytes = b""
     payload_bits: int = 0  # the data volume (Table I); never the airtime of analog symbols
+    # The UAV's obstacle hint of the cells it owns (pathsc.traversability.hints), sent in
+    # the coded side information; empty without hints. Checked where it is decoded (its
+    # cells are the map's, which the packet does not know).
+    obstacle_hint: bytes = b""
     # The MCS of the packet's digital part (a digital codec's bytes, a semantic codec's
     # side information): set by a transmitter that adapts to the link, else by the link.
     mcs: int = NO_MCS

@@ -102,6 +102,7 @@ VARIANTS = (
     *EXTENSION_VARIANTS,
     "deit_sc",
     "deit_sc_fused",
+    "deit_sc_hints",
     "mae_sc",
     "jpeg",
     "jpeg_capacity_bound",
@@ -116,6 +117,7 @@ VARIANT_CODEC = {
     "avif": "avif",
     **{v: "path_sc" for v in EXTENSION_VARIANTS},
     "deit_sc_fused": "deit_sc",
+    "deit_sc_hints": "deit_sc",
     **{a: "path_sc" for a in ABLATIONS},
 }
 # z of the risk-aware Path-SC variant (our extension): its UGV plans, and MC-LBC samples, on
@@ -140,6 +142,7 @@ EXTENSIONS: dict[str, dict[str, float | bool]] = dict(
             {"obstacle_risk": True, "crossing_chance": CROSSING_CHANCE},
             {"obstacle_risk": True},
             {"fuse_epochs": True, "obstacle_risk": True},
+            {},  # path_sc_hints: the plain planner, on τ̂ corrected by the UAVs' hints
         ),
         strict=True,
     )
@@ -149,6 +152,10 @@ CLOSED_LOOP = ("path_sc", *EXTENSIONS)  # run by path_sc_rows, not sent once per
 # draws, the same δ) and planned on the fused map, to tell what fusing gives a codec whose
 # reconstruction does not change between epochs from what Path-SC's changing δ_k give.
 FUSED_CONTROLS = {"deit_sc_fused": "deit_sc"}
+# The variants whose UAVs send obstacle hints (pathsc.traversability.hints): Path-SC's plain
+# loop with them and its control, DeiT-SC sent once with them (it comes with path_sc_hints).
+HINTED = ("path_sc_hints", "deit_sc_hints")
+HINT_CONTROLS = {"deit_sc_hints": "deit_sc"}
 # A variant's allocation options (AllocationParams): the fused route-first variant sends the
 # tiles its route crosses at δ_max, on top of eq. (19)'s spend; the budgeted one (expected
 # cost, route first) does so within ROUTE_BUDGET, the mean δ the plain loop spends (0.4495 on
@@ -178,6 +185,8 @@ def main_variants(extensions: tuple[str, ...], digital: bool = True) -> tuple[st
             f"unknown planner extensions {unknown}; choose from {list(EXTENSION_VARIANTS)}"
         )
     chosen = set(extensions) | ({*FUSED_CONTROLS} if extensions else set())
+    if "path_sc_hints" in extensions:
+        chosen |= set(HINT_CONTROLS)
     if digital:
         chosen |= {"jpeg", "jpeg_capacity_bound"}
     return tuple(v for v in VARIANTS if v in chosen or v in SEMANTIC)
@@ -280,7 +289,7 @@ class SweepConfig:
             return condition in self.jpeg_conditions
         if variant in ABLATIONS:
             return self.ablations and condition in self.ablation_conditions
-        if variant in EXTENSIONS or variant in FUSED_CONTROLS:
+        if variant in EXTENSIONS or variant in FUSED_CONTROLS or variant in HINT_CONTROLS:
             return self.extension_conditions is None or condition in self.extension_conditions
         return True
 
@@ -530,7 +539,19 @@ class MapEvaluation:
         seed = channel_seed(self.config.seed, self.spec.label, link)
         uplink = Uplink(link, digital, seed, self.adaptation)
         key = (self.config.seed, self.spec.label)  # MAE-SC's masks: map, epoch and UAV
-        return send_map(codec, self.grid, self.image, delta, uplink, epoch, key)
+        hints = self.spec.sensor if variant in HINTED else None
+        return send_map(
+            codec,
+            self.grid,
+            self.image,
+            delta,
+            uplink,
+            epoch,
+            key,
+            hints,
+            10,
+            self.cost_model.tau_min,
+        )
 
     def plan(
         self, sent: SentMap, codec: str, link: ChannelConfig, planner: UgvPlanner
@@ -542,6 +563,7 @@ class MapEvaluation:
             assembled.received,
             assembled.delta,
             LinkState(codec, link.snr_db, link.model),
+            sent.hints,
         )
 
     def send_and_plan(
@@ -578,7 +600,12 @@ class MapEvaluation:
         # The hidden-obstacle model's chance that the route crosses an obstacle (expected-cost
         # planners only): what the chance-constrained variant bounds, beside what happened
         modelled = {"modelled_crossing_chance": plan.crossing_chance}
-        return {**row, **self.crossing_anatomy(sent, plan), **modelled}
+        # What the UAVs' obstacle hints cost and how many failed to decode (0 without hints)
+        hints = {
+            "hint_bits": sum(8 * len(p.obstacle_hint) for p in sent.packets),
+            "hint_drops": sent.hint_drops,
+        }
+        return {**row, **self.crossing_anatomy(sent, plan), **modelled, **hints}
 
     def crossing_anatomy(self, sent: SentMap, plan: PlanResult) -> dict:
         """What the planning map lost and what the route ran into.
@@ -665,15 +692,17 @@ class MapEvaluation:
         first = 0.5 if mean_delta is None else mean_delta
         delta = np.full(self.grid.count, first)
         known = None  # p̂* the UGV had when it chose the δ of the last epoch
+        # What the UAVs send: Path-SC's packets, with obstacle hints for a hinted variant
+        sent_as = variant if variant in HINTED else "path_sc"
         for epoch in range(epochs):
             if epoch == 0:
-                key = (link, first)
+                key = (link, first, sent_as)
                 if key not in self._first_epoch:
-                    self._first_epoch[key] = self.send("path_sc", delta, 0, link)
+                    self._first_epoch[key] = self.send(sent_as, delta, 0, link)
                 sent = self._first_epoch[key]
                 run = (sent, self.plan(sent, "path_sc", link, planner))
             else:
-                run = self.send_and_plan("path_sc", delta, epoch, link, planner)
+                run = self.send_and_plan(sent_as, delta, epoch, link, planner)
             if epoch == epochs - 2:
                 known = run[1].path.vertices
             delta_used, delta = delta, run[1].delta_next

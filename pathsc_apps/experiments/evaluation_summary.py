@@ -54,9 +54,13 @@ EXTENSION_VARIANTS = (
     "path_sc_chance",
     "path_sc_expected_route",
     "path_sc_fused_expected_route",
+    "path_sc_hints",
 )
 # DeiT-SC sent at every epoch and planned on the fused map: fused planning's control
 FUSED_CONTROL = "deit_sc_fused"
+# DeiT-SC sent once with the UAVs' obstacle hints: the hints' control
+HINTS_CONTROL = "deit_sc_hints"
+CONTROLS = (FUSED_CONTROL, HINTS_CONTROL)
 DIGITAL = ("jpeg", "avif")
 # Crossing anatomy: a crossed tile sent at δ >= HIGH_DELTA was sent about as well as the
 # codec sends anything; a crossed cell with τ >= MARGINAL_TAU on G lies near τ_min (0.1), an
@@ -258,7 +262,7 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
                 for r in at
                 if r.get("group") == group and r["codec"] == codec
             }
-            for codec in (*SEMANTIC, *EXTENSION_VARIANTS, FUSED_CONTROL)
+            for codec in (*SEMANTIC, *EXTENSION_VARIANTS, *CONTROLS)
         }
         units = sorted(set.intersection(*(set(runs[codec]) for codec in SEMANTIC)))
         if not units:
@@ -284,11 +288,12 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
                 row[variant] = _against_baselines(
                     runs, units, variant, GROUP_RATIO_GOALS.get(group)
                 )
-        if set(units) <= set(runs[FUSED_CONTROL]):
-            row.update(_against_fused_control(runs, units))
+        for control in CONTROLS:
+            if set(units) <= set(runs[control]):
+                row.update(_against_control(runs, units, control))
         row["crossings"] = {
             codec: crossing_anatomy(runs, units, codec)
-            for codec in (*SEMANTIC, *EXTENSION_VARIANTS, FUSED_CONTROL)
+            for codec in (*SEMANTIC, *EXTENSION_VARIANTS, *CONTROLS)
             if set(units) <= set(runs[codec])
         }
         out[group] = row
@@ -326,26 +331,30 @@ def _against_baselines(
     return row
 
 
-def _against_fused_control(runs: dict[str, dict[tuple, dict]], units: list[tuple]) -> dict:
-    """DeiT-SC sent at every epoch and fused: its crossings, its ratios to DeiT-SC sent once
-    (what fusion gives a codec whose reconstruction does not change) and every Path-SC
-    variant's ratios to it."""
-    control = _paired(runs[FUSED_CONTROL], units, "weight_error")
-    crossings = _paired(runs[FUSED_CONTROL], units, "non_traversable_traversals")
+def _against_control(runs: dict[str, dict[tuple, dict]], units: list[tuple], control: str) -> dict:
+    """A control (DeiT-SC given what a Path-SC variant is given: every epoch fused, or the
+    obstacle hints): its crossings, its ratios to DeiT-SC sent once (what the addition gives
+    a codec that does not adapt) and every Path-SC variant's ratios to it."""
+    errors = _paired(runs[control], units, "weight_error")
+    crossings = _paired(runs[control], units, "non_traversable_traversals")
     deit = _paired(runs["deit_sc"], units, "weight_error")
     row: dict = {
-        f"{FUSED_CONTROL}_crossing_share": float(np.mean(crossings > 0)),
-        f"{FUSED_CONTROL}_mean_ratio_to_deit_sc": ratio_or_none(control.mean(), deit.mean()),
-        f"{FUSED_CONTROL}_median_ratio_to_deit_sc": ratio_or_none(
-            float(np.median(control)), float(np.median(deit))
+        f"{control}_crossing_share": float(np.mean(crossings > 0)),
+        f"{control}_mean_ratio_to_deit_sc": ratio_or_none(errors.mean(), deit.mean()),
+        f"{control}_median_ratio_to_deit_sc": ratio_or_none(
+            float(np.median(errors)), float(np.median(deit))
+        ),
+        f"{control}_channel_use_ratio_to_deit_sc": ratio_or_none(
+            _paired(runs[control], units, "channel_uses").mean(),
+            _paired(runs["deit_sc"], units, "channel_uses").mean(),
         ),
     }
     for variant in ("path_sc", *EXTENSION_VARIANTS):
         if set(units) <= set(runs[variant]):
             mine = _paired(runs[variant], units, "weight_error")
-            row[f"{variant}_ratios_to_{FUSED_CONTROL}"] = {
-                "mean": ratio_or_none(mine.mean(), control.mean()),
-                "median": ratio_or_none(float(np.median(mine)), float(np.median(control))),
+            row[f"{variant}_ratios_to_{control}"] = {
+                "mean": ratio_or_none(mine.mean(), errors.mean()),
+                "median": ratio_or_none(float(np.median(mine)), float(np.median(errors))),
             }
     return row
 

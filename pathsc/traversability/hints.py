@@ -1,0 +1,176 @@
+"""Obstacle hints: each UAV's own reading of which cells of its tile block the UGV (our extension).
+
+The crossings left on the held-out maps are water that the decoder returns without its
+colour, on tiles sent at δ = 1 as much as on low-δ ones: the full-token reconstruction
+erases it too (``docs/results/map_groups_anatomy_awgn12.json``), so neither the allocator
+nor a planner that models the reconstruction's errors can see it. The UAV can: it holds the
+original tile. With hints on, each UAV runs the UGV's own traversability estimator
+(:func:`estimate_traversability`, same camera) on its capture and sends, per cell it owns
+(:meth:`TileGrid.cell_owners`: the cells whose centre lies in its tile), one bit: τ < τ_min
+or not. The bits are run-length coded (Elias gamma; a mask of rivers and houses is a few
+long runs: 74 bits a tile on average on the held-out maps against 1,406 raw) and travel in
+the packet's coded side information (:mod:`pathsc.link`), so they cost channel uses like the
+kept-token indices and are lost with them.
+
+The UGV then plans on τ̂ corrected by the hints (:func:`apply_hints`): a cell the UAV read as
+blocked is blocked whatever the reconstruction looks like, and a cell it read as open is at
+least τ_min (the dearest open ground: the bit says "passable", not how well). Cells of tiles
+that did not arrive keep no hint. Texture and cost still come from the reconstruction: the
+hint carries the planner's hard constraint, the tokens its costs.
+
+The UAV sees only its own tile, so its reading of the cells it owns is made on its tile's
+pixels, replicated over the sliver of a cell that lies in the neighbour's tile
+(:func:`cell_aligned_tile`); the estimator's contrast normalisation and grey-level context
+then see less than on the whole map, so a hint may differ from the original map's reading
+at a few cells (measured in ``tests/test_hints.py`` and the README).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from pathsc.tiling import TileGrid
+from pathsc.traversability.cells import grid_shape
+from pathsc.traversability.estimator import EstimatorParams, estimate_traversability
+
+# Per cell of a hint map (int8)
+HINT_UNKNOWN, HINT_OPEN, HINT_BLOCKED = -1, 0, 1
+
+
+class HintError(ValueError):
+    """An obstacle hint's bits do not describe the cells they claim to."""
+
+
+def owned_cells(grid: TileGrid, uav_id: int, cell_shape: tuple[int, int]) -> tuple[slice, slice]:
+    """The rows and columns of the map's traversability cells that UAV ``uav_id`` owns (the
+    cells whose centre lies in its tile: a rectangle, since ownership is row x column)."""
+    owners = grid.cell_owners(*cell_shape)
+    rows = np.flatnonzero((owners == uav_id).any(axis=1))
+    cols = np.flatnonzero((owners == uav_id).any(axis=0))
+    if not len(rows) or not len(cols):
+        raise HintError(f"UAV {uav_id} owns no cell of a {cell_shape[0]}x{cell_shape[1]} grid")
+    return slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1)
+
+
+def cell_aligned_tile(
+    tile: np.ndarray, grid: TileGrid, uav_id: int, cell_px: int = 10
+) -> np.ndarray:
+    """UAV ``uav_id``'s tile over the pixels of the cells it owns: cut where a cell it does
+    not own reaches in, its edge rows and columns repeated where a cell it owns reaches out
+    (the UAV has no other pixels)."""
+    cells = owned_cells(grid, uav_id, grid_shape((grid.height, grid.width), cell_px))
+    bounds = grid.bounds(uav_id)
+    if tile.shape[:2] != grid.tile_shape(uav_id):
+        raise HintError(f"tile of {tile.shape[:2]} px, UAV {uav_id} sees {grid.tile_shape(uav_id)}")
+    margins = []
+    for axis in (0, 1):
+        start = cells[axis].start * cell_px - bounds[axis].start  # < 0: reach out before
+        stop = cells[axis].stop * cell_px - bounds[axis].stop  # > 0: reach out after
+        margins.append((start, stop))
+    (top, bottom), (left, right) = margins
+    cut = tile[
+        max(top, 0) : tile.shape[0] + min(bottom, 0), max(left, 0) : tile.shape[1] + min(right, 0)
+    ]
+    return cv2.copyMakeBorder(
+        np.ascontiguousarray(cut),
+        max(-top, 0),
+        max(bottom, 0),
+        max(-left, 0),
+        max(right, 0),
+        cv2.BORDER_REPLICATE,
+    )
+
+
+def tile_obstacles(
+    tile: np.ndarray,
+    grid: TileGrid,
+    uav_id: int,
+    sensor: str = "rgb",
+    tau_min: float = 0.1,
+    cell_px: int = 10,
+    params: EstimatorParams | None = None,
+) -> np.ndarray:
+    """(rows, cols) bool over the cells UAV ``uav_id`` owns: the estimator reads τ < τ_min on
+    its capture."""
+    aligned = cell_aligned_tile(tile, grid, uav_id, cell_px)
+    return estimate_traversability(aligned, cell_px, params, sensor) < tau_min
+
+
+def _gamma(n: int) -> str:
+    """Elias gamma code of n >= 1: ⌊log2 n⌋ zeros, then n in binary."""
+    binary = bin(n)[2:]
+    return "0" * (len(binary) - 1) + binary
+
+
+def encode_hint(mask: np.ndarray) -> bytes:
+    """A bool mask (row-major) as bytes: the first cell's bit, then each run's length in
+    Elias gamma, zero-padded to whole bytes."""
+    flat = np.asarray(mask, bool).ravel()
+    if not flat.size:
+        raise HintError("an empty mask has no hint")
+    edges = np.flatnonzero(np.diff(flat.astype(np.int8))) + 1
+    runs = np.diff(np.concatenate([[0], edges, [flat.size]]))
+    bits = ("1" if flat[0] else "0") + "".join(_gamma(int(r)) for r in runs)
+    return np.packbits(np.frombuffer(bits.encode(), np.uint8) - ord("0")).tobytes()
+
+
+def decode_hint(data: bytes, shape: tuple[int, int]) -> np.ndarray:
+    """:func:`encode_hint` inverted for a mask of ``shape``; :class:`HintError` when the bits
+    run out, overrun the cells, or leave non-zero padding."""
+    size = int(shape[0]) * int(shape[1])
+    if size <= 0:
+        raise HintError(f"no cells in a {shape} hint")
+    if not data:
+        raise HintError("empty hint")
+    bits = np.unpackbits(np.frombuffer(data, np.uint8))
+    value, at, filled = bool(bits[0]), 1, 0
+    out = np.zeros(size, bool)
+    while filled < size:
+        zeros = 0
+        while at < len(bits) and bits[at] == 0:
+            zeros, at = zeros + 1, at + 1
+        if at + zeros >= len(bits):
+            raise HintError(f"hint ends inside a run length after {filled} of {size} cells")
+        run = int("".join(map(str, bits[at : at + zeros + 1])), 2)
+        at += zeros + 1
+        if filled + run > size:
+            raise HintError(f"hint runs over its {size} cells ({filled} + {run})")
+        out[filled : filled + run] = value
+        filled, value = filled + run, not value
+    if bits[at:].any() or len(bits) - at >= 8:
+        raise HintError(f"hint carries {len(bits) - at} bits after its {size} cells")
+    return out.reshape(shape)
+
+
+def hint_map(
+    hints: dict[int, bytes], grid: TileGrid, cell_shape: tuple[int, int]
+) -> tuple[np.ndarray, list[tuple[int, str]]]:
+    """The (rows, cols) int8 hint map of the UAVs' decoded hints (HINT_UNKNOWN where none
+    arrived) and the (UAV, reason) of each hint that did not decode, left unknown."""
+    out = np.full(cell_shape, HINT_UNKNOWN, np.int8)
+    dropped: list[tuple[int, str]] = []
+    for uav_id, data in sorted(hints.items()):
+        try:
+            cells = owned_cells(grid, uav_id, cell_shape)
+            shape = (cells[0].stop - cells[0].start, cells[1].stop - cells[1].start)
+            out[cells] = np.where(decode_hint(data, shape), HINT_BLOCKED, HINT_OPEN)
+        except HintError as error:
+            dropped.append((uav_id, str(error)))
+    return out, dropped
+
+
+def apply_hints(
+    tau: np.ndarray, hints: np.ndarray, tau_min: float, blocked_tau: float | None = None
+) -> np.ndarray:
+    """τ̂ with the hints' verdicts: cells hinted blocked at ``blocked_tau`` (default the
+    estimator's floor) unless read lower, cells hinted open at least τ_min, the rest as read."""
+    if np.shape(hints) != np.shape(tau):
+        raise HintError(f"hint map {np.shape(hints)} for a τ̂ of {np.shape(tau)}")
+    floor = EstimatorParams().tau_floor if blocked_tau is None else blocked_tau
+    tau = np.asarray(tau)
+    return np.where(
+        hints == HINT_BLOCKED,
+        np.minimum(tau, floor),
+        np.where(hints == HINT_OPEN, np.maximum(tau, tau_min), tau),
+    ).astype(tau.dtype)

@@ -1,0 +1,199 @@
+"""The UAVs' obstacle hints: their code, the cells each UAV owns, the UGV's use of them, and
+what they cost on the link."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pathsc.allocation import LinkState
+from pathsc.channels import ChannelConfig
+from pathsc.codecs.base import Packet
+from pathsc.link import Uplink
+from pathsc.maps.synthetic import generate_map
+from pathsc.planning import CostModel
+from pathsc.tiling import TileGrid
+from pathsc.traversability import estimate_traversability
+from pathsc.traversability.cells import grid_shape
+from pathsc.traversability.hints import (
+    HINT_BLOCKED,
+    HINT_OPEN,
+    HINT_UNKNOWN,
+    HintError,
+    apply_hints,
+    cell_aligned_tile,
+    decode_hint,
+    encode_hint,
+    hint_map,
+    owned_cells,
+    tile_obstacles,
+)
+from pathsc.ugv import PlannerConfig, UgvPlanner
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (3, 7), (38, 38), (37, 38)])
+def test_hints_decode_to_the_mask_they_encode(shape):
+    rng = np.random.default_rng(shape)
+    masks = [
+        np.zeros(shape, bool),
+        np.ones(shape, bool),
+        rng.random(shape) < 0.03,  # a few obstacles, as on the maps
+        rng.random(shape) < 0.5,
+        (np.indices(shape).sum(axis=0) % 2).astype(bool),  # the longest code: runs of 1
+    ]
+    for mask in masks:
+        data = encode_hint(mask)
+        assert np.array_equal(decode_hint(data, shape), mask)
+        # Elias gamma takes at most 2 bits a cell of runs, plus the first value's bit
+        assert 8 * len(data) <= 2 * mask.size + 8
+    # Long runs are cheap: an empty 38 x 38 tile costs 22 bits (1 + gamma(1444) = 1 + 21)
+    assert len(encode_hint(np.zeros((38, 38), bool))) == 3
+
+
+def test_a_malformed_hint_is_refused_with_the_reason():
+    mask = np.zeros((10, 10), bool)
+    mask[4, :] = True
+    data = encode_hint(mask)
+    with pytest.raises(HintError, match="empty hint"):
+        decode_hint(b"", (10, 10))
+    with pytest.raises(HintError, match=r"runs over its 64 cells \(50 \+ 50\)"):
+        decode_hint(data, (8, 8))  # fewer cells than the hint describes
+    with pytest.raises(HintError, match="ends inside a run length after 0 of 100 cells"):
+        decode_hint(data[:1], (10, 10))  # cut short
+    with pytest.raises(HintError, match="bits after its 100 cells"):
+        decode_hint(data + b"\x00", (10, 10))  # a byte too many
+    with pytest.raises(HintError, match="ends inside a run length after 100 of 144"):
+        decode_hint(data, (12, 12))  # more cells than it describes
+    with pytest.raises(HintError, match="an empty mask"):
+        encode_hint(np.zeros((0, 4), bool))
+
+
+def test_every_cell_is_owned_by_the_uav_whose_tile_holds_its_centre():
+    grid = TileGrid(375, 410, 4)  # neither side a multiple of the 10 px cell
+    shape = grid_shape((375, 410), 10)
+    owner = np.full(shape, -1)
+    for uav in range(grid.count):
+        rows, cols = owned_cells(grid, uav, shape)
+        assert (owner[rows, cols] == -1).all()  # no cell owned twice
+        owner[rows, cols] = uav
+        bounds = grid.bounds(uav)
+        # Independent of cell_owners: the centre pixel of each owned cell lies in the tile
+        centres_r = (np.arange(rows.start, rows.stop) + 0.5) * 375 / shape[0]
+        centres_c = (np.arange(cols.start, cols.stop) + 0.5) * 410 / shape[1]
+        assert bounds[0].start <= centres_r.min() and centres_r.max() < bounds[0].stop
+        assert bounds[1].start <= centres_c.min() and centres_c.max() < bounds[1].stop
+    assert (owner >= 0).all()
+
+
+def test_a_uav_reads_the_cells_it_owns_on_its_own_pixels():
+    image = np.random.default_rng(1).integers(0, 256, (375, 375, 3), np.uint8)
+    grid = TileGrid(375, 375, 4)  # tiles start at 0, 94, 188, 281: cells straddle them
+    shape = grid_shape(image.shape, 10)
+    for uav in (0, 5, 15):
+        bounds = grid.bounds(uav)
+        aligned = cell_aligned_tile(image[bounds], grid, uav, 10)
+        rows, cols = owned_cells(grid, uav, shape)
+        assert aligned.shape == (10 * (rows.stop - rows.start), 10 * (cols.stop - cols.start), 3)
+        # Where the cells' pixels lie in the tile, they are the map's own
+        top = max(bounds[0].start, 10 * rows.start)
+        bottom = min(bounds[0].stop, 10 * rows.stop)
+        left = max(bounds[1].start, 10 * cols.start)
+        right = min(bounds[1].stop, 10 * cols.stop)
+        inner = aligned[top - 10 * rows.start : bottom - 10 * rows.start,
+                        left - 10 * cols.start : right - 10 * cols.start]  # fmt: skip
+        assert np.array_equal(inner, image[top:bottom, left:right])
+        # Pixels of the neighbour's tile are the tile's edge repeated, not the neighbour's
+        if 10 * rows.start < bounds[0].start:
+            reach = bounds[0].start - 10 * rows.start
+            assert np.array_equal(aligned[0], aligned[reach])
+    with pytest.raises(HintError, match="UAV 1 sees"):
+        cell_aligned_tile(image[:10, :10], grid, 1, 10)
+
+
+def test_the_uavs_hints_agree_with_the_whole_maps_obstacles():
+    scene = generate_map(750, 1000, "rural")
+    image = scene.image
+    grid = TileGrid(750, 750, 4)  # 187.5 px tiles: every inner tile edge cuts cells
+    tau = estimate_traversability(image, 10)
+    blocked = tau < 0.1
+    shape = tau.shape
+    hints = hint_map(
+        {
+            uav: encode_hint(tile_obstacles(image[grid.bounds(uav)], grid, uav))
+            for uav in range(grid.count)
+        },
+        grid,
+        shape,
+    )[0]
+    assert blocked.sum() > 100 and (hints != HINT_UNKNOWN).all()
+    hinted = hints == HINT_BLOCKED
+    # Measured: 0-3 of 600-800 obstacles missed and as many added on 1500 px held-out maps
+    assert (blocked & ~hinted).sum() <= 0.02 * blocked.sum()
+    assert (hinted & ~blocked).sum() <= 0.02 * blocked.sum()
+
+
+def test_the_ugv_keeps_the_hints_that_arrive_and_drops_the_ones_that_do_not_decode():
+    grid = TileGrid(100, 100, 2)
+    shape = (10, 10)
+    masks = {uav: np.zeros((5, 5), bool) for uav in range(4)}
+    masks[0][2, 2] = True
+    hints = {0: encode_hint(masks[0]), 1: encode_hint(masks[1]), 2: b"\xff\xff\xff"}
+    out, dropped = hint_map(hints, grid, shape)  # UAV 3 sent none (its packet was lost)
+    assert out[2, 2] == HINT_BLOCKED and out[0, 7] == HINT_OPEN
+    assert (out[5:, 5:] == HINT_UNKNOWN).all()
+    assert (out[5:, :5] == HINT_UNKNOWN).all()  # UAV 2's hint did not decode
+    assert [uav for uav, _ in dropped] == [
+        2
+    ] and "ends inside a run length after 23 of 25" in dropped[0][1]
+
+
+def test_hints_decide_obstacles_and_leave_costs_to_the_reconstruction():
+    tau = np.array([[0.5, 0.05, 0.9, 0.05]], np.float32)
+    hints = np.array([[HINT_BLOCKED, HINT_OPEN, HINT_UNKNOWN, HINT_UNKNOWN]], np.int8)
+    assert np.allclose(apply_hints(tau, hints, 0.1), [[0.01, 0.1, 0.9, 0.05]])
+    assert apply_hints(tau, hints, 0.1).dtype == np.float32
+    with pytest.raises(HintError, match=r"hint map \(2, 2\) for a τ̂ of \(1, 4\)"):
+        apply_hints(tau, np.zeros((2, 2), np.int8), 0.1)
+
+
+def test_a_hinted_wall_turns_the_route_through_its_gap():
+    grid = TileGrid(100, 100, 2)
+    image = np.full((100, 100, 3), 200, np.uint8)  # flat, bright ground: open everywhere
+    hints = np.full((10, 10), HINT_OPEN, np.int8)
+    hints[:, 5] = HINT_BLOCKED
+    hints[8, 5] = HINT_OPEN  # the wall's one gap
+    link = LinkState("deit_sc", 12.0, "awgn")
+    config = PlannerConfig(start=(1, 0), goal=(1, 9), adaptive=False)
+    plain = UgvPlanner(grid, config).plan(0, image, np.ones(4, bool), np.ones(4), link)
+    hinted = UgvPlanner(grid, config).plan(0, image, np.ones(4, bool), np.ones(4), link, hints)
+    assert len(plain.path.vertices) == 10  # control: 9 moves straight across, no wall
+    cells = {tuple(v) for v in hinted.path.as_list()}
+    assert (8, 5) in cells and not any(c == 5 and r != 8 for r, c in cells)
+    assert len(hinted.path.vertices) == 15  # 7 moves down to the gap, 7 back up
+    assert CostModel().traversable(hinted.tau).sum() == 91
+
+
+def test_a_hint_rides_in_the_coded_side_information_and_pays_for_it():
+    rng = np.random.default_rng(3)
+    packet = Packet(
+        "deit_sc",
+        1.0,
+        64,
+        64,
+        4,
+        4,
+        np.arange(16, dtype=np.uint16),
+        8,
+        rng.standard_normal(128).astype(np.float32),
+    )
+    mask = rng.random((7, 7)) < 0.2
+    hinted = packet.with_channel(obstacle_hint=encode_hint(mask))
+    uplink = Uplink(ChannelConfig("awgn", 12.0), seed=5)
+    plain_rx, hinted_rx = uplink.send(packet), uplink.send(hinted)
+    # Every token kept: no side information without the hint, coded uses with it
+    assert plain_rx.channel_uses == 64 and hinted_rx.channel_uses > 64
+    assert np.array_equal(plain_rx.symbols, hinted_rx.symbols)  # the same noise on the tokens
+    assert not hinted_rx.erased
+    # On a link that loses every side information the hinted packet is lost with its hint
+    dead = Uplink(ChannelConfig("awgn", -20.0), seed=5)
+    assert dead.send(hinted).erased and not dead.send(packet).erased
