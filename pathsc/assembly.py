@@ -53,6 +53,8 @@ class AssembledMap:
     airtime_s: float
     complete: bool
     stamp_ns: int = 0  # the newest capture time among its tiles (0: none given)
+    # UAV -> its obstacle hint (pathsc.traversability.hints), for the tiles that arrived
+    hints: dict[int, bytes] = field(default_factory=dict)
 
 
 @dataclass
@@ -64,6 +66,7 @@ class _Pending:
     channel_uses: int = 0
     airtime: float = 0.0
     stamp_ns: int = 0
+    hints: dict[int, bytes] = field(default_factory=dict)
 
 
 class EpochAssembler:
@@ -100,10 +103,11 @@ class EpochAssembler:
         airtime_s: float,
         now: float,
         stamp_ns: int = 0,
+        hint: bytes = b"",
     ) -> list[AssembledMap]:
         """Add one tile: a decoded (H, W, 3) array, None when it arrived but could not be
-        decoded, or (with ``decode``) the packet itself, captured at ``stamp_ns``. Returns the
-        finished maps."""
+        decoded, or (with ``decode``) the packet itself, captured at ``stamp_ns``, with the
+        UAV's obstacle ``hint`` (kept only if the tile decodes). Returns the finished maps."""
         if not 0 <= uav_id < self.grid.count:
             self.drops["unknown_uav"] += 1
             return self.poll(now)
@@ -130,6 +134,8 @@ class EpochAssembler:
             return finished + self.poll(now)
         if tile is not None:
             pending.tiles[uav_id] = tile
+            if hint:
+                pending.hints[uav_id] = bytes(hint)
         self._newest_from[uav_id] = max(epoch, self._newest_from.get(uav_id, -1))
         pending.delta[uav_id] = delta
         pending.bits += bits
@@ -211,4 +217,5 @@ class EpochAssembler:
             pending.airtime,
             complete and bool(received.all()),
             pending.stamp_ns,
+            {k: hint for k, hint in pending.hints.items() if received[k]},
         )

@@ -147,6 +147,13 @@ class SystemConfig:
         nodes=("uav", "planner"),
         choices=SENSORS,
     )
+    obstacle_hints: bool = setting(
+        False,
+        "obstacle hints (our extension): each UAV also sends its own reading of which cells "
+        "of its tile are obstacles (τ < tau_min), run-length coded in the side information; "
+        "the planner plans with them wherever they arrive",
+        nodes=("uav",),
+    )
     pacing: str = setting(
         "event",
         "epoch pacing: 'event' (next epoch when the δ command arrives) or 'rate'",
@@ -259,7 +266,11 @@ class SystemConfig:
     )
     kappa: float = setting(CostModel.kappa, "κ of eq. 1", nodes=("planner",), low=1e-6, high=1e6)
     tau_min: float = setting(
-        CostModel.tau_min, "τ below this is non-traversable", nodes=("planner",), low=1e-6, high=1
+        CostModel.tau_min,
+        "τ below this is non-traversable",
+        nodes=("uav", "planner"),
+        low=1e-6,
+        high=1,
     )
     unknown_tau: float = setting(
         PlannerConfig.unknown_tau,

@@ -21,7 +21,7 @@ from pathsc.scene_change import ChangeWatch
 from pathsc.seeds import Identity
 from pathsc.tiling import TileGrid
 from pathsc.traversability.cells import grid_shape
-from pathsc.traversability.hints import encode_hint, hint_map, tile_obstacles
+from pathsc.traversability.hints import hint_map, obstacle_hint
 from pathsc.ugv import PlanResult, UgvPlanner
 
 
@@ -83,7 +83,18 @@ class DirectPipeline:
                 )
             ]
         )
-        sent = send_map(self.codec, self.grid, image, delta_sent, self.uplink, epoch)
+        hint_sensor = self.config.sensor if self.config.obstacle_hints else None
+        sent = send_map(
+            self.codec,
+            self.grid,
+            image,
+            delta_sent,
+            self.uplink,
+            epoch,
+            hint_sensor=hint_sensor,
+            cell_px=self.planner.config.cell_px,
+            tau_min=self.config.tau_min,
+        )
         assembled = sent.assembled
         plan = self.planner.plan(
             epoch,
@@ -91,6 +102,7 @@ class DirectPipeline:
             assembled.received,
             assembled.delta,
             LinkState(self.config.codec, self.channel.snr_db, self.channel.model),
+            sent.hints,
         )
         if self.config.codec == "path_sc":
             self.delta = plan.delta_next
@@ -145,10 +157,8 @@ def send_map(
         t0 = time.perf_counter()
         packet = codec.encode(tile, float(delta[uav_id]), (*key, epoch, uav_id))
         if hint_sensor is not None:
-            hint = encode_hint(tile_obstacles(tile, grid, uav_id, hint_sensor, tau_min, cell_px))
-            packet = packet.with_channel(
-                obstacle_hint=hint, payload_bits=packet.payload_bits + 8 * len(hint)
-            )
+            hint = obstacle_hint(tile, grid, uav_id, hint_sensor, tau_min, cell_px)
+            packet = packet.with_obstacle_hint(hint)
         encode.append((time.perf_counter() - t0) * 1e3)
         row, col = grid.position(uav_id)
         captured.append(packet.with_channel(uav_id=uav_id, epoch=epoch, tile_row=row, tile_col=col))
@@ -171,6 +181,7 @@ def send_map(
             received.channel_uses,
             received.airtime_s,
             now=0.0,
+            hint=received.obstacle_hint,
         )
     assemble_ms = (time.perf_counter() - t2) * 1e3
     if hint_sensor is None:

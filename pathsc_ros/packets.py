@@ -46,6 +46,7 @@ def packet_to_msg(packet: Packet, stamp: Time | None = None) -> SemanticPacket:
     msg.kept_indices = to_msg_array(packet.kept_indices, np.uint16)
     msg.symbols = to_msg_array(packet.symbols, np.float32)
     msg.payload = bytes(packet.payload)
+    msg.obstacle_hint = bytes(packet.obstacle_hint)
     return msg
 
 
@@ -56,5 +57,6 @@ def packet_from_msg(msg: SemanticPacket) -> Packet:
         kept_indices=from_msg_array(msg.kept_indices, np.uint16).copy(),
         symbols=from_msg_array(msg.symbols, np.float32).copy(),
         payload=bytes(msg.payload),
+        obstacle_hint=bytes(msg.obstacle_hint),
         **values,
     )

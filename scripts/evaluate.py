@@ -60,9 +60,10 @@ def main() -> int:
         metavar="VARIANT",
         help="only these Path-SC planner extensions (path_sc_risk, path_sc_expected, "
         "path_sc_fused, path_sc_fused_route, path_sc_fused_expected, path_sc_chance, "
-        "path_sc_expected_route, path_sc_fused_expected_route, path_sc_hints), with "
-        "fused planning's control (deit_sc_fused) beside any of them and the hints' "
-        "control (deit_sc_hints) beside path_sc_hints; none: the paper's "
+        "path_sc_expected_route, path_sc_fused_expected_route, path_sc_hints, "
+        "path_sc_hints_route, path_sc_fused_hints), with fused planning's control "
+        "(deit_sc_fused) beside any of them and the hints' control (deit_sc_hints) beside "
+        "any hinted one; none: the paper's "
         "comparison alone; default: all of them",
     )
     parser.add_argument(

@@ -78,6 +78,8 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_expected_route",
         "path_sc_fused_expected_route",
         "path_sc_hints",
+        "path_sc_hints_route",
+        "path_sc_fused_hints",
         "deit_sc",
         "deit_sc_fused",
         "deit_sc_hints",
@@ -104,7 +106,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
             assert modelled == "", row
 
     # Route first within a budget sends what the budget allows, which the free loop does not.
-    route = ("path_sc_expected_route", "path_sc_fused_expected_route")
+    route = ("path_sc_expected_route", "path_sc_fused_expected_route", "path_sc_hints_route")
     budgeted = [float(r["mean_delta"]) for r in rows if r["codec"] in route]
     free = [float(r["mean_delta"]) for r in rows if r["codec"] == "path_sc_expected"]
     assert budgeted and np.allclose(budgeted, 0.45, atol=1e-6), budgeted
@@ -113,7 +115,12 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     # Only the hinted variants' UAVs sent obstacle hints, and they paid for them on the air:
     # DeiT-SC with hints crossed the same channel draws in more channel uses.
     for row in rows:
-        hinted = row["codec"] in ("path_sc_hints", "deit_sc_hints")
+        hinted = row["codec"] in (
+            "path_sc_hints",
+            "path_sc_hints_route",
+            "path_sc_fused_hints",
+            "deit_sc_hints",
+        )
         assert (int(row["hint_bits"]) > 0) == hinted, row
         assert int(row["hint_drops"]) == 0, row
     uses = {
@@ -169,6 +176,8 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         "path_sc_expected_route",
         "path_sc_fused_expected_route",
         "path_sc_hints",
+        "path_sc_hints_route",
+        "path_sc_fused_hints",
     }
     assert all(a["blocked_read_open"] is not None for a in anatomy.values())
     # The quick sweep's budgets run at 12 dB AWGN only (the full sweep's at 0 dB too).

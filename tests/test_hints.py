@@ -197,3 +197,24 @@ def test_a_hint_rides_in_the_coded_side_information_and_pays_for_it():
     # On a link that loses every side information the hinted packet is lost with its hint
     dead = Uplink(ChannelConfig("awgn", -20.0), seed=5)
     assert dead.send(hinted).erased and not dead.send(packet).erased
+
+
+def test_the_direct_pipeline_plans_on_its_uavs_hints_and_charges_them():
+    from pathsc.config import SystemConfig
+    from pathsc.pipeline import DirectPipeline
+
+    image = generate_map(750, 4, "rural").image
+    plain = DirectPipeline(image.shape[:2], SystemConfig(codec="deit_sc", grid_n=2, seed=1))
+    hinted = DirectPipeline(
+        image.shape[:2], SystemConfig(codec="deit_sc", grid_n=2, seed=1, obstacle_hints=True)
+    )
+    without, with_hints = plain.run_epoch(image), hinted.run_epoch(image)
+    original = estimate_traversability(image, 10) < 0.1
+    read = ~CostModel().traversable(with_hints.plan.tau)
+    # The hinted plan reads the original's obstacles, the control reads the reconstruction's
+    assert np.sum(read != original) <= 0.02 * original.sum()
+    assert np.sum(~CostModel().traversable(without.plan.tau) != original) > np.sum(read != original)
+    hint_bits = sum(8 * len(p.obstacle_hint) for p in with_hints.packets)
+    assert hint_bits > 0 and not any(p.obstacle_hint for p in without.packets)
+    assert with_hints.assembled.channel_uses > without.assembled.channel_uses
+    assert with_hints.assembled.data_bits == without.assembled.data_bits + hint_bits

@@ -227,6 +227,85 @@ def test_a_grey_camera_uav_sends_its_tile_in_one_band(ros_context, executor):
     assert list(packet.kept_indices) == list(grey) != list(colour)
 
 
+def test_a_uav_with_obstacle_hints_sends_what_its_capture_shows_and_pays_for_it(
+    ros_context, executor
+):
+    from pathsc_msgs.msg import SemanticPacket
+
+    from pathsc.codecs import load_transceiver
+    from pathsc.traversability import estimate_traversability
+    from pathsc.traversability.hints import decode_hint, owned_cells
+    from uav_encoder_node.node import UavEncoderNode
+
+    observer = _observer(ros_context, executor)
+    seen: list = []
+    observer.create_subscription(SemanticPacket, "/uav_1/packet", seen.append, 10)
+    overrides = {"uav_id": 1, "grid_n": 2, "map_size": 750, "pacing": "rate", "rate_hz": 4.0}
+    uav = UavEncoderNode(
+        overrides={**overrides, "obstacle_hints": True}, namespace="/uav_1", context=ros_context
+    )
+    executor.add_node(uav)
+    assert spin_until(executor, lambda: seen, timeout_s=20)
+    image = generate_map(750, seed=0, preset="rural").image
+    grid = TileGrid(750, 750, 2)
+    packet = seen[0]
+    cells = owned_cells(grid, 1, (75, 75))
+    shape = (cells[0].stop - cells[0].start, cells[1].stop - cells[1].start)
+    hinted = decode_hint(bytes(packet.obstacle_hint), shape)
+    # The whole map's own reading of UAV 1's cells, the oracle the hint approximates
+    blocked = estimate_traversability(image, 10)[cells] < 0.1
+    assert blocked.sum() > 20
+    assert np.sum(hinted != blocked) <= 0.05 * blocked.sum()
+    tokens_only = load_transceiver("path_sc").encode(grid.split(image)[1], 0.5, (packet.epoch, 1))
+    assert packet.payload_bits == tokens_only.payload_bits + 8 * len(packet.obstacle_hint)
+
+
+def test_the_planner_takes_the_hints_that_decode_and_counts_the_ones_that_do_not(
+    ros_context, executor
+):
+    from nav_msgs.msg import OccupancyGrid
+    from pathsc_msgs.msg import ReceivedMap
+
+    from pathsc.config import SystemConfig
+    from pathsc.traversability.hints import encode_hint
+    from pathsc_ros.conversions import image_to_msg, to_msg_array
+    from pathsc_ros.qos import LATEST, MAP
+    from ugv_planner_node.node import UgvPlannerNode
+
+    config = SystemConfig(grid_n=2, map_size=100, cell_px=10)
+    planner = UgvPlannerNode(overrides=config.node_parameters("planner"), context=ros_context)
+    observer = _observer(ros_context, executor)
+    executor.add_node(planner)
+    maps = observer.create_publisher(ReceivedMap, "/ugv/received_map", LATEST)
+    grids = _collect(observer, OccupancyGrid, "/ugv/traversability", MAP)
+    assert spin_until(executor, lambda: maps.get_subscription_count() > 0, timeout_s=20)
+    image = np.full((100, 100, 3), 200, np.uint8)  # flat bright ground: open to the estimator
+    wall = np.zeros((5, 5), bool)
+    wall[2, :] = True  # UAV 0 (north-west) saw a river across its tile's middle row
+    hints = [encode_hint(wall), encode_hint(np.zeros((5, 5), bool)), b"\xff\xff\xff", b""]
+    msg = ReceivedMap(epoch=0, image=image_to_msg(image, "map"), codec="deit_sc", snr_db=12.0)
+    msg.tile_received = [True] * 4
+    msg.delta = to_msg_array(np.ones(4), np.float32)
+    msg.obstacle_hints = b"".join(hints)
+    msg.obstacle_hint_lengths = [len(h) for h in hints]
+    maps.publish(msg)
+    assert spin_until(executor, lambda: grids, timeout_s=20)
+    values = np.array(grids[0].data, np.int8).reshape(10, 10)[::-1]  # row 0 north again
+    lethal = values >= 100
+    assert lethal[2, :5].all() and lethal.sum() == 5  # the hinted river, nothing else
+    # UAV 2's hint does not decode: dropped, counted, its cells left to the image
+    assert planner.drops.counts["bad_obstacle_hint"] == 1
+    # A map whose hint lengths do not add up is planned without hints, counted
+    bad = ReceivedMap(epoch=1, image=image_to_msg(image, "map"), codec="deit_sc", snr_db=12.0)
+    bad.tile_received, bad.delta = msg.tile_received, msg.delta
+    bad.obstacle_hints = msg.obstacle_hints
+    bad.obstacle_hint_lengths = [1, 1, 1, 1]
+    maps.publish(bad)
+    assert spin_until(executor, lambda: len(grids) >= 2, timeout_s=20)
+    assert planner.drops.counts["bad_obstacle_hints"] == 1
+    assert not (np.array(grids[1].data, np.int8) >= 100).any()
+
+
 def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, executor):
     import array
 

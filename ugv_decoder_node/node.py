@@ -113,6 +113,7 @@ class UgvDecoderNode(PathScNode):
                 packet.airtime_s,
                 now,
                 stamp_ns,
+                packet.obstacle_hint,
             )
         )
 
@@ -140,6 +141,10 @@ class UgvDecoderNode(PathScNode):
             msg.header.frame_id = "map"
             msg.tile_received = [bool(v) for v in assembled.received]
             msg.delta = to_msg_array(np.nan_to_num(assembled.delta, nan=0.0), np.float32)
+            if assembled.hints:  # the planner decodes them: it knows the cells
+                hints = [assembled.hints.get(k, b"") for k in range(self.grid.count)]
+                msg.obstacle_hints = b"".join(hints)
+                msg.obstacle_hint_lengths = [len(h) for h in hints]
             self.map_publisher.publish(msg)
             if self.image_publisher.get_subscription_count() > 0:
                 self.image_publisher.publish(image)

@@ -26,6 +26,8 @@ from pathsc_msgs.msg import DeltaCommand, PlanStats, ReceivedMap
 from pathsc.allocation import LinkState
 from pathsc.epochs import Admission, EpochWindow
 from pathsc.tiling import TileGrid
+from pathsc.traversability.cells import grid_shape
+from pathsc.traversability.hints import HintError, hint_map, split_hints
 from pathsc.ugv import PlanResult, UgvPlanner
 from pathsc_ros.conversions import (
     cell_centre,
@@ -90,6 +92,7 @@ class UgvPlannerNode(PathScNode):
             self.drops.drop("stale_map", f"epoch {epoch} after {self.last_epoch}")
             return
         delta = np.where(received, delta, np.nan)
+        hints = self.hints(msg, image.shape)
         adaptive = msg.codec == "path_sc"
         if self.planner.config.adaptive != adaptive:
             self.planner.config = replace(self.planner.config, adaptive=adaptive)
@@ -99,10 +102,31 @@ class UgvPlannerNode(PathScNode):
             received,
             delta,
             LinkState(msg.codec, float(msg.snr_db), msg.channel_model or "awgn"),
+            hints,
         )
         self.last_epoch = epoch
         self.window.advance(epoch)
         self.publish(msg, result, received)
+
+    def hints(self, msg: ReceivedMap, shape: tuple[int, ...]) -> np.ndarray | None:
+        """The UAVs' obstacle hints per cell (None: no UAV sent any); a hint that does not
+        decode is dropped and counted, its cells left to the reconstruction."""
+        lengths = [int(n) for n in msg.obstacle_hint_lengths]
+        if not lengths:
+            return None
+        cells = grid_shape(shape, self.planner.config.cell_px)
+        try:
+            if len(lengths) != self.grid.count:
+                raise HintError(f"{len(lengths)} hint lengths for {self.grid.count} tiles")
+            hints, dropped = hint_map(
+                split_hints(bytes(msg.obstacle_hints), lengths), self.grid, cells
+            )
+        except HintError as error:
+            self.drops.drop("bad_obstacle_hints", str(error))
+            return None
+        for uav_id, reason in dropped:
+            self.drops.drop("bad_obstacle_hint", f"UAV {uav_id}: {reason}")
+        return hints
 
     def publish(self, msg: ReceivedMap, result: PlanResult, received: np.ndarray) -> None:
         # Everything planned on a map carries its capture time, as the map does.

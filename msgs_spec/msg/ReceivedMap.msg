@@ -5,6 +5,11 @@ sensor_msgs/Image image
 # Per UAV (index = uav_id): did its tile arrive decodable, and with which keep ratio.
 bool[] tile_received
 float32[] delta
+# The obstacle hints of the tiles that arrived (pathsc.traversability.hints), concatenated in
+# UAV order; obstacle_hint_lengths[k] is UAV k's length in bytes (0: none). Both empty when no
+# UAV sent hints.
+uint8[] obstacle_hints
+uint32[] obstacle_hint_lengths
 # Bits received in this epoch (side information included: the data volume of Table I), the
 # complex channel uses they took on the air, and their airtime (channel uses / bandwidth).
 uint64 data_volume_bits

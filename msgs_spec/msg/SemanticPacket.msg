@@ -26,6 +26,10 @@ uint16 symbol_dim
 float32[] symbols
 # Bytes of a digital codec (JPEG, AVIF); empty for semantic codecs.
 uint8[] payload
+# The UAV's obstacle hint (pathsc.traversability.hints): one bit per traversability cell it
+# owns, blocked or not on its own capture, run-length coded; sent with the side information.
+# Empty: no hint.
+uint8[] obstacle_hint
 # Data volume: bits of the symbols at their quantisation, or of the payload (Table I). Not the
 # airtime of analog symbols: channel_uses is.
 uint32 payload_bits

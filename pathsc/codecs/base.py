@@ -63,6 +63,14 @@ class Packet:
     def with_channel(self, **fields: Any) -> Packet:
         return replace(self, **fields)
 
+    def with_obstacle_hint(self, hint: bytes) -> Packet:
+        """The packet carrying the UAV's obstacle hint, its bits counted in the data volume."""
+        return replace(
+            self,
+            obstacle_hint=bytes(hint),
+            payload_bits=self.payload_bits + 8 * (len(hint) - len(self.obstacle_hint)),
+        )
+
     def validate_link(self) -> None:
         """Raise ``ValueError`` when the channel's fields of a received packet are not a
         channel's: a NaN SNR, an infinite airtime or an unknown channel model."""

@@ -97,6 +97,18 @@ def tile_obstacles(
     return estimate_traversability(aligned, cell_px, params, sensor) < tau_min
 
 
+def obstacle_hint(
+    tile: np.ndarray,
+    grid: TileGrid,
+    uav_id: int,
+    sensor: str = "rgb",
+    tau_min: float = 0.1,
+    cell_px: int = 10,
+) -> bytes:
+    """What UAV ``uav_id`` sends of its capture ``tile``: its obstacles, coded."""
+    return encode_hint(tile_obstacles(tile, grid, uav_id, sensor, tau_min, cell_px))
+
+
 def _gamma(n: int) -> str:
     """Elias gamma code of n >= 1: ⌊log2 n⌋ zeros, then n in binary."""
     binary = bin(n)[2:]
@@ -141,6 +153,19 @@ def decode_hint(data: bytes, shape: tuple[int, int]) -> np.ndarray:
     if bits[at:].any() or len(bits) - at >= 8:
         raise HintError(f"hint carries {len(bits) - at} bits after its {size} cells")
     return out.reshape(shape)
+
+
+def split_hints(data: bytes, lengths: list[int]) -> dict[int, bytes]:
+    """UAV -> hint from hints concatenated in UAV order with their lengths (0: none), as a
+    received map carries them; :class:`HintError` when the lengths do not add up."""
+    if sum(lengths) != len(data):
+        raise HintError(f"hint lengths add up to {sum(lengths)} bytes, {len(data)} received")
+    out, at = {}, 0
+    for uav_id, length in enumerate(lengths):
+        if length:
+            out[uav_id] = bytes(data[at : at + length])
+        at += length
+    return out
 
 
 def hint_map(

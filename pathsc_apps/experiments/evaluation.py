@@ -18,8 +18,11 @@ extensions run Path-SC's same closed loop (``EXTENSIONS``): ``path_sc_risk``,
 ``path_sc_chance`` (expected cost, the route's chance of crossing a hidden obstacle bounded)
 and ``path_sc_expected_route`` (expected cost, the route's tiles sent first within the plain
 loop's mean δ: route first under a budget) and ``path_sc_fused_expected_route`` (the same on
-the fused τ̂, p pooled over the epochs);
-``deit_sc_fused`` is fusion's control, DeiT-SC sent at every epoch and planned on the fused map.
+the fused τ̂, p pooled over the epochs) and ``path_sc_hints`` (the plain planner on τ̂ with the
+UAVs' obstacle hints, :mod:`pathsc.traversability.hints`) and ``path_sc_hints_route`` (the
+same, route first within the budget) and ``path_sc_fused_hints`` (fused planning with them);
+``deit_sc_fused`` is fusion's control, DeiT-SC sent at every epoch and planned on the fused map;
+``deit_sc_hints`` the hints' control, DeiT-SC sent once with them.
 
 Equal-budget sweep (``budgets``, complex channel uses per map): at every channel, SNR and
 budget, each codec fitted to the budget (:mod:`pathsc.budget`): Path-SC by its allocator's
@@ -143,6 +146,8 @@ EXTENSIONS: dict[str, dict[str, float | bool]] = dict(
             {"obstacle_risk": True},
             {"fuse_epochs": True, "obstacle_risk": True},
             {},  # path_sc_hints: the plain planner, on τ̂ corrected by the UAVs' hints
+            {},  # path_sc_hints_route: the same, the route's tiles first within the budget
+            {"fuse_epochs": True},  # path_sc_fused_hints: fused planning with the hints
         ),
         strict=True,
     )
@@ -153,8 +158,9 @@ CLOSED_LOOP = ("path_sc", *EXTENSIONS)  # run by path_sc_rows, not sent once per
 # reconstruction does not change between epochs from what Path-SC's changing δ_k give.
 FUSED_CONTROLS = {"deit_sc_fused": "deit_sc"}
 # The variants whose UAVs send obstacle hints (pathsc.traversability.hints): Path-SC's plain
-# loop with them and its control, DeiT-SC sent once with them (it comes with path_sc_hints).
-HINTED = ("path_sc_hints", "deit_sc_hints")
+# loop with them, the same with the route first within the budget or on the fused map, and
+# their control, DeiT-SC sent once with them (it comes with any of them).
+HINTED = ("path_sc_hints", "path_sc_hints_route", "path_sc_fused_hints", "deit_sc_hints")
 HINT_CONTROLS = {"deit_sc_hints": "deit_sc"}
 # A variant's allocation options (AllocationParams): the fused route-first variant sends the
 # tiles its route crosses at δ_max, on top of eq. (19)'s spend; the budgeted one (expected
@@ -167,6 +173,7 @@ ALLOCATION_OPTIONS: dict[str, dict[str, float]] = {
     "path_sc_fused_route": {"route_delta": ROUTE_DELTA},
     "path_sc_expected_route": {"route_delta": ROUTE_DELTA, "budget": ROUTE_BUDGET},
     "path_sc_fused_expected_route": {"route_delta": ROUTE_DELTA, "budget": ROUTE_BUDGET},
+    "path_sc_hints_route": {"route_delta": ROUTE_DELTA, "budget": ROUTE_BUDGET},
 }
 PLANNER_OPTIONS = {**EXTENSIONS, **{v: {"fuse_epochs": True} for v in FUSED_CONTROLS}}
 # Complex channel uses per map of the equal-budget sweep: about Path-SC's own cost at δ 0.5
@@ -185,7 +192,7 @@ def main_variants(extensions: tuple[str, ...], digital: bool = True) -> tuple[st
             f"unknown planner extensions {unknown}; choose from {list(EXTENSION_VARIANTS)}"
         )
     chosen = set(extensions) | ({*FUSED_CONTROLS} if extensions else set())
-    if "path_sc_hints" in extensions:
+    if set(extensions) & set(HINTED):
         chosen |= set(HINT_CONTROLS)
     if digital:
         chosen |= {"jpeg", "jpeg_capacity_bound"}

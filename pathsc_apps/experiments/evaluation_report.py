@@ -31,6 +31,8 @@ LABELS = {
     "path_sc_expected_route": "Path-SC, expected cost, route first within δ̄ 0.45 (ours)",
     "path_sc_fused_expected_route": "Path-SC, fused, expected cost, route first (ours)",
     "path_sc_hints": "Path-SC, the UAVs' obstacle hints (ours)",
+    "path_sc_hints_route": "Path-SC, obstacle hints, route first within δ̄ 0.45 (ours)",
+    "path_sc_fused_hints": "Path-SC, fused epochs, obstacle hints (ours)",
     "deit_sc": "DeiT-SC",
     "deit_sc_fused": "DeiT-SC, sent every epoch, fused (control)",
     "deit_sc_hints": "DeiT-SC, with the UAVs' obstacle hints (control)",

@@ -55,6 +55,8 @@ EXTENSION_VARIANTS = (
     "path_sc_expected_route",
     "path_sc_fused_expected_route",
     "path_sc_hints",
+    "path_sc_hints_route",
+    "path_sc_fused_hints",
 )
 # DeiT-SC sent at every epoch and planned on the fused map: fused planning's control
 FUSED_CONTROL = "deit_sc_fused"
