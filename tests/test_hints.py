@@ -26,6 +26,7 @@ from pathsc.traversability.hints import (
     encode_hint,
     hint_map,
     owned_cells,
+    split_hints,
     tile_obstacles,
 )
 from pathsc.ugv import PlannerConfig, UgvPlanner
@@ -218,3 +219,23 @@ def test_the_direct_pipeline_plans_on_its_uavs_hints_and_charges_them():
     assert hint_bits > 0 and not any(p.obstacle_hint for p in without.packets)
     assert with_hints.assembled.channel_uses > without.assembled.channel_uses
     assert with_hints.assembled.data_bits == without.assembled.data_bits + hint_bits
+
+
+def test_a_received_map_keeps_the_hints_of_the_tiles_that_decoded_only():
+    from pathsc.assembly import EpochAssembler
+
+    grid = TileGrid(100, 100, 2)
+    assembler = EpochAssembler(grid, timeout_s=float("inf"))
+    tile = np.zeros((50, 50, 3), np.uint8)
+    finished = []
+    for uav in range(4):
+        decoded = None if uav == 3 else tile  # UAV 3's tile arrived and did not decode
+        finished += assembler.add(0, uav, decoded, 1.0, 8, 1, 0.0, now=0.0, hint=bytes([uav + 1]))
+    (assembled,) = finished
+    assert assembled.hints == {0: b"\x01", 1: b"\x02", 2: b"\x03"}
+
+
+def test_hints_split_by_their_lengths_or_not_at_all():
+    assert split_hints(b"abcde", [2, 0, 3]) == {0: b"ab", 2: b"cde"}
+    with pytest.raises(HintError, match="hint lengths add up to 4 bytes, 5 received"):
+        split_hints(b"abcde", [2, 0, 2])

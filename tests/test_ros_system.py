@@ -306,6 +306,41 @@ def test_the_planner_takes_the_hints_that_decode_and_counts_the_ones_that_do_not
     assert not (np.array(grids[1].data, np.int8) >= 100).any()
 
 
+def test_hints_cross_the_whole_system_and_decide_the_planners_obstacles(ros_context, executor):
+    from nav_msgs.msg import OccupancyGrid
+    from pathsc_msgs.msg import ReceivedMap
+
+    from pathsc.config import SystemConfig
+    from pathsc.traversability import estimate_traversability
+    from pathsc.traversability.hints import HINT_BLOCKED, hint_map, split_hints
+    from pathsc_ros.qos import LATEST, MAP
+
+    observer = _observer(ros_context, executor)
+    maps = _collect(observer, ReceivedMap, "/ugv/received_map", LATEST)
+    grids = _collect(observer, OccupancyGrid, "/ugv/traversability", MAP)
+    config = SystemConfig(
+        codec="deit_sc", grid_n=2, map_size=750, obstacle_hints=True, timeout_s=60.0
+    )
+    _start(executor, ros_context, config)
+    assert spin_until(executor, lambda: maps and grids, timeout_s=120)
+    received = maps[0]
+    assert len(received.obstacle_hint_lengths) == 4 and min(received.obstacle_hint_lengths) > 0
+    assert received.data_volume_bits > 4 * 225 * 16  # the tokens' bits and the hints'
+    values = np.array(grids[0].data, np.int8).reshape(75, 75)[::-1]  # row 0 north
+    lethal = values >= 100
+    hints = hint_map(
+        split_hints(bytes(received.obstacle_hints), list(received.obstacle_hint_lengths)),
+        TileGrid(750, 750, 2),
+        (75, 75),
+    )[0]
+    # The planner's obstacles are the UAVs' hints, whatever the reconstruction shows...
+    assert np.array_equal(lethal, hints == HINT_BLOCKED)
+    # ...and the hints are the original's obstacles but for a few cells at the tiles' edges
+    original = estimate_traversability(generate_map(750, seed=0).image, 10) < config.tau_min
+    assert original.sum() > 100
+    assert np.sum(lethal != original) <= 0.05 * original.sum()  # measured: 5 of 117
+
+
 def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, executor):
     import array
 
