@@ -239,3 +239,14 @@ def test_hints_split_by_their_lengths_or_not_at_all():
     assert split_hints(b"abcde", [2, 0, 3]) == {0: b"ab", 2: b"cde"}
     with pytest.raises(HintError, match="hint lengths add up to 4 bytes, 5 received"):
         split_hints(b"abcde", [2, 0, 2])
+
+
+def test_a_tiles_contrast_regions_cover_the_ground_the_whole_maps_do():
+    from pathsc.traversability.estimator import EstimatorParams
+    from pathsc.traversability.hints import tile_params
+
+    params = EstimatorParams()
+    assert tile_params(params, TileGrid(1500, 1500, 4), (380, 370)).clahe_tiles == 2
+    assert tile_params(params, TileGrid(750, 750, 2), (380, 370)).clahe_tiles == 4
+    assert tile_params(params, TileGrid(1500, 1500, 16), (100, 90)).clahe_tiles == 1
+    assert tile_params(params, TileGrid(1500, 1500, 4), (380, 370)).sigma_ref == params.sigma_ref
