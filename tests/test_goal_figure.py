@@ -43,6 +43,13 @@ def test_each_variant_reads_its_own_figures_per_group(tmp_path):
         "real": (3.0, 1.2, 0.1),
     }
     assert variant_figures(path, "path_sc_expected")["real"] == (1.9, 1.05, 0.01)
+    # A sweep comparison's candidate side holds the same section under goals -> candidate
+    groups = json.loads(path.read_text())["by_map_group_awgn_12db"]
+    compared = tmp_path / "compared.json"
+    compared.write_text(json.dumps({"goals": {"base": {}, "candidate": groups}}))
+    assert variant_figures(compared, "path_sc_expected") == variant_figures(
+        path, "path_sc_expected"
+    )
     out = tmp_path / "goals.png"
     draw_goals([("path_sc", path), ("path_sc_expected", path)], out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

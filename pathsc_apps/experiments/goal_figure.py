@@ -1,7 +1,8 @@
 """Issue #15's three goal figures per map group, drawn for chosen variants from results files.
 
 Each variant's figures come from the ``by_map_group_awgn_12db`` section of a sweep's
-summary.json or of a results file that copies it (``docs/results/map_groups_*.json``): its
+summary.json or of a results file that copies it (``docs/results/map_groups_*.json``), or
+from a sweep comparison's candidate side: its
 mean and median weight-error ratios to DeiT-SC and the share of its runs whose route crossed a
 cell blocked on the original, one bar each, green within the goal
 (:data:`~pathsc_apps.experiments.evaluation_summary.GROUP_RATIO_GOALS`,
@@ -33,10 +34,13 @@ class GoalFigureError(ValueError):
 
 
 def group_section(path: Path) -> dict:
-    """The ``by_map_group_awgn_12db`` section of a results file or summary."""
+    """The ``by_map_group_awgn_12db`` section of a results file or summary, or of the
+    candidate side of a sweep comparison (``scripts/compare_sweeps.py``: ``goals`` →
+    ``candidate``, the candidate summary's section)."""
     try:
-        return json.loads(path.read_text())[SECTION]
-    except (OSError, json.JSONDecodeError, KeyError) as error:
+        data = json.loads(path.read_text())
+        return data[SECTION] if SECTION in data else data["goals"]["candidate"]
+    except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
         raise GoalFigureError(f"{path}: no {SECTION} section ({error!r})") from error
 
 
