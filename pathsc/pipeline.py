@@ -21,7 +21,7 @@ from pathsc.scene_change import ChangeWatch
 from pathsc.seeds import Identity
 from pathsc.tiling import TileGrid
 from pathsc.traversability.cells import grid_shape
-from pathsc.traversability.hints import hint_map, obstacle_hint
+from pathsc.traversability.hints import encode_hint, hint_map, tile_obstacles
 from pathsc.ugv import PlanResult, UgvPlanner
 
 
@@ -157,8 +157,8 @@ def send_map(
         t0 = time.perf_counter()
         packet = codec.encode(tile, float(delta[uav_id]), (*key, epoch, uav_id))
         if hint_sensor is not None:
-            hint = obstacle_hint(tile, grid, uav_id, hint_sensor, tau_min, cell_px)
-            packet = packet.with_obstacle_hint(hint)
+            hint = tile_obstacles(tile, grid, uav_id, hint_sensor, tau_min, cell_px)
+            packet = packet.with_obstacle_hint(encode_hint(hint))
         encode.append((time.perf_counter() - t0) * 1e3)
         row, col = grid.position(uav_id)
         captured.append(packet.with_channel(uav_id=uav_id, epoch=epoch, tile_row=row, tile_col=col))

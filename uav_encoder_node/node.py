@@ -45,7 +45,7 @@ from pathsc.epochs import Admission, EpochWindow
 from pathsc.maps import AerialMap, generate_map, load_image_map, panchromatic
 from pathsc.scene_change import ChangeWatch
 from pathsc.tiling import TileGrid
-from pathsc.traversability.hints import obstacle_hint
+from pathsc.traversability.hints import encode_hint, tile_obstacles
 from pathsc_ros.conversions import image_from_msg
 from pathsc_ros.names import UAV_DELTA, UAV_IMAGE, UAV_PACKET
 from pathsc_ros.node_support import PathScNode, run
@@ -215,9 +215,10 @@ class UavEncoderNode(PathScNode):
         delta = self.change_watch.delta_for(tile, self.delta)  # a changed scene: refreshed
         packet = self.codec.encode(tile, delta, (epoch, self.uav_id))
         if self.config.obstacle_hints:  # what this UAV reads as obstacles on its capture
-            packet = packet.with_obstacle_hint(
-                obstacle_hint(tile, self.grid, self.uav_id, self.config.sensor, self.config.tau_min)
+            obstacles = tile_obstacles(
+                tile, self.grid, self.uav_id, self.config.sensor, self.config.tau_min
             )
+            packet = packet.with_obstacle_hint(encode_hint(obstacles))
         row, col = divmod(self.uav_id, self.grid_n)
         packet = packet.with_channel(uav_id=self.uav_id, epoch=epoch, tile_row=row, tile_col=col)
         stamp = self.get_clock().now().to_msg() if stamp is None else stamp

@@ -113,18 +113,6 @@ def tile_params(
     return replace(params, clahe_tiles=max(1, round(params.clahe_tiles * share)))
 
 
-def obstacle_hint(
-    tile: np.ndarray,
-    grid: TileGrid,
-    uav_id: int,
-    sensor: str = "rgb",
-    tau_min: float = 0.1,
-    cell_px: int = 10,
-) -> bytes:
-    """What UAV ``uav_id`` sends of its capture ``tile``: its obstacles, coded."""
-    return encode_hint(tile_obstacles(tile, grid, uav_id, sensor, tau_min, cell_px))
-
-
 def _gamma(n: int) -> str:
     """Elias gamma code of n >= 1: ⌊log2 n⌋ zeros, then n in binary."""
     binary = bin(n)[2:]
