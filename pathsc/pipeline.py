@@ -184,11 +184,9 @@ def send_map(
             hint=received.obstacle_hint,
         )
     assemble_ms = (time.perf_counter() - t2) * 1e3
+    assembled = finished[-1]
     if hint_sensor is None:
-        return SentMap(packets, finished[-1], encode, decode_ms, assemble_ms)
-    hints, dropped = hint_map(
-        {p.uav_id: p.obstacle_hint for p in packets if not p.erased and p.obstacle_hint},
-        grid,
-        grid_shape(image.shape, cell_px),
-    )
-    return SentMap(packets, finished[-1], encode, decode_ms, assemble_ms, hints, len(dropped))
+        return SentMap(packets, assembled, encode, decode_ms, assemble_ms)
+    # The decoded tiles' hints, as the assembler kept them (the decoder node's too)
+    hints, dropped = hint_map(assembled.hints, grid, grid_shape(image.shape, cell_px))
+    return SentMap(packets, assembled, encode, decode_ms, assemble_ms, hints, len(dropped))

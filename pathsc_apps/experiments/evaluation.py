@@ -161,7 +161,7 @@ FUSED_CONTROLS = {"deit_sc_fused": "deit_sc"}
 # loop with them, the same with the route first within the budget or on the fused map, and
 # their control, DeiT-SC sent once with them (it comes with any of them).
 HINTED = ("path_sc_hints", "path_sc_hints_route", "path_sc_fused_hints", "deit_sc_hints")
-HINT_CONTROLS = {"deit_sc_hints": "deit_sc"}
+HINT_CONTROLS = ("deit_sc_hints",)
 # A variant's allocation options (AllocationParams): the fused route-first variant sends the
 # tiles its route crosses at δ_max, on top of eq. (19)'s spend; the budgeted one (expected
 # cost, route first) does so within ROUTE_BUDGET, the mean δ the plain loop spends (0.4495 on
@@ -546,7 +546,6 @@ class MapEvaluation:
         seed = channel_seed(self.config.seed, self.spec.label, link)
         uplink = Uplink(link, digital, seed, self.adaptation)
         key = (self.config.seed, self.spec.label)  # MAE-SC's masks: map, epoch and UAV
-        hints = self.spec.sensor if variant in HINTED else None
         return send_map(
             codec,
             self.grid,
@@ -555,9 +554,8 @@ class MapEvaluation:
             uplink,
             epoch,
             key,
-            hints,
-            10,
-            self.cost_model.tau_min,
+            hint_sensor=self.spec.sensor if variant in HINTED else None,
+            tau_min=self.cost_model.tau_min,
         )
 
     def plan(
