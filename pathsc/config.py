@@ -262,7 +262,11 @@ class SystemConfig:
     )
     # -- UGV planner -------------------------------------------------------------------
     cell_px: int = setting(
-        PlannerConfig.cell_px, "grid cell r in pixels", nodes=("planner",), low=1, high=100
+        PlannerConfig.cell_px,
+        "grid cell r in pixels",
+        nodes=("uav", "planner"),
+        low=1,
+        high=100,
     )
     kappa: float = setting(CostModel.kappa, "κ of eq. 1", nodes=("planner",), low=1e-6, high=1e6)
     tau_min: float = setting(

@@ -258,6 +258,20 @@ def test_a_uav_with_obstacle_hints_sends_what_its_capture_shows_and_pays_for_it(
     assert np.sum(hinted != blocked) <= 0.05 * blocked.sum()
     tokens_only = load_transceiver("path_sc").encode(grid.split(image)[1], 0.5, (packet.epoch, 1))
     assert packet.payload_bits == tokens_only.payload_bits + 8 * len(packet.obstacle_hint)
+    # With coarser cells the hint describes the planner's cells, not the default 10 px ones
+    coarse: list = []
+    observer.create_subscription(SemanticPacket, "/uav_2/packet", coarse.append, 10)
+    executor.add_node(
+        UavEncoderNode(
+            overrides={**overrides, "uav_id": 2, "obstacle_hints": True, "cell_px": 15},
+            namespace="/uav_2",
+            context=ros_context,
+        )
+    )
+    assert spin_until(executor, lambda: coarse, timeout_s=20)
+    cells = owned_cells(grid, 2, (50, 50))
+    shape = (cells[0].stop - cells[0].start, cells[1].stop - cells[1].start)
+    decode_hint(bytes(coarse[0].obstacle_hint), shape)  # raises HintError on another grid
 
 
 def test_the_planner_takes_the_hints_that_decode_and_counts_the_ones_that_do_not(

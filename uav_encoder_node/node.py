@@ -215,9 +215,8 @@ class UavEncoderNode(PathScNode):
         delta = self.change_watch.delta_for(tile, self.delta)  # a changed scene: refreshed
         packet = self.codec.encode(tile, delta, (epoch, self.uav_id))
         if self.config.obstacle_hints:  # what this UAV reads as obstacles on its capture
-            obstacles = tile_obstacles(
-                tile, self.grid, self.uav_id, self.config.sensor, self.config.tau_min
-            )
+            c = self.config  # the planner's cells and τ_min: it decodes the hint on its grid
+            obstacles = tile_obstacles(tile, self.grid, self.uav_id, c.sensor, c.tau_min, c.cell_px)
             packet = packet.with_obstacle_hint(encode_hint(obstacles))
         row, col = divmod(self.uav_id, self.grid_n)
         packet = packet.with_channel(uav_id=self.uav_id, epoch=epoch, tile_row=row, tile_col=col)
