@@ -324,6 +324,7 @@ def test_hints_cross_the_whole_system_and_decide_the_planners_obstacles(ros_cont
     from nav_msgs.msg import OccupancyGrid
     from pathsc_msgs.msg import ReceivedMap
 
+    from pathsc.codecs import load_transceiver
     from pathsc.config import SystemConfig
     from pathsc.traversability import estimate_traversability
     from pathsc.traversability.hints import HINT_BLOCKED, hint_map, split_hints
@@ -339,7 +340,12 @@ def test_hints_cross_the_whole_system_and_decide_the_planners_obstacles(ros_cont
     assert spin_until(executor, lambda: maps and grids, timeout_s=120)
     received = maps[0]
     assert len(received.obstacle_hint_lengths) == 4 and min(received.obstacle_hint_lengths) > 0
-    assert received.data_volume_bits > 4 * 225 * 16  # the tokens' bits and the hints'
+    # The data volume is the tokens' bits and the hints', exactly
+    codec = load_transceiver("deit_sc")
+    tiles = TileGrid(750, 750, 2).split(generate_map(750, seed=0).image)
+    tokens = sum(codec.encode(tile, 1.0, (0, k)).payload_bits for k, tile in enumerate(tiles))
+    hint_bits = 8 * sum(received.obstacle_hint_lengths)
+    assert received.data_volume_bits == tokens + hint_bits
     values = np.array(grids[0].data, np.int8).reshape(75, 75)[::-1]  # row 0 north
     lethal = values >= 100
     hints = hint_map(
