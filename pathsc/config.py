@@ -32,6 +32,7 @@ from pathsc.maps.synthetic import PRESETS
 from pathsc.planning import CostModel
 from pathsc.scene_change import RefreshPolicy
 from pathsc.traversability import SENSORS
+from pathsc.traversability.hints import HintReading
 from pathsc.ugv import PlannerConfig
 
 NODE_KINDS = ("uav", "channel", "decoder", "planner")
@@ -153,6 +154,15 @@ class SystemConfig:
         "of its tile are obstacles (τ < tau_min), run-length coded in the side information; "
         "the planner plans with them wherever they arrive",
         nodes=("uav",),
+    )
+    hint_margin_px: int = setting(
+        HintReading.margin_px,
+        "obstacle hints: pixels a UAV's camera footprint reaches beyond its tile on every "
+        "side (overlapping footprints; the hint reads them, the tokens do not); a UAV fed "
+        "tiles on a topic sees its tile alone and needs 0",
+        nodes=("uav",),
+        low=0,
+        high=10_000,
     )
     pacing: str = setting(
         "event",
@@ -376,6 +386,11 @@ class SystemConfig:
                 f"crossing_chance {self.crossing_chance} bounds expected-cost planning's "
                 "obstacle chances: set obstacle_risk too"
             )
+        if self.obstacle_hints and self.map_source == "topic" and self.hint_margin_px:
+            raise ConfigError(
+                "a UAV fed tiles on a topic sees its tile alone: obstacle hints with a "
+                f"{self.hint_margin_px} px footprint margin need a held map (or hint_margin_px 0)"
+            )
         if self.map_source not in MAP_SOURCES and not Path(self.map_source).is_file():
             raise ConfigError(
                 f"map_source {self.map_source!r}: no such image file (or use one of "
@@ -408,6 +423,12 @@ class SystemConfig:
 
     def refresh_policy(self) -> RefreshPolicy:
         return RefreshPolicy(self.refresh_delta, self.change_threshold)
+
+    def hint_reading(self) -> HintReading | None:
+        """How the UAVs read their obstacle hints; None when they send none."""
+        if not self.obstacle_hints:
+            return None
+        return HintReading(self.sensor, self.tau_min, self.cell_px, self.hint_margin_px)
 
     def planner_config(self, adaptive: bool = True) -> PlannerConfig:
         return PlannerConfig(

@@ -21,7 +21,7 @@ from pathsc.scene_change import ChangeWatch
 from pathsc.seeds import Identity
 from pathsc.tiling import TileGrid
 from pathsc.traversability.cells import grid_shape
-from pathsc.traversability.hints import encode_hint, hint_map, tile_obstacles
+from pathsc.traversability.hints import HintReading, encode_hint, hint_map, tile_obstacles
 from pathsc.ugv import PlanResult, UgvPlanner
 
 
@@ -83,7 +83,6 @@ class DirectPipeline:
                 )
             ]
         )
-        hint_sensor = self.config.sensor if self.config.obstacle_hints else None
         sent = send_map(
             self.codec,
             self.grid,
@@ -91,9 +90,7 @@ class DirectPipeline:
             delta_sent,
             self.uplink,
             epoch,
-            hint_sensor=hint_sensor,
-            cell_px=self.planner.config.cell_px,
-            tau_min=self.config.tau_min,
+            hints=self.config.hint_reading(),
         )
         assembled = sent.assembled
         plan = self.planner.plan(
@@ -141,23 +138,21 @@ def send_map(
     uplink: Uplink,
     epoch: int = 0,
     key: tuple[Identity, ...] = (),
-    hint_sensor: str | None = None,
-    cell_px: int = 10,
-    tau_min: float = 0.1,
+    hints: HintReading | None = None,
 ) -> SentMap:
     """Every UAV encodes its tile at its δ, the uplink carries it, the UGV decodes the
     epoch's tiles as one batch and stitches them: one epoch of the transmission, timed.
     ``key`` names the scene (a sweep's map); each capture's random draws are keyed by it,
-    the epoch and the UAV, as the UAV nodes key theirs by epoch and UAV. With
-    ``hint_sensor`` (the camera: "rgb" or "grey") each UAV also sends its obstacle hint
-    (:mod:`pathsc.traversability.hints`) in the packet's side information, its encode time
-    included."""
+    the epoch and the UAV, as the UAV nodes key theirs by epoch and UAV. With ``hints``
+    each UAV also sends its obstacle hint (:mod:`pathsc.traversability.hints`), read so on
+    its footprint of ``image``, in the packet's side information, its encode time included."""
     captured, encode = [], []
     for uav_id, tile in enumerate(grid.split(image)):
         t0 = time.perf_counter()
         packet = codec.encode(tile, float(delta[uav_id]), (*key, epoch, uav_id))
-        if hint_sensor is not None:
-            hint = tile_obstacles(tile, grid, uav_id, hint_sensor, tau_min, cell_px)
+        if hints is not None:
+            footprint = image[grid.footprint(uav_id, hints.margin_px)]
+            hint = tile_obstacles(footprint, grid, uav_id, hints)
             packet = packet.with_obstacle_hint(encode_hint(hint))
         encode.append((time.perf_counter() - t0) * 1e3)
         row, col = grid.position(uav_id)
@@ -185,8 +180,9 @@ def send_map(
         )
     assemble_ms = (time.perf_counter() - t2) * 1e3
     assembled = finished[-1]
-    if hint_sensor is None:
+    if hints is None:
         return SentMap(packets, assembled, encode, decode_ms, assemble_ms)
     # The decoded tiles' hints, as the assembler kept them (the decoder node's too)
-    hints, dropped = hint_map(assembled.hints, grid, grid_shape(image.shape, cell_px))
-    return SentMap(packets, assembled, encode, decode_ms, assemble_ms, hints, len(dropped))
+    cells = grid_shape(image.shape, hints.cell_px)
+    hinted, dropped = hint_map(assembled.hints, grid, cells)
+    return SentMap(packets, assembled, encode, decode_ms, assemble_ms, hinted, len(dropped))

@@ -47,6 +47,17 @@ class TileGrid:
             slice(int(self.col_edges[col]), int(self.col_edges[col + 1])),
         )
 
+    def footprint(self, uav_id: int, margin_px: int = 0) -> tuple[slice, slice]:
+        """Pixel rows and columns UAV ``uav_id``'s camera sees: its tile widened by
+        ``margin_px`` on every side, clipped to the map (neighbours' footprints overlap)."""
+        if margin_px < 0:
+            raise ValueError(f"a footprint margin of {margin_px} px")
+        rows, cols = self.bounds(uav_id)
+        return (
+            slice(max(0, rows.start - margin_px), min(self.height, rows.stop + margin_px)),
+            slice(max(0, cols.start - margin_px), min(self.width, cols.stop + margin_px)),
+        )
+
     def tile_shape(self, uav_id: int) -> tuple[int, int]:
         rows, cols = self.bounds(uav_id)
         return rows.stop - rows.start, cols.stop - cols.start

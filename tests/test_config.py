@@ -11,6 +11,7 @@ import pytest
 
 from pathsc.config import ConfigError, SystemConfig, describe, settings
 from pathsc.planning import CostModel
+from pathsc.traversability.hints import HintReading
 
 ROOT = Path(__file__).resolve().parents[1]
 # Parameters rclpy declares on every node by itself.
@@ -124,6 +125,9 @@ def test_algorithm_defaults_are_referred_to_not_repeated():
     assert planner.allocation.budget == 0.4 and planner.start == (3, 4) and planner.goal is None
     assert changed.channel_config().snr_db == 6.0
     assert SystemConfig().planner_config().allocation.budget is None
+    assert SystemConfig().hint_reading() is None
+    topic_fed = SystemConfig(obstacle_hints=True, map_source="topic", hint_margin_px=0)
+    assert topic_fed.hint_reading() == HintReading("rgb", CostModel().tau_min, 10, 0)
 
 
 @pytest.mark.parametrize(
@@ -136,6 +140,11 @@ def test_algorithm_defaults_are_referred_to_not_repeated():
         ({"delta_min": 0.8, "delta_max": 0.5}, "delta_min 0.8 above delta_max 0.5"),
         ({"crossing_chance": 0.6, "obstacle_risk": True}, r"crossing_chance=0.6: must be in \[0"),
         ({"crossing_chance": 0.02}, "crossing_chance 0.02 bounds .*: set obstacle_risk too"),
+        ({"hint_margin_px": -1}, r"hint_margin_px=-1: must be in \[0"),
+        (
+            {"obstacle_hints": True, "map_source": "topic"},
+            "sees its tile alone: obstacle hints with a 40 px footprint margin need a held map",
+        ),
     ],
 )
 def test_bad_values_fail_with_the_setting_and_its_range(changes, message):

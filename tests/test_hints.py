@@ -20,8 +20,9 @@ from pathsc.traversability.hints import (
     HINT_OPEN,
     HINT_UNKNOWN,
     HintError,
+    HintReading,
     apply_hints,
-    cell_aligned_tile,
+    cell_aligned_capture,
     decode_hint,
     encode_hint,
     hint_map,
@@ -92,23 +93,54 @@ def test_a_uav_reads_the_cells_it_owns_on_its_own_pixels():
     shape = grid_shape(image.shape, 10)
     for uav in (0, 5, 15):
         bounds = grid.bounds(uav)
-        aligned = cell_aligned_tile(image[bounds], grid, uav, 10)
+        aligned, inner = cell_aligned_capture(image[bounds], grid, uav, 10)
         rows, cols = owned_cells(grid, uav, shape)
         assert aligned.shape == (10 * (rows.stop - rows.start), 10 * (cols.stop - cols.start), 3)
+        # No margin: only its own cells (``inner`` indexes cells)
+        assert inner == (slice(0, rows.stop - rows.start), slice(0, cols.stop - cols.start))
         # Where the cells' pixels lie in the tile, they are the map's own
         top = max(bounds[0].start, 10 * rows.start)
         bottom = min(bounds[0].stop, 10 * rows.stop)
         left = max(bounds[1].start, 10 * cols.start)
         right = min(bounds[1].stop, 10 * cols.stop)
-        inner = aligned[top - 10 * rows.start : bottom - 10 * rows.start,
-                        left - 10 * cols.start : right - 10 * cols.start]  # fmt: skip
-        assert np.array_equal(inner, image[top:bottom, left:right])
+        inside = aligned[top - 10 * rows.start : bottom - 10 * rows.start,
+                         left - 10 * cols.start : right - 10 * cols.start]  # fmt: skip
+        assert np.array_equal(inside, image[top:bottom, left:right])
         # Pixels of the neighbour's tile are the tile's edge repeated, not the neighbour's
         if 10 * rows.start < bounds[0].start:
             reach = bounds[0].start - 10 * rows.start
             assert np.array_equal(aligned[0], aligned[reach])
-    with pytest.raises(HintError, match="UAV 1 sees"):
-        cell_aligned_tile(image[:10, :10], grid, 1, 10)
+    with pytest.raises(HintError, match=r"capture of \(10, 10\) px, UAV 1 sees \(94, 94\)"):
+        cell_aligned_capture(image[:10, :10], grid, 1, 10)
+
+
+def test_a_uav_with_a_margin_reads_its_cells_in_the_context_of_the_ground_around_them():
+    image = np.random.default_rng(2).integers(0, 256, (375, 375, 3), np.uint8)
+    grid = TileGrid(375, 375, 4)
+    shape = grid_shape(image.shape, 10)
+    for uav in (0, 5, 15):
+        footprint = grid.footprint(uav, 25)
+        region, inner = cell_aligned_capture(image[footprint], grid, uav, 10, 25)
+        rows, cols = owned_cells(grid, uav, shape)
+        # Its cells and 3 cells (25 px, rounded up to whole cells) on every side but the map's
+        first_r, first_c = max(0, rows.start - 3), max(0, cols.start - 3)
+        last_r, last_c = min(shape[0], rows.stop + 3), min(shape[1], cols.stop + 3)
+        assert region.shape[:2] == (10 * (last_r - first_r), 10 * (last_c - first_c))
+        assert (inner[0].start, inner[1].start) == (rows.start - first_r, cols.start - first_c)
+        # What the footprint saw is the map's own, the slivers of straddling cells included
+        top, left = max(10 * first_r, footprint[0].start), max(10 * first_c, footprint[1].start)
+        bottom = min(10 * last_r, footprint[0].stop)
+        right = min(10 * last_c, footprint[1].stop)
+        seen = region[top - 10 * first_r : bottom - 10 * first_r,
+                      left - 10 * first_c : right - 10 * first_c]  # fmt: skip
+        assert np.array_equal(seen, image[top:bottom, left:right])
+    # UAV 5's cells start at row 100 (the first whose centre, scaled to the map, is in its
+    # tile), 3 cells before at 70, 3 after its last at 220; its footprint 73-208 (its tile
+    # 94-187 and 21 px): rows 70-72 replicate row 73
+    region, _ = cell_aligned_capture(image[grid.footprint(5, 21)], grid, 5, 10, 21)
+    assert np.array_equal(region[0], region[3]) and np.array_equal(region[2], region[3])
+    assert not np.array_equal(region[3], region[4])
+    assert np.array_equal(region[3, 3:139], image[73, 73:209])  # columns 73-208 seen
 
 
 def test_the_uavs_hints_agree_with_the_whole_maps_obstacles():
@@ -118,9 +150,12 @@ def test_the_uavs_hints_agree_with_the_whole_maps_obstacles():
     tau = estimate_traversability(image, 10)
     blocked = tau < 0.1
     shape = tau.shape
+    reading = HintReading("rgb", 0.1, 10)
     hints = hint_map(
         {
-            uav: encode_hint(tile_obstacles(image[grid.bounds(uav)], grid, uav))
+            uav: encode_hint(
+                tile_obstacles(image[grid.footprint(uav, reading.margin_px)], grid, uav, reading)
+            )
             for uav in range(grid.count)
         },
         grid,
@@ -131,6 +166,29 @@ def test_the_uavs_hints_agree_with_the_whole_maps_obstacles():
     # Measured: 0-3 of 600-800 obstacles missed and as many added on 1500 px held-out maps
     assert (blocked & ~hinted).sum() <= 0.02 * blocked.sum()
     assert (hinted & ~blocked).sum() <= 0.02 * blocked.sum()
+
+
+def test_a_grey_uav_needs_the_ground_beyond_its_tile_to_read_the_cells_near_its_edge():
+    from pathsc.maps import panchromatic
+
+    image = panchromatic(generate_map(750, 4, "rural").image)
+    grid = TileGrid(750, 750, 4)
+    blocked = estimate_traversability(image, 10, sensor="grey") < 0.1
+
+    def missed(margin: int) -> int:
+        hinted = np.zeros_like(blocked)
+        reading = HintReading("grey", 0.1, 10, margin)
+        for uav in range(grid.count):
+            capture = image[grid.footprint(uav, margin)]
+            hinted[owned_cells(grid, uav, blocked.shape)] = tile_obstacles(
+                capture, grid, uav, reading
+            )
+        return int((blocked & ~hinted).sum())
+
+    assert blocked.sum() == 50
+    # Measured: 1 of 50 missed with the 40 px margin, 14 on the tiles alone (the control)
+    assert missed(40) <= 2
+    assert missed(0) >= 10
 
 
 def test_the_ugv_keeps_the_hints_that_arrive_and_drops_the_ones_that_do_not_decode():

@@ -233,8 +233,9 @@ def test_a_uav_with_obstacle_hints_sends_what_its_capture_shows_and_pays_for_it(
     from pathsc_msgs.msg import SemanticPacket
 
     from pathsc.codecs import load_transceiver
+    from pathsc.config import ConfigError, SystemConfig
     from pathsc.traversability import estimate_traversability
-    from pathsc.traversability.hints import decode_hint, owned_cells
+    from pathsc.traversability.hints import decode_hint, owned_cells, tile_obstacles
     from uav_encoder_node.node import UavEncoderNode
 
     observer = _observer(ros_context, executor)
@@ -256,6 +257,11 @@ def test_a_uav_with_obstacle_hints_sends_what_its_capture_shows_and_pays_for_it(
     blocked = estimate_traversability(image, 10)[cells] < 0.1
     assert blocked.sum() > 20
     assert np.sum(hinted != blocked) <= 0.05 * blocked.sum()
+    # It read them on its footprint, the tile and the default margin around it
+    reading = SystemConfig(obstacle_hints=True).hint_reading()
+    assert reading is not None and reading.margin_px > 0
+    footprint = image[grid.footprint(1, reading.margin_px)]
+    assert np.array_equal(hinted, tile_obstacles(footprint, grid, 1, reading))
     tokens_only = load_transceiver("path_sc").encode(grid.split(image)[1], 0.5, (packet.epoch, 1))
     assert packet.payload_bits == tokens_only.payload_bits + 8 * len(packet.obstacle_hint)
     # With coarser cells the hint describes the planner's cells, not the default 10 px ones
@@ -272,6 +278,14 @@ def test_a_uav_with_obstacle_hints_sends_what_its_capture_shows_and_pays_for_it(
     cells = owned_cells(grid, 2, (50, 50))
     shape = (cells[0].stop - cells[0].start, cells[1].stop - cells[1].start)
     decode_hint(bytes(coarse[0].obstacle_hint), shape)  # raises HintError on another grid
+    # A topic-fed UAV sees the tiles it is given, nothing around them
+    topic = {**overrides, "uav_id": 3, "map_source": "topic", "obstacle_hints": True}
+    with pytest.raises(ConfigError, match="a UAV fed tiles on a topic sees its tile alone"):
+        UavEncoderNode(overrides=topic, namespace="/uav_3", context=ros_context)
+    fed = UavEncoderNode(
+        overrides={**topic, "hint_margin_px": 0}, namespace="/uav_3", context=ros_context
+    )
+    fed.destroy_node()
 
 
 def test_the_planner_takes_the_hints_that_decode_and_counts_the_ones_that_do_not(
@@ -355,10 +369,10 @@ def test_hints_cross_the_whole_system_and_decide_the_planners_obstacles(ros_cont
     )[0]
     # The planner's obstacles are the UAVs' hints, whatever the reconstruction shows...
     assert np.array_equal(lethal, hints == HINT_BLOCKED)
-    # ...and the hints are the original's obstacles but for a few cells at the tiles' edges
+    # ...and the hints are the original's obstacles but for a cell or two
     original = estimate_traversability(generate_map(750, seed=0).image, 10) < config.tau_min
     assert original.sum() > 100
-    assert np.sum(lethal != original) <= 0.05 * original.sum()  # measured: 5 of 117
+    assert np.sum(lethal != original) <= 0.02 * original.sum()  # measured: 1 of 117 (5 alone)
 
 
 def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, executor):

@@ -56,3 +56,16 @@ def test_a_map_with_no_tile_at_all_is_still_rgb():
     grid = TileGrid(40, 40, 2)
     stitched = grid.stitch([None] * 4, channels=3)
     assert stitched.shape == (40, 40, 3) and np.all(stitched == 128)
+
+
+def test_a_footprint_widens_the_tile_by_its_margin_within_the_map():
+    grid = TileGrid(375, 410, 4)  # rows cut at 94, 188, 281; columns at 102, 205, 308
+    assert grid.footprint(5) == grid.bounds(5)
+    assert grid.footprint(5, 30) == (slice(64, 218), slice(72, 235))
+    assert grid.footprint(0, 30) == (slice(0, 124), slice(0, 132))  # clipped at the map
+    assert grid.footprint(15, 500) == (slice(0, 375), slice(0, 410))
+    # Neighbours overlap by twice the margin
+    right = grid.footprint(6, 30)[1]
+    assert grid.footprint(5, 30)[1].stop - right.start == 60
+    with pytest.raises(ValueError, match="a footprint margin of -1 px"):
+        grid.footprint(5, -1)

@@ -80,6 +80,9 @@ class UavEncoderNode(PathScNode):
         )
         grid = TileGrid(config.map_size, config.map_size, self.grid_n)
         self.tile: np.ndarray | None = None
+        self.hint_reading = config.hint_reading()  # topic-fed: margin 0 (SystemConfig checks)
+        margin = 0 if self.hint_reading is None else self.hint_reading.margin_px
+        self.footprint: np.ndarray | None = None  # what the camera sees: the tile and margin
         if config.map_source != "topic":
             aerial = _aerial_map(
                 config.map_source, config.map_size, config.map_seed, config.map_preset
@@ -88,6 +91,7 @@ class UavEncoderNode(PathScNode):
                 self.get_logger().info(f"map {aerial.fitting()}")
             grid = TileGrid(aerial.shape[0], aerial.shape[1], self.grid_n)
             self.tile = grid.split(aerial.image)[self.uav_id]
+            self.footprint = aerial.image[grid.footprint(self.uav_id, margin)]
         self.grid = grid
         self.tile_shape = grid.tile_shape(self.uav_id)
         self.change_watch = ChangeWatch(config.refresh_policy())
@@ -205,18 +209,20 @@ class UavEncoderNode(PathScNode):
     ) -> None:
         """Encode and send epoch ``epoch``'s tile (the held map's, or ``tile`` from a topic),
         stamped with its capture time: ``stamp`` (an image's), else now."""
+        footprint = self.footprint if tile is None else tile  # a topic-fed UAV's is its tile
         tile = self.tile if tile is None else tile
-        if tile is None:  # a topic-fed UAV captures only when a tile arrives
+        if tile is None or footprint is None:  # a topic-fed UAV captures when a tile arrives
             raise RuntimeError("capture() without a tile on a topic-fed UAV")
-        if self.config.sensor == "grey":  # a one-band camera
+        grey = self.config.sensor == "grey"  # a one-band camera
+        if grey:
             tile = panchromatic(tile)
         if self.pending_delta is not None:
             self.delta, self.pending_delta = self.pending_delta, None
         delta = self.change_watch.delta_for(tile, self.delta)  # a changed scene: refreshed
         packet = self.codec.encode(tile, delta, (epoch, self.uav_id))
-        if self.config.obstacle_hints:  # what this UAV reads as obstacles on its capture
-            c = self.config  # the planner's cells and τ_min: it decodes the hint on its grid
-            obstacles = tile_obstacles(tile, self.grid, self.uav_id, c.sensor, c.tau_min, c.cell_px)
+        if self.hint_reading is not None:  # what this UAV reads as obstacles on its footprint
+            seen = panchromatic(footprint) if grey else footprint
+            obstacles = tile_obstacles(seen, self.grid, self.uav_id, self.hint_reading)
             packet = packet.with_obstacle_hint(encode_hint(obstacles))
         row, col = divmod(self.uav_id, self.grid_n)
         packet = packet.with_channel(uav_id=self.uav_id, epoch=epoch, tile_row=row, tile_col=col)

@@ -71,6 +71,7 @@ from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
+from pathsc.traversability.hints import HintReading
 from pathsc.traversability.labels import (
     BLOCKED_BY_BUILDING,
     BLOCKED_BY_WATER,
@@ -460,6 +461,8 @@ class MapEvaluation:
             for i in range(config.pairs)
         ]
         self.references = [shortest_path(self.costs, s, g).vertices for s, g in self.pairs]
+        # How a hinted variant's UAVs read their obstacle hints (the default footprint margin)
+        self.hint_reading = HintReading(spec.sensor, model.tau_min, PlannerConfig.cell_px)
         self.codecs = _Codecs(config.jpeg_quality, config.seed)
         self.adaptation = LinkAdaptation()
         # Path-SC's epoch 0 (a uniform δ, before any route is known) is the same
@@ -554,8 +557,7 @@ class MapEvaluation:
             uplink,
             epoch,
             key,
-            hint_sensor=self.spec.sensor if variant in HINTED else None,
-            tau_min=self.cost_model.tau_min,
+            hints=self.hint_reading if variant in HINTED else None,
         )
 
     def plan(
