@@ -3,6 +3,8 @@ what they cost on the link."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -277,6 +279,29 @@ def test_the_direct_pipeline_plans_on_its_uavs_hints_and_charges_them():
     assert hint_bits > 0 and not any(p.obstacle_hint for p in without.packets)
     assert with_hints.assembled.channel_uses > without.assembled.channel_uses
     assert with_hints.assembled.data_bits == without.assembled.data_bits + hint_bits
+
+
+def test_send_map_reads_each_uavs_hint_on_its_footprint():
+    from pathsc.codecs import load_transceiver
+    from pathsc.maps import panchromatic
+    from pathsc.pipeline import send_map
+
+    image = panchromatic(generate_map(750, 4, "rural").image)
+    grid = TileGrid(750, 750, 4)
+    reading = HintReading("grey", 0.1, 10, 40)
+    uplink = Uplink(ChannelConfig("awgn", 30.0), seed=3)  # no tile lost
+    sent = send_map(load_transceiver("deit_sc"), grid, image, np.ones(16), uplink, hints=reading)
+    assert sent.hints is not None and sent.hint_drops == 0
+    footprints, tiles_alone = np.zeros_like(sent.hints), np.zeros_like(sent.hints)
+    alone = replace(reading, margin_px=0)
+    for uav in range(grid.count):
+        cells = owned_cells(grid, uav, sent.hints.shape)
+        footprint = tile_obstacles(image[grid.footprint(uav, 40)], grid, uav, reading)
+        footprints[cells] = np.where(footprint, HINT_BLOCKED, HINT_OPEN)
+        tile = tile_obstacles(image[grid.bounds(uav)], grid, uav, alone)
+        tiles_alone[cells] = np.where(tile, HINT_BLOCKED, HINT_OPEN)
+    assert np.array_equal(sent.hints, footprints)
+    assert np.sum(sent.hints != tiles_alone) >= 10  # the control: measured 24 cells differ
 
 
 def test_a_received_map_keeps_the_hints_of_the_tiles_that_decoded_only():
