@@ -12,6 +12,12 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 
+def extent(window: tuple[slice, slice]) -> tuple[int, int]:
+    """The (rows, cols) a window of rows and columns (stepless slices) spans."""
+    rows, cols = window
+    return rows.stop - rows.start, cols.stop - cols.start
+
+
 @dataclass(frozen=True)
 class TileGrid:
     height: int
@@ -59,8 +65,7 @@ class TileGrid:
         )
 
     def tile_shape(self, uav_id: int) -> tuple[int, int]:
-        rows, cols = self.bounds(uav_id)
-        return rows.stop - rows.start, cols.stop - cols.start
+        return extent(self.bounds(uav_id))
 
     def split(self, image: np.ndarray) -> list[np.ndarray]:
         if image.shape[:2] != (self.height, self.width):

@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from pathsc.tiling import TileGrid
+from pathsc.tiling import TileGrid, extent
 from pathsc.traversability.cells import grid_shape
 from pathsc.traversability.estimator import EstimatorParams, estimate_traversability
 
@@ -89,7 +89,7 @@ def cell_aligned_capture(
     (it has no other pixels); and the rows and columns of its own cells among that image's
     cells."""
     footprint = grid.footprint(uav_id, margin_px)
-    sees = (footprint[0].stop - footprint[0].start, footprint[1].stop - footprint[1].start)
+    sees = extent(footprint)
     if capture.shape[:2] != sees:
         raise HintError(
             f"capture of {capture.shape[:2]} px, UAV {uav_id} sees {sees} "
@@ -211,8 +211,7 @@ def hint_map(
     for uav_id, data in sorted(hints.items()):
         try:
             cells = owned_cells(grid, uav_id, cell_shape)
-            shape = (cells[0].stop - cells[0].start, cells[1].stop - cells[1].start)
-            out[cells] = np.where(decode_hint(data, shape), HINT_BLOCKED, HINT_OPEN)
+            out[cells] = np.where(decode_hint(data, extent(cells)), HINT_BLOCKED, HINT_OPEN)
         except HintError as error:
             dropped.append((uav_id, str(error)))
     return out, dropped
