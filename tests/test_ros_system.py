@@ -257,7 +257,8 @@ def test_a_uav_with_obstacle_hints_sends_what_its_capture_shows_and_pays_for_it(
     blocked = estimate_traversability(image, 10)[cells] < 0.1
     assert blocked.sum() > 20
     assert np.sum(hinted != blocked) <= 0.05 * blocked.sum()
-    # It read them on its footprint, the tile and the default margin around it
+    # It read them on its footprint, the tile and the default margin around it (on the tile
+    # alone 2 of these cells read differently)
     reading = SystemConfig(obstacle_hints=True).hint_reading()
     assert reading is not None and reading.margin_px > 0
     footprint = image[grid.footprint(1, reading.margin_px)]

@@ -9,7 +9,8 @@ original tile. With hints on, each UAV runs the UGV's own traversability estimat
 (:meth:`TileGrid.cell_owners`: the cells whose centre lies in its tile), one bit: τ < τ_min
 or not. The bits are run-length coded (Elias gamma; a mask of rivers and houses is a few
 long runs: 72-211 bits a tile on average per group of the 1500 px held-out maps, in the
-footprint sweep's DeiT-SC + hints runs, against 1,406 raw) and travel in
+footprint sweep's DeiT-SC + hints runs (its runs.csv, not a results file), against 1,406
+raw) and travel in
 the packet's coded side information (:mod:`pathsc.link`), so they cost channel uses like the
 kept-token indices and are lost with them.
 
