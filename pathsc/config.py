@@ -29,11 +29,11 @@ from pathsc.epochs import EpochWindow
 from pathsc.link import DIGITAL_LINKS, Uplink
 from pathsc.maps.base import MIN_MAP_SIDE
 from pathsc.maps.synthetic import PRESETS
+from pathsc.planner import PlannerConfig
 from pathsc.planning import CostModel
 from pathsc.scene_change import RefreshPolicy
 from pathsc.traversability import SENSORS
 from pathsc.traversability.hints import HintReading
-from pathsc.ugv import PlannerConfig
 
 NODE_KINDS = ("uav", "channel", "decoder", "planner")
 ALL_NODES = NODE_KINDS
@@ -322,27 +322,11 @@ class SystemConfig:
         nodes=("planner",),
         choices=FRONTIER_RULES,
     )
-    risk_z: float = setting(
-        PlannerConfig.risk_z,
-        "risk-aware planning (our extension): plan on τ̂ − z·σ_τ, σ_τ from the calibrated "
-        "perturbation of each tile as sent; 0: the paper's plain cost",
-        nodes=("planner",),
-        low=0.0,
-        high=10.0,
-    )
     obstacle_risk: bool = setting(
         PlannerConfig.obstacle_risk,
         "expected-cost planning (our extension): price each cell by the learned chance that "
-        "the received map hid an obstacle there (pathsc/allocation/hidden_obstacles.json)",
+        "the received map hid an obstacle there (pathsc/planner/hidden_obstacles.json)",
         nodes=("planner",),
-    )
-    crossing_chance: float = setting(
-        PlannerConfig.crossing_chance,
-        "chance-constrained planning (our extension, with obstacle_risk): the most modelled "
-        "chance the route may have of crossing a hidden obstacle; 0: no bound",
-        nodes=("planner",),
-        low=0.0,
-        high=0.5,
     )
     fuse_epochs: bool = setting(
         PlannerConfig.fuse_epochs,
@@ -381,11 +365,6 @@ class SystemConfig:
             raise ConfigError(f"uav_id {self.uav_id} outside a {self.grid_n}x{self.grid_n} grid")
         if self.delta_min > self.delta_max:
             raise ConfigError(f"delta_min {self.delta_min} above delta_max {self.delta_max}")
-        if self.crossing_chance and not self.obstacle_risk:
-            raise ConfigError(
-                f"crossing_chance {self.crossing_chance} bounds expected-cost planning's "
-                "obstacle chances: set obstacle_risk too"
-            )
         if self.obstacle_hints and self.map_source == "topic" and self.hint_margin_px:
             raise ConfigError(
                 "a UAV fed tiles on a topic sees its tile alone: obstacle hints with a "
@@ -448,9 +427,7 @@ class SystemConfig:
             goal=_cell(self.goal),
             endpoint_seed=self.seed,
             seed=self.seed,
-            risk_z=self.risk_z,
             obstacle_risk=self.obstacle_risk,
-            crossing_chance=self.crossing_chance,
             fuse_epochs=self.fuse_epochs,
             sensor=self.sensor,
         )

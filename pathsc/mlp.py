@@ -1,7 +1,7 @@
 """A small standardised one-hidden-layer tanh network, evaluated in numpy.
 
 The project's learned per-cell cues (:mod:`pathsc.traversability.grey_cues`,
-:mod:`pathsc.allocation.hidden_obstacles`) are this shape: features standardised by the
+:mod:`pathsc.planner.hidden_obstacles`) are this shape: features standardised by the
 training set's mean and scale, one tanh layer, a linear output. They are fitted offline (the
 ``scripts/fit_*`` tools, with torch) and shipped as JSON; here they only run forward, so the
 UGV needs no torch to read them.
@@ -30,18 +30,6 @@ class TanhMlp:
         z = (inputs - self.mean) / self.scale
         hidden = np.tanh(z @ self.hidden_weight.T + self.hidden_bias)
         return hidden @ self.out_weight.T + self.out_bias
-
-    def rescaled(self, slope: float, intercept: float) -> TanhMlp:
-        """The network whose logits are ``slope`` · these + ``intercept`` (a Platt
-        recalibration folded into the output layer, so the file format stays one network)."""
-        return TanhMlp(
-            mean=self.mean,
-            scale=self.scale,
-            hidden_weight=self.hidden_weight,
-            hidden_bias=self.hidden_bias,
-            out_weight=(slope * self.out_weight.astype(np.float64)).astype(np.float32),
-            out_bias=(slope * self.out_bias.astype(np.float64) + intercept).astype(np.float32),
-        )
 
     def as_dict(self) -> dict[str, list]:
         return {key: getattr(self, key).tolist() for key in ARRAYS}

@@ -17,12 +17,12 @@ from pathsc.codecs import Packet, Transceiver, load_transceiver
 from pathsc.config import SystemConfig
 from pathsc.link import Uplink
 from pathsc.maps.base import panchromatic
+from pathsc.planner import PlanResult, UgvPlanner
 from pathsc.scene_change import ChangeWatch
 from pathsc.seeds import Identity
 from pathsc.tiling import TileGrid
 from pathsc.traversability.cells import grid_shape
 from pathsc.traversability.hints import HintReading, encode_hint, hint_map, tile_obstacles
-from pathsc.ugv import PlanResult, UgvPlanner
 
 
 @dataclass

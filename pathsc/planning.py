@@ -140,79 +140,10 @@ def shortest_path(
     return PlannedPath(vertices=vertices, weight=float(distances[target]))
 
 
-@dataclass(frozen=True)
-class ConstrainedPath:
-    """The cheapest path found whose summed vertex risk stays within a bound."""
-
-    path: PlannedPath  # its weight is W on ``costs`` alone
-    multiplier: float  # λ of the Lagrangian costs + λ·risk it is optimal for (0: unconstrained)
-    risk: float  # Σ_v r_v over the path's vertices
-    feasible: bool  # whether ``risk`` keeps the bound (else: the least-risk path)
-
-
-# λ that makes risk decide and cost only break ties: the least-risk path. Risks of interest
-# are ≥ 1e-6 apart and route weights below 1e6, and 1e12 · Σ r (≤ 1e16) keeps integer
-# resolution in float64.
-_LEAST_RISK_MULTIPLIER = 1e12
-
-
 def path_risk(risk: np.ndarray, vertices: np.ndarray) -> float:
     """Σ_v r_v over a path's vertices, each counted once."""
     vertices = np.asarray(vertices)
     return float(np.sum(risk[vertices[:, 0], vertices[:, 1]]))
-
-
-def constrained_shortest_path(
-    costs: np.ndarray,
-    risk: np.ndarray,
-    start: Cell,
-    goal: Cell,
-    bound: float,
-    max_iterations: int = 12,
-    graph: csr_matrix | None = None,
-) -> ConstrainedPath:
-    """The least-weight path on ``costs`` whose vertex risks sum to at most ``bound``.
-
-    The resource-constrained shortest path is NP-hard; this is its Lagrangian relaxation,
-    solved by LARAC (Jüttner, Szviatovszki, Mécs and Rajkó, INFOCOM 2001): Dijkstra on
-    costs + λ·risk, λ set each step from the cheapest infeasible and the cheapest feasible
-    path found so far, until λ stops improving the relaxation's bound. The result keeps the
-    bound whenever any path does, and its weight is at most the optimum's plus the duality
-    gap. On this graph a path's risk weight Σ (r_u + r_v) over its edges is 2·Σ_v r_v − r_s
-    − r_t, an affine function of the constrained sum for fixed endpoints, so the relaxation
-    constrains exactly what the bound names. Where no path keeps the bound, the least-risk
-    path is returned with ``feasible`` False. ``graph`` is ``grid_graph(costs)`` when the
-    caller already built it.
-    """
-    risk = np.asarray(risk, np.float64)
-    if risk.shape != costs.shape or not np.all(np.isfinite(risk)) or np.any(risk < 0):
-        raise ValueError("risk must be a finite, non-negative array of the costs' shape")
-    if not bound >= 0:
-        raise ValueError(f"the risk bound must be non-negative, not {bound}")
-    cheap = shortest_path(costs, start, goal, graph=graph)
-    if path_risk(risk, cheap.vertices) <= bound:
-        return ConstrainedPath(cheap, 0.0, path_risk(risk, cheap.vertices), True)
-
-    def relaxed(multiplier: float) -> PlannedPath:
-        found = shortest_path(costs + multiplier * risk, start, goal)
-        return PlannedPath(found.vertices, path_weight(costs, found.vertices))
-
-    safe, multiplier = relaxed(_LEAST_RISK_MULTIPLIER), _LEAST_RISK_MULTIPLIER
-    if path_risk(risk, safe.vertices) > bound:
-        return ConstrainedPath(safe, multiplier, path_risk(risk, safe.vertices), False)
-    for _ in range(max_iterations):
-        gained = path_weight(risk, cheap.vertices) - path_weight(risk, safe.vertices)
-        multiplier = (safe.weight - cheap.weight) / gained
-        candidate = relaxed(multiplier)
-        value = candidate.weight + multiplier * path_weight(risk, candidate.vertices)
-        value_cheap = cheap.weight + multiplier * path_weight(risk, cheap.vertices)
-        if value >= value_cheap * (1.0 - 1e-12):  # λ is optimal: no path improves the bound
-            break
-        if path_risk(risk, candidate.vertices) <= bound:
-            safe = candidate
-        else:
-            cheap = candidate
-    return ConstrainedPath(safe, multiplier, path_risk(risk, safe.vertices), True)
 
 
 def cost_to_go(costs: np.ndarray, goal: Cell) -> np.ndarray:

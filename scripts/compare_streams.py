@@ -40,15 +40,12 @@ def main() -> int:
         "K=TEXT",
         "how stream K's sweep was run, recorded in the JSON (default: its folder)",
     )
-    from pathsc_apps.experiments.sampler_streams import (
-        CLOSED_LOOPS,
-        StreamComparisonError,
-        compare_streams,
-    )
+    from pathsc_apps.experiments.evaluation import variants as registry
+    from pathsc_apps.experiments.sampler_streams import StreamComparisonError, compare_streams
 
     parser.add_argument(
         "--codec",
-        choices=CLOSED_LOOPS,
+        choices=registry.closed_loops(),
         default="path_sc",
         help="the closed-loop variant compared (its sweeps must have run it)",
     )

@@ -7,9 +7,10 @@
 Each DIR is a sweep's output folder (runs.csv and summary.json) over the same maps, pairs and
 seeds. Writes FILE (JSON): per map group and for each codec whose runs changed, both sweeps'
 map-bootstrap figures on the same (map, pair) units, their crossing runs, the maps the
-candidate lowers and raises, one-sided Wilcoxon tests both ways, and both sweeps' issue #15
-goal figures (``pathsc_apps.experiments.sweep_comparison``). Exit status 2, with the reason,
-when a --same codec's runs differ between the sweeps (they differ in more than the candidate).
+candidate lowers and raises, one-sided Wilcoxon tests both ways, and both sweeps'
+development goal figures (``pathsc_apps.experiments.sweep_comparison``). Exit status 2, with
+the reason, when a --same codec's runs differ between the sweeps (they differ in more than
+the candidate).
 """
 
 from __future__ import annotations

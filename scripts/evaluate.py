@@ -19,6 +19,7 @@ from pathlib import Path
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
 from pathsc_apps.cli import in_range, make_parser
+from pathsc_apps.experiments.evaluation import variants as registry
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -58,13 +59,7 @@ def main() -> int:
         "--extensions",
         nargs="*",
         metavar="VARIANT",
-        help="only these Path-SC planner extensions (path_sc_risk, path_sc_expected, "
-        "path_sc_fused, path_sc_fused_route, path_sc_fused_expected, path_sc_chance, "
-        "path_sc_expected_route, path_sc_fused_expected_route, path_sc_hints, "
-        "path_sc_hints_route, path_sc_fused_hints), with fused planning's control "
-        "(deit_sc_fused) beside any of them and the hints' control (deit_sc_hints) beside "
-        "any hinted one; none: the paper's "
-        "comparison alone; default: all of them",
+        help=registry.extensions_help(),
     )
     parser.add_argument(
         "--sampler-stream",
@@ -88,27 +83,26 @@ def main() -> int:
         help="write docs/results.md and docs/results/*.png from this run",
     )
     args = parser.parse_args()
+    from pathsc_apps.experiments.provenance import DirtyTreeError, provenance, require_clean_tree
 
-    from pathsc_apps.experiments.evaluation import (
-        SweepConfig,
-        default_maps,
-        main_variants,
-        quick_maps,
-        run_sweep,
-        user_maps,
-    )
-    from pathsc_apps.experiments.evaluation_report import (
+    try:  # the results page quotes what this run writes: it must be rebuildable
+        source = require_clean_tree("the results page") if args.results_page else provenance()
+    except DirtyTreeError as error:
+        parser.error(str(error))
+
+    from pathsc_apps.experiments.evaluation.maps import default_maps, quick_maps, user_maps
+    from pathsc_apps.experiments.evaluation.report import (
         claim_sentences,
         results_page,
         write_figures,
         write_outputs,
     )
-    from pathsc_apps.experiments.evaluation_summary import CONTROLS, EXTENSION_VARIANTS
+    from pathsc_apps.experiments.evaluation.sweep import SweepConfig, run_sweep
 
-    extensions = EXTENSION_VARIANTS if args.extensions is None else tuple(args.extensions)
+    extensions = registry.extensions() if args.extensions is None else tuple(args.extensions)
     try:
-        variants = main_variants(extensions)
-    except ValueError as error:
+        variants = registry.main_variants(extensions)
+    except registry.UnknownVariantError as error:
         parser.error(f"--extensions: {error}")
     try:
         extra = user_maps(args.map_folder, args.landcover_ai)
@@ -137,7 +131,7 @@ def main() -> int:
         config = SweepConfig(
             maps=maps,
             conditions=(("awgn", 12.0),),
-            codecs=main_variants(extensions, digital=False),
+            codecs=registry.main_variants(extensions, digital=False),
             ablation_conditions=(),
             jpeg_conditions=(),
             budget_conditions=(),
@@ -158,6 +152,7 @@ def main() -> int:
         print("no runs: every map was skipped (see skipped.json)", file=sys.stderr)
         return 1
     summary = write_outputs(rows, args.out, config.describe())
+    summary.update(source)
     summary["timing"] = json.loads((args.out / "timing.json").read_text())
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
     ros = None
@@ -183,7 +178,7 @@ def main() -> int:
             f"{goals['path_sc_crossing_share']:.3f} of runs, below MAE-SC {goals['below_mae_sc']}: "
             f"goal {'met' if goals['goal_met'] else 'missed'}"
         )
-        for variant in EXTENSION_VARIANTS:
+        for variant in registry.extensions():
             if variant in goals:
                 other = goals[variant]
                 print(
@@ -192,7 +187,7 @@ def main() -> int:
                     f"{other['path_sc_crossing_share']:.3f}: goal "
                     f"{'met' if other['goal_met'] else 'missed'}"
                 )
-        for control in CONTROLS:
+        for control in registry.controls():
             if f"{control}_crossing_share" in goals:
                 print(
                     f"  {control} (control): mean "

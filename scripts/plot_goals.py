@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Draw issue #15's goal figures per map group for chosen variants, from results files.
+"""Draw the development goals' figures per map group for chosen variants, from results files.
 
     scripts/plot_goals.py VARIANT=FILE [VARIANT=FILE ...] --out PNG [--title TEXT]
 

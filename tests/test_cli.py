@@ -319,7 +319,7 @@ def test_sigterm_stops_a_replay_with_its_summary_and_no_traceback(tmp_path):
         (["render_bag", "/nonexistent", "OUT"], "render_bag: bag /nonexistent not found"),
         (["record_bag", "OUT", "--topics", "/ugv/pathh"], "no known type for ['/ugv/pathh']"),
         (["evaluate.py", "--workers", "99"], "argument --workers: '99' is outside [1, 64]"),
-        (["evaluate.py", "--extensions", "path_sc_x"], "unknown planner extensions ['path_sc_x']"),
+        (["evaluate.py", "--extensions", "path_sc_x"], "unknown extensions ['path_sc_x']"),
         (["evaluate.py", "--sampler-stream", "-1"], "--sampler-stream: '-1' is outside [0,"),
         (["run_system", "--snr-db", "99"], "argument --snr-db: '99' must be in [-30, 60]"),
     ],

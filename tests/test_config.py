@@ -138,8 +138,6 @@ def test_algorithm_defaults_are_referred_to_not_repeated():
         ({"grid_n": 2, "uav_id": 4}, "uav_id 4 outside a 2x2 grid"),
         ({"start": (1, 2, 3)}, "start: expected ROW,COL"),
         ({"delta_min": 0.8, "delta_max": 0.5}, "delta_min 0.8 above delta_max 0.5"),
-        ({"crossing_chance": 0.6, "obstacle_risk": True}, r"crossing_chance=0.6: must be in \[0"),
-        ({"crossing_chance": 0.02}, "crossing_chance 0.02 bounds .*: set obstacle_risk too"),
         ({"hint_margin_px": -1}, r"hint_margin_px=-1: must be in \[0"),
         (
             {"obstacle_hints": True, "map_source": "topic"},

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from pathsc.codecs.base import CHECKPOINT_DIR
-from pathsc_apps.experiments.evaluation_summary import EXTENSION_VARIANTS
+from pathsc_apps.experiments.evaluation import variants as registry
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(
@@ -67,46 +67,21 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     ):
         assert (out / name).stat().st_size > 0, name
     main = {r["codec"] for r in rows if not r["budget"]}
-    assert main == {
-        "path_sc",
-        "path_sc_risk",
-        "path_sc_expected",
-        "path_sc_fused",
-        "path_sc_fused_route",
-        "path_sc_fused_expected",
-        "path_sc_chance",
-        "path_sc_expected_route",
-        "path_sc_fused_expected_route",
-        "path_sc_hints",
-        "path_sc_hints_route",
-        "path_sc_fused_hints",
-        "deit_sc",
-        "deit_sc_fused",
-        "deit_sc_hints",
-        "mae_sc",
-        "jpeg_capacity_bound",
-        "path_sc_uniform",
-        "path_sc_path_only",
-        "path_sc_oracle",
-    }
+    # Every main variant of the registry ran, and the ablations; the coded JPEG q30 is off.
+    assert main == (set(registry.main()) - {"jpeg"}) | set(registry.ablations())
 
     # The model's chance of crossing a hidden obstacle, for the routes of expected-cost planners
     # alone (it is theirs: the others read no hidden-obstacle model)
     for row in rows:
         modelled = row["modelled_crossing_chance"]
-        if row["codec"] in (
-            "path_sc_expected",
-            "path_sc_fused_expected",
-            "path_sc_chance",
-            "path_sc_expected_route",
-            "path_sc_fused_expected_route",
-        ):
+        if registry.variant(row["codec"]).planner.get("obstacle_risk"):
             assert 0.0 < float(modelled) <= 1.0, row
         else:
             assert modelled == "", row
 
     # Route first within a budget sends what the budget allows, which the free loop does not.
-    route = ("path_sc_expected_route", "path_sc_fused_expected_route", "path_sc_hints_route")
+    route = [v.name for v in registry.REGISTRY if "budget" in v.allocation]
+    assert route == ["path_sc_expected_route"]  # the control: the registry names the budget
     budgeted = [float(r["mean_delta"]) for r in rows if r["codec"] in route]
     free = [float(r["mean_delta"]) for r in rows if r["codec"] == "path_sc_expected"]
     assert budgeted and np.allclose(budgeted, 0.45, atol=1e-6), budgeted
@@ -115,12 +90,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     # Only the hinted variants' UAVs sent obstacle hints, and they paid for them on the air:
     # DeiT-SC with hints crossed the same channel draws in more channel uses.
     for row in rows:
-        hinted = row["codec"] in (
-            "path_sc_hints",
-            "path_sc_hints_route",
-            "path_sc_fused_hints",
-            "deit_sc_hints",
-        )
+        hinted = registry.variant(row["codec"]).hints
         assert (int(row["hint_bits"]) > 0) == hinted, row
         assert int(row["hint_drops"]) == 0, row
     uses = {
@@ -136,7 +106,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     def where(codec: str) -> set[tuple[str, str]]:
         return {(r["channel"], r["snr_db"]) for r in rows if r["codec"] == codec}
 
-    for codec in ("path_sc_oracle", *EXTENSION_VARIANTS, "deit_sc_fused", "deit_sc_hints"):
+    for codec in ("path_sc_oracle", *registry.extensions(), *registry.controls()):
         assert where(codec) == {("awgn", "12.0")}, codec
     for codec in ("path_sc", "deit_sc", "mae_sc"):
         assert where(codec) == {("awgn", "0.0"), ("awgn", "12.0"), ("rayleigh_block", "12.0")}
@@ -161,24 +131,12 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert "| DeiT-SC |" in (out / "table_i.md").read_text()
     groups = summary["by_map_group_awgn_12db"]
     assert set(groups) == {"synthetic"} and groups["synthetic"]["pair_units"] == 4
-    for extension in EXTENSION_VARIANTS:
+    for extension in registry.extensions():
         assert set(groups["synthetic"][extension]) >= {"mean_ratio_to_deit_sc", "goal_met"}
     assert "median" in groups["synthetic"]["path_sc_fused_ratios_to_deit_sc_fused"]
     # Every codec of the group has its crossing anatomy, read from the rows' fields
     anatomy = groups["synthetic"]["crossings"]
-    assert set(anatomy) == {"path_sc", "deit_sc", "mae_sc", "deit_sc_fused", "deit_sc_hints"} | {
-        "path_sc_risk",
-        "path_sc_expected",
-        "path_sc_fused",
-        "path_sc_fused_route",
-        "path_sc_fused_expected",
-        "path_sc_chance",
-        "path_sc_expected_route",
-        "path_sc_fused_expected_route",
-        "path_sc_hints",
-        "path_sc_hints_route",
-        "path_sc_fused_hints",
-    }
+    assert set(anatomy) == {*registry.SEMANTIC, *registry.extensions(), *registry.controls()}
     assert all(a["blocked_read_open"] is not None for a in anatomy.values())
     # The quick sweep's budgets run at 12 dB AWGN only (the full sweep's at 0 dB too).
     assert set(summary["budget_sweep"]) == {
@@ -214,7 +172,9 @@ def test_quick_sweep_costs_and_the_analog_snr_trend(quick):
 def test_an_ideal_channel_gives_near_zero_error_when_the_codec_keeps_the_image():
     # The machinery: a near-lossless JPEG over an ideal channel leaves τ, the path and so the
     # weight error (almost) untouched.
-    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig, evaluate_map
+    from pathsc_apps.experiments.evaluation.maps import MapSpec
+    from pathsc_apps.experiments.evaluation.runs import evaluate_map
+    from pathsc_apps.experiments.evaluation.sweep import SweepConfig
 
     spec = MapSpec("rural", 1000)
     lossless = SweepConfig(
@@ -235,7 +195,9 @@ def test_deit_sc_over_an_ideal_channel_is_no_worse_than_over_0_db():
     # Our from-scratch DeiT-SC reconstructs at ~24 dB PSNR, so its error is not near zero even
     # on an ideal channel (the paper's fine-tuned DeiT is far sharper); it must still be no
     # worse than over a 0 dB channel, and never cross an obstacle.
-    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig, evaluate_map
+    from pathsc_apps.experiments.evaluation.maps import MapSpec
+    from pathsc_apps.experiments.evaluation.runs import evaluate_map
+    from pathsc_apps.experiments.evaluation.sweep import SweepConfig
 
     spec = MapSpec("rural", 1000)
     rows = {}
@@ -265,12 +227,9 @@ def test_one_run_recomputed_directly():
     from pathsc.seeds import derive_seed
     from pathsc.tiling import TileGrid
     from pathsc.traversability import estimate_traversability
-    from pathsc_apps.experiments.evaluation import (
-        MapSpec,
-        SweepConfig,
-        channel_seed,
-        evaluate_map,
-    )
+    from pathsc_apps.experiments.evaluation.maps import MapSpec
+    from pathsc_apps.experiments.evaluation.runs import channel_seed, evaluate_map
+    from pathsc_apps.experiments.evaluation.sweep import SweepConfig
 
     spec = MapSpec("urban", 2000)
     link = ChannelConfig("awgn", 6.0)
@@ -328,7 +287,8 @@ def test_each_map_meets_its_own_channel_and_every_codec_on_it_the_same():
     from pathsc.channels import ChannelConfig
     from pathsc.codecs.base import Packet
     from pathsc.link import Uplink
-    from pathsc_apps.experiments.evaluation import channel_seed, default_maps
+    from pathsc_apps.experiments.evaluation.maps import default_maps
+    from pathsc_apps.experiments.evaluation.runs import channel_seed
 
     link = ChannelConfig("rayleigh_block", 6.0)
     packet = Packet("jpeg", 1.0, 8, 8, payload=b"x" * 10, payload_bits=80)
@@ -348,7 +308,7 @@ def test_the_results_page_is_written_from_the_summary_alone(quick):
     import copy
     import re
 
-    from pathsc_apps.experiments.evaluation_report import results_page
+    from pathsc_apps.experiments.evaluation.report import results_page
 
     _, _, summary = quick
     discussion = ROOT / "docs" / "results_discussion.md"
@@ -373,7 +333,8 @@ def test_a_change_to_the_algorithms_code_starts_the_sweep_cache_afresh(tmp_path,
     import shutil
 
     import pathsc
-    from pathsc_apps.experiments import evaluation
+    from pathsc_apps.experiments.evaluation import sweep as evaluation
+    from pathsc_apps.experiments.evaluation.maps import MapSpec
 
     copy = tmp_path / "pathsc"
     shutil.copytree(
@@ -386,7 +347,7 @@ def test_a_change_to_the_algorithms_code_starts_the_sweep_cache_afresh(tmp_path,
     sampler = copy / "allocation" / "sampler.py"
     sampler.write_text(sampler.read_text() + "\n# an edit\n")
     assert fingerprint() != same
-    spec = evaluation.MapSpec("rural", 1001)
+    spec = MapSpec("rural", 1001)
     config = evaluation.SweepConfig(maps=(spec,))
     key = config.task_key(spec)
     monkeypatch.setattr(evaluation, "code_fingerprint", lambda: "other code")
@@ -394,28 +355,30 @@ def test_a_change_to_the_algorithms_code_starts_the_sweep_cache_afresh(tmp_path,
 
 
 def test_a_sweep_without_extensions_runs_the_papers_comparison_alone():
-    from pathsc_apps.experiments.evaluation import VARIANTS, main_variants
+    from pathsc_apps.experiments.evaluation.variants import UnknownVariantError, main_variants
 
     assert main_variants(()) == ("path_sc", "deit_sc", "mae_sc", "jpeg", "jpeg_capacity_bound")
     assert main_variants((), digital=False) == ("path_sc", "deit_sc", "mae_sc")
-    # Any extension brings fused planning's control; the order is VARIANTS' whatever was asked.
-    assert main_variants(("path_sc_fused_expected", "path_sc_risk"), digital=False) == (
+    # An extension brings its controls; the order is the registry's whatever was asked.
+    assert main_variants(("path_sc_fused_hints", "path_sc_expected"), digital=False) == (
         "path_sc",
-        "path_sc_risk",
-        "path_sc_fused_expected",
+        "path_sc_expected",
+        "path_sc_fused_hints",
         "deit_sc",
         "deit_sc_fused",
+        "deit_sc_hints",
         "mae_sc",
     )
-    # The default, every extension, is the whole variant list: the default sweep is unchanged.
-    assert main_variants(EXTENSION_VARIANTS) == VARIANTS
-    with pytest.raises(ValueError, match=r"unknown planner extensions \['deit_sc'\]"):
-        main_variants(("path_sc_risk", "deit_sc"))
+    # The default, every extension, is every main variant.
+    assert main_variants(registry.extensions()) == registry.main()
+    with pytest.raises(UnknownVariantError, match=r"unknown extensions \['deit_sc'\]"):
+        main_variants(("path_sc_expected", "deit_sc"))
 
 
 def test_the_extensions_run_where_asked_and_only_at_a_sweeps_conditions():
     from pathsc.channels import ChannelConfig
-    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig
+    from pathsc_apps.experiments.evaluation.maps import MapSpec
+    from pathsc_apps.experiments.evaluation.sweep import SweepConfig
 
     maps = (MapSpec("rural", 1000),)
     conditions = (("awgn", 0.0), ("awgn", 12.0))

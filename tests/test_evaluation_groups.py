@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from pathsc.maps import generate_map, panchromatic
-from pathsc_apps.experiments.evaluation import MapSpec
-from pathsc_apps.experiments.evaluation_summary import group_goals, summarise
+from pathsc_apps.experiments.evaluation.maps import MapSpec
+from pathsc_apps.experiments.evaluation.summary import group_goals, summarise
 
 
 def test_a_grey_map_spec_is_its_colour_map_through_a_one_band_camera():
@@ -78,17 +78,17 @@ def test_grey_maps_stay_out_of_the_colour_tables():
     assert summary["by_condition"]["path_sc/awgn/12"]["weight_error"]["maps"] == 2
 
 
-def test_the_risk_aware_variant_is_compared_on_the_same_units():
+def test_an_extension_is_compared_on_the_same_units():
     risky = _rows(
         "synthetic",
-        {**ERRORS, "path_sc_risk": [10.0, 5.0, 20.0, 5.0]},
-        {**USES, "path_sc_risk": 40.0},
+        {**ERRORS, "path_sc_expected": [10.0, 5.0, 20.0, 5.0]},
+        {**USES, "path_sc_expected": 40.0},
     )
     goals = group_goals(risky)["synthetic"]
     assert goals["mean_ratio_to_deit_sc"] == pytest.approx(1.5)  # the paper's cost, as before
-    assert goals["path_sc_risk"]["mean_ratio_to_deit_sc"] == pytest.approx(1.0)
-    assert goals["path_sc_risk"]["goal_met"]
-    assert "path_sc_risk" not in group_goals(_rows("synthetic", ERRORS, USES))["synthetic"]
+    assert goals["path_sc_expected"]["mean_ratio_to_deit_sc"] == pytest.approx(1.0)
+    assert goals["path_sc_expected"]["goal_met"]
+    assert "path_sc_expected" not in group_goals(_rows("synthetic", ERRORS, USES))["synthetic"]
 
 
 def test_the_mean_ratio_interval_resamples_whole_maps():

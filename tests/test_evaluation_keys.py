@@ -19,7 +19,9 @@ def _without_timings(row: dict) -> dict:
 
 
 def test_a_run_alone_and_inside_a_sweep_gives_the_same_row():
-    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig, evaluate_map
+    from pathsc_apps.experiments.evaluation.maps import MapSpec
+    from pathsc_apps.experiments.evaluation.runs import evaluate_map
+    from pathsc_apps.experiments.evaluation.sweep import SweepConfig
 
     target, other = MapSpec("urban", 2001), MapSpec("rural", 1001)
     alone = SweepConfig(
@@ -69,7 +71,8 @@ def test_a_run_alone_and_inside_a_sweep_gives_the_same_row():
 
 
 def _one_loop(sampler_stream: int):
-    from pathsc_apps.experiments.evaluation import MapSpec, SweepConfig
+    from pathsc_apps.experiments.evaluation.maps import MapSpec
+    from pathsc_apps.experiments.evaluation.sweep import SweepConfig
 
     return SweepConfig(
         maps=(MapSpec("urban", 2001),),
@@ -88,7 +91,7 @@ def _one_loop(sampler_stream: int):
 def test_another_sampler_stream_redraws_path_scs_walks_and_nothing_else():
     from pathsc.channels import ChannelConfig
     from pathsc.seeds import derive_seed
-    from pathsc_apps.experiments.evaluation import MapEvaluation, evaluate_map
+    from pathsc_apps.experiments.evaluation.runs import MapEvaluation, evaluate_map
 
     default, other = _one_loop(0), _one_loop(3)
     # Stream 0 is the identity every committed result was drawn with.

@@ -17,10 +17,10 @@ from pathsc.config import SystemConfig
 from pathsc.link import Uplink
 from pathsc.maps import generate_map
 from pathsc.pipeline import send_map
+from pathsc.planner import PlannerConfig, UgvPlanner
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
 from pathsc.traversability.fusion import TraversabilityFusion
-from pathsc.ugv import PlannerConfig, UgvPlanner
 from pathsc_apps.experiments.map_sets import calibration_seed
 
 # Two tiles side by side, two cells each: tile 0 owns column 0, tile 1 column 1.

@@ -58,9 +58,9 @@ def test_each_variant_reads_its_own_figures_per_group(tmp_path):
 def test_a_file_without_the_variant_or_the_section_is_refused(tmp_path):
     path = _results(tmp_path / "r.json")
     with pytest.raises(
-        GoalFigureError, match=r"group 'synthetic' has no figures of 'path_sc_chance'"
+        GoalFigureError, match=r"group 'synthetic' has no figures of 'path_sc_fused_expected'"
     ):
-        variant_figures(path, "path_sc_chance")
+        variant_figures(path, "path_sc_fused_expected")
     (tmp_path / "bare.json").write_text("{}")
     with pytest.raises(GoalFigureError, match=r"bare\.json: no by_map_group_awgn_12db section"):
         variant_figures(tmp_path / "bare.json", "path_sc")
@@ -68,9 +68,9 @@ def test_a_file_without_the_variant_or_the_section_is_refused(tmp_path):
         draw_goals([], tmp_path / "none.png")
     script = [sys.executable, str(ROOT / "scripts" / "plot_goals.py")]
     refused = subprocess.run(
-        [*script, f"path_sc_risk={path}", "--out", str(tmp_path / "x.png")],
+        [*script, f"path_sc_fused_hints={path}", "--out", str(tmp_path / "x.png")],
         capture_output=True,
         text=True,
     )
-    assert refused.returncode == 2 and "no figures of 'path_sc_risk'" in refused.stderr
+    assert refused.returncode == 2 and "no figures of 'path_sc_fused_hints'" in refused.stderr
     assert not (tmp_path / "x.png").exists()

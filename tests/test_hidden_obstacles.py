@@ -14,7 +14,15 @@ import numpy as np
 import pytest
 
 from pathsc.allocation import AllocationParams, EpochInputs, LinkState, MCLBCAllocator
-from pathsc.allocation.hidden_obstacles import (
+from pathsc.channels import ChannelConfig
+from pathsc.codecs import load_transceiver
+from pathsc.config import SystemConfig
+from pathsc.link import Uplink
+from pathsc.maps import generate_map
+from pathsc.metrics import compare_paths
+from pathsc.pipeline import send_map
+from pathsc.planner import PlannerConfig, UgvPlanner
+from pathsc.planner.hidden_obstacles import (
     DISTANCE_CAP,
     FEATURES,
     IMAGE_FEATURES,
@@ -26,19 +34,10 @@ from pathsc.allocation.hidden_obstacles import (
     obstacle_features,
     unseen_obstacle_share,
 )
-from pathsc.channels import ChannelConfig
-from pathsc.codecs import load_transceiver
-from pathsc.config import SystemConfig
-from pathsc.link import Uplink
-from pathsc.maps import generate_map
-from pathsc.metrics import compare_paths
-from pathsc.pipeline import send_map
-from pathsc.planning import CostModel, choose_endpoints, path_weight, shortest_path
-from pathsc.seeds import derive_seed
+from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
 from pathsc.traversability.fusion import TraversabilityFusion
-from pathsc.ugv import PlannerConfig, UgvPlanner
 from pathsc_apps.experiments.mlp_fit import roc_auc
 
 COST = CostModel()
@@ -336,56 +335,6 @@ def test_mclbc_reads_given_costs_and_refuses_mis_shaped_ones(received_low_delta)
 def test_the_system_setting_reaches_the_planner():
     assert SystemConfig(obstacle_risk=True).planner_config().obstacle_risk
     assert not SystemConfig().planner_config().obstacle_risk
-    bounded = SystemConfig(obstacle_risk=True, crossing_chance=0.02).planner_config()
-    assert bounded.crossing_chance == 0.02
-    assert SystemConfig().planner_config().crossing_chance == 0.0
-
-
-def chance_of(route: np.ndarray, p: np.ndarray, tau: np.ndarray) -> float:
-    """1 − Π (1 − p) over the route's cells, those read as blocked counting p = 1."""
-    on_route = np.where(tau < COST.tau_min, 1.0, p)[route[:, 0], route[:, 1]]
-    return float(1.0 - np.prod(1.0 - on_route))
-
-
-def test_the_chance_bound_reroutes_where_expected_cost_takes_the_risk(received_low_delta):
-    grid, tau, reference, sigma, delta, image = received_low_delta
-    start, goal = choose_endpoints(COST.traversable(reference), 3)
-    everything = np.ones(grid.count, bool)
-    p = load_hidden_obstacles().probability(tau, sigma, image, COST.tau_min)
-    careful = expected_costs(COST.vertex_costs(tau), p, COST.blocked_cost)
-
-    def plan(chance: float):
-        config = PlannerConfig(
-            obstacle_risk=True, crossing_chance=chance, start=start, goal=goal, seed=1
-        )
-        return planned(grid, config, image, everything, delta)
-
-    free, free_inputs = plan(0.0)
-    assert free.crossing_chance == pytest.approx(chance_of(free.path.vertices, p, tau))
-    assert free.crossing_chance > 0.01  # the control: expected cost takes a real risk here
-    np.testing.assert_allclose(free_inputs.costs, careful)
-    # No route keeps a bound of 1e-6 (at δ 0.17 every cell keeps some p): the least-risk one,
-    # 0.086 here against expected cost's 0.096
-    least, least_inputs = plan(1e-6)
-    assert least.crossing_chance < 0.95 * free.crossing_chance
-    np.testing.assert_allclose(least_inputs.costs, careful)  # MC-LBC: the expected cost
-    bound = (least.crossing_chance + free.crossing_chance) / 2
-    bounded, inputs = plan(bound)
-    assert bounded.crossing_chance == pytest.approx(chance_of(bounded.path.vertices, p, tau))
-    assert bounded.crossing_chance <= bound
-    assert path_weight(careful, bounded.path.vertices) > path_weight(careful, free.path.vertices)
-    # MC-LBC samples on E[c] + λ·r, one λ > 0 for every cell
-    risk = -np.log1p(-np.where(tau < COST.tau_min, 1 - 1e-9, p))
-    added = (inputs.costs - careful)[risk > 1e-6] / risk[risk > 1e-6]
-    assert added.min() > 0 and np.ptp(added) <= 1e-6 * added.max()
-
-
-def test_the_chance_bound_needs_expected_cost_and_a_chance_below_one(received_low_delta):
-    grid = received_low_delta[0]
-    with pytest.raises(ValueError, match="crossing_chance bounds the hidden-obstacle model's p"):
-        UgvPlanner(grid, PlannerConfig(crossing_chance=0.02))
-    with pytest.raises(ValueError, match=r"crossing_chance must be in \[0, 1\), not 1.0"):
-        UgvPlanner(grid, PlannerConfig(obstacle_risk=True, crossing_chance=1.0))
 
 
 def test_missing_or_malformed_model_files_raise_hidden_obstacle_errors(tmp_path):
@@ -442,161 +391,25 @@ def test_the_fit_takes_no_samples_from_tiles_that_did_not_arrive():
     assert len(inputs) == len(targets) == 11 and targets.sum() == 3
 
 
-def drawn(logits: np.ndarray, slope: float, intercept: float, seed: int) -> np.ndarray:
-    """0/1 outcomes whose chance is σ(slope · logit + intercept)."""
-    chance = 1.0 / (1.0 + np.exp(-(slope * logits + intercept)))
-    return (np.random.default_rng(seed).random(logits.shape) < chance).astype(np.float64)
-
-
-def test_platt_recovers_the_over_confidence_it_is_fitted_on():
-    from pathsc_apps.experiments.mlp_fit import fit_platt
-
-    logits = np.random.default_rng(1).normal(-4.0, 2.5, 200_000)
-    slope, intercept = fit_platt(logits, drawn(logits, 0.7, -0.5, 2))
-    assert slope == pytest.approx(0.7, abs=0.03) and intercept == pytest.approx(-0.5, abs=0.1)
-    # Control: outcomes the logits already describe leave them as they are.
-    slope, intercept = fit_platt(logits, drawn(logits, 1.0, 0.0, 3))
-    assert slope == pytest.approx(1.0, abs=0.03) and intercept == pytest.approx(0.0, abs=0.1)
-
-
-def test_platt_weights_count_as_repeated_samples():
-    from pathsc_apps.experiments.mlp_fit import fit_platt
-
-    logits = np.random.default_rng(4).normal(-2.0, 1.5, 4_000)
-    targets = drawn(logits, 0.6, 0.3, 5)
-    twice = np.arange(4_000) < 1_000  # the first thousand weigh 2, as if sent twice
-    weighted = fit_platt(logits, targets, np.where(twice, 2.0, 1.0))
-    repeated = fit_platt(
-        np.concatenate([logits, logits[twice]]), np.concatenate([targets, targets[twice]])
-    )
-    assert weighted == pytest.approx(repeated, rel=1e-4)
-    assert weighted != pytest.approx(fit_platt(logits, targets), rel=1e-3)
-
-
-def test_platt_needs_both_classes_and_matching_lengths():
-    from pathsc_apps.experiments.mlp_fit import fit_platt
-
-    logits = np.linspace(-5.0, 1.0, 50)
-    with pytest.raises(ValueError, match="needs both classes"):
-        fit_platt(logits, np.zeros(50))
-    with pytest.raises(ValueError, match="needs both classes"):
-        fit_platt(logits, np.ones(50))
-    with pytest.raises(ValueError, match="50 logits, 49 targets and 50 weights"):
-        fit_platt(logits, np.zeros(49))
-
-
-def test_recalibration_folds_the_fitted_platt_map_into_each_network():
-    from pathsc.allocation.hidden_obstacles import HiddenObstacleModel, model_inputs
-    from pathsc.mlp import TanhMlp
-    from pathsc_apps.experiments.hidden_obstacles import (
-        Collection,
-        Received,
-        recalibrate,
-        without_recalibration,
-    )
-
-    network = load_hidden_obstacles().networks["rgb"]
-    rng = np.random.default_rng(6)
-    tau = rng.uniform(COST.tau_min, 1.0, (200, 200))  # every cell open and arrived
-    sigma = rng.uniform(0.05, 0.4, (200, 200))
-    seen = rng.uniform(0.0, 0.6, (200, 200, len(IMAGE_FEATURES))).astype(np.float32)
-    arrived = np.ones((200, 200), bool)
-    reception = Received("m", "rgb", "r", tau, tau, sigma, seen, arrived)
-    logits = network.logits(model_inputs(reception.features(COST.tau_min)))[..., 0]
-    reference = np.where(drawn(logits, 0.6, -0.8, 7) > 0, 0.0, tau)  # blocked at σ(0.6 z − 0.8)
-    reception = Received("m", "rgb", "r", tau, reference, sigma, seen, arrived)
-
-    model, figures = recalibrate(HiddenObstacleModel({"rgb": network}), Collection([reception]))
-    assert figures["rgb"]["cells"] == 40_000
-    slope, intercept = figures["rgb"]["slope"], figures["rgb"]["intercept"]
-    assert slope == pytest.approx(0.6, abs=0.03) and intercept == pytest.approx(-0.8, abs=0.1)
-    p = model.probability_of(reception.features(COST.tau_min), tau, COST.tau_min, "rgb")
-    np.testing.assert_allclose(p, 1.0 / (1.0 + np.exp(-(slope * logits + intercept))), rtol=1e-4)
-    rescaled = model.networks["rgb"]
-    assert isinstance(rescaled, TanhMlp) and rescaled.hidden_weight is network.hidden_weight
-    # --measure-only undoes the fold to remeasure the network before it.
-    undone = without_recalibration(model, figures).networks["rgb"]
-    inputs = model_inputs(reception.features(COST.tau_min))
-    np.testing.assert_allclose(undone.logits(inputs), network.logits(inputs), atol=1e-4)
-
-
 def test_the_shipped_models_maps_are_apart_from_each_other_and_the_evaluation():
     from pathsc_apps.experiments.map_sets import EVALUATION_SEEDS
 
     document = json.loads(SHIPPED_MODEL.read_text())
-    fitted, recalibrated = set(document["training_maps"]), set(document["recalibration_maps"])
-    held_out = set(document["held_out_maps"])
-    assert fitted and held_out and not (fitted & recalibrated or fitted & held_out)
-    assert not recalibrated & held_out
+    fitted, held_out = set(document["training_maps"]), set(document["held_out_maps"])
+    assert fitted and held_out and not fitted & held_out
     evaluated = {f"{preset}-{seed}" for preset, seeds in EVALUATION_SEEDS.items() for seed in seeds}
-    assert not (fitted | recalibrated | held_out) & evaluated
-    # Recalibrated on maps, per camera, or not at all (the shipped model: README says why).
-    cameras = set(document["recalibration"])
-    assert cameras == (set(document["model"]["networks"]) if recalibrated else set())
+    assert not (fitted | held_out) & evaluated
 
 
-def test_sample_weights_keep_obstacles_and_routes_and_give_routes_their_share():
+def test_sample_weights_keep_every_obstacle_and_weigh_the_rest_back_to_all_cells():
     from pathsc_apps.experiments.hidden_obstacles import NEGATIVE_SHARE, sample_weights
 
     rng = np.random.default_rng(8)
     targets = (rng.random(50_000) < 0.01).astype(np.float64)
-    visits = np.where(rng.random(50_000) < 0.05, rng.integers(1, 6, 50_000), 0).astype(float)
-    kept, plain = sample_weights(targets, np.zeros(50_000), np.random.default_rng(9))
-    # Every cell alike: the weights sum to about the cells there are (Horvitz-Thompson).
+    kept, weights = sample_weights(targets, np.random.default_rng(9))
     assert kept[targets > 0].all()
-    assert plain.sum() == pytest.approx(50_000, rel=0.02)
-    assert set(np.unique(plain)) == {1.0, 1.0 / NEGATIVE_SHARE}
-    kept, weights = sample_weights(targets, visits, np.random.default_rng(9), route_share=0.4)
-    assert kept[(targets > 0) | (visits > 0)].all()
-    on_route = visits[kept] > 0
-    base = np.where((targets[kept] > 0) | on_route, 1.0, 1.0 / NEGATIVE_SHARE)
-    route = weights - 0.6 * base  # what the routes add, in proportion to their visits
-    assert route[~on_route] == pytest.approx(0.0, abs=1e-12)
-    assert route.sum() == pytest.approx(0.4 * weights.sum())
-    ratio = route[on_route] / visits[kept][on_route]
-    assert ratio == pytest.approx(np.full(on_route.sum(), ratio[0]))
-    # Control: route_share 0 leaves the routes' cells at weight 1, not their visits.
-    _, unweighted = sample_weights(targets, visits, np.random.default_rng(9))
-    assert unweighted == pytest.approx(base)
-
-
-def test_sample_weights_refuse_a_share_they_cannot_give():
-    from pathsc_apps.experiments.hidden_obstacles import sample_weights
-
-    rng = np.random.default_rng(0)
-    with pytest.raises(ValueError, match=r"route_share must lie in \[0, 1\), got 1.0"):
-        sample_weights(np.zeros(10), np.ones(10), rng, route_share=1.0)
-    with pytest.raises(ValueError, match="no sample lies on a route"):
-        sample_weights(np.zeros(10), np.zeros(10), rng, route_share=0.5)
-
-
-def test_route_visits_count_the_routes_through_a_fords_cell():
-    from pathsc.allocation.hidden_obstacles import HiddenObstacleModel
-    from pathsc_apps.experiments.hidden_obstacles import Received, route_visits
-
-    # A river across the map, with one cell the reception shows open (a ford it painted
-    # over); on the original the river has a bridge elsewhere, so start/goal pairs exist.
-    tau = np.full((60, 60), 0.9)
-    tau[30, :] = 0.05
-    tau[30, 20] = 0.9  # the received ford
-    reference = tau.copy()
-    reference[30, 20] = 0.05
-    reference[30, 45] = 0.9  # the original's bridge
-    seen = np.full((60, 60, len(IMAGE_FEATURES)), 0.4, np.float32)
-    arrived = np.ones((60, 60), bool)
-    reception = Received("ford", "rgb", "r", tau, reference, np.full(tau.shape, 0.2), seen, arrived)
-    # A guide that suspects nothing (every logit −20): expected cost plans as plain cost does.
-    trusting = load_hidden_obstacles().networks["rgb"].rescaled(0.0, -20.0)
-    visits = route_visits(HiddenObstacleModel({"rgb": trusting}), reception, COST, pairs=3)
-    # Start and goal lie in opposite corners, across the river: every plain and expected-cost
-    # route takes the received ford, none the bridge the reception does not show.
-    assert visits[30, 20] == 6
-    assert visits[30, 45] == 0
-    # Each route counts each of its cells once: the plain routes, planned here, twice over.
-    lengths = 0
-    for pair in range(3):
-        s, g = choose_endpoints(
-            reference >= COST.tau_min, derive_seed("hidden-obstacles-route-pair", "ford", pair)
-        )
-        lengths += len(shortest_path(COST.vertex_costs(tau), s, g).vertices)
-    assert visits.sum() == 2 * lengths
+    # Control: the open cells are subsampled, not all kept.
+    assert kept[targets == 0].mean() == pytest.approx(NEGATIVE_SHARE, rel=0.05)
+    # The weights sum to about the cells there are (Horvitz-Thompson).
+    assert weights.sum() == pytest.approx(50_000, rel=0.02)
+    assert set(np.unique(weights)) == {1.0, 1.0 / NEGATIVE_SHARE}

@@ -13,6 +13,7 @@ from pathsc.channels import ChannelConfig
 from pathsc.codecs.base import Packet
 from pathsc.link import Uplink
 from pathsc.maps.synthetic import generate_map
+from pathsc.planner import PlannerConfig, UgvPlanner
 from pathsc.planning import CostModel
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
@@ -32,7 +33,6 @@ from pathsc.traversability.hints import (
     split_hints,
     tile_obstacles,
 )
-from pathsc.ugv import PlannerConfig, UgvPlanner
 
 
 @pytest.mark.parametrize("shape", [(1, 1), (3, 7), (38, 38), (37, 38)])

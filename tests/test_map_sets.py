@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pathsc.maps import PRESETS
-from pathsc_apps.experiments.evaluation import default_maps
+from pathsc_apps.experiments.evaluation.maps import default_maps
 from pathsc_apps.experiments.map_sets import (
     BENCHMARK_SEEDS,
     CALIBRATION_SEEDS,
@@ -78,7 +78,7 @@ def test_calibration_cannot_reach_past_its_reserved_maps():
 def test_a_user_folder_adds_its_images_as_evaluation_maps(tmp_path):
     import cv2
 
-    from pathsc_apps.experiments.evaluation import user_maps
+    from pathsc_apps.experiments.evaluation.maps import user_maps
 
     for name in ("b.png", "a.jpg"):
         cv2.imwrite(str(tmp_path / name), np.full((400, 500, 3), 90, np.uint8))

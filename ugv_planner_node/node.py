@@ -25,10 +25,10 @@ from pathsc_msgs.msg import DeltaCommand, PlanStats, ReceivedMap
 
 from pathsc.allocation import LinkState
 from pathsc.epochs import Admission, EpochWindow
+from pathsc.planner import PlanResult, UgvPlanner
 from pathsc.tiling import TileGrid
 from pathsc.traversability.cells import grid_shape
 from pathsc.traversability.hints import HintError, hint_map, split_hints
-from pathsc.ugv import PlanResult, UgvPlanner
 from pathsc_ros.conversions import (
     cell_centre,
     from_msg_array,

@@ -10,7 +10,7 @@ card's quality figures.
 Every figure is taken over the tiles that arrived, and the share that did not is its own
 figure. Under block fading a tile whose coded side information (Path-SC's keep mask, MAE-SC's
 mask) falls in an outage does not arrive; the UGV knows that and treats it by its own rule
-(:mod:`pathsc.ugv`: the prior τ and the unseen-ground obstacle share), so σ_τ² describes a
+(:mod:`pathsc.planner`: the prior τ and the unseen-ground obstacle share), so σ_τ² describes a
 tile that was received. Counting the mid-grey stand-in as decoder error would inflate σ_τ²
 (Path-SC at 0 dB block Rayleigh, δ = 0.5, on the two calibration maps: 10 of 32 tiles lost,
 0.109 against 0.087 over the arrived ones) and would lift the frontier's noise level to

@@ -5,8 +5,8 @@ summary.json or of a results file that copies it (``docs/results/map_groups_*.js
 from a sweep comparison's candidate side: its
 mean and median weight-error ratios to DeiT-SC and the share of its runs whose route crossed a
 cell blocked on the original, one bar each, green within the goal
-(:data:`~pathsc_apps.experiments.evaluation_summary.GROUP_RATIO_GOALS`,
-:data:`~pathsc_apps.experiments.evaluation_summary.GROUP_CROSSING_GOAL`), red beyond it, with
+(:data:`~pathsc_apps.experiments.evaluation.summary.GROUP_RATIO_GOALS`,
+:data:`~pathsc_apps.experiments.evaluation.summary.GROUP_CROSSING_GOAL`), red beyond it, with
 DeiT-SC's own crossing share beside the crossing goal. The files are named on the figure.
 """
 
@@ -16,8 +16,9 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from pathsc_apps.experiments.evaluation_report import LABELS, _plt
-from pathsc_apps.experiments.evaluation_summary import GROUP_CROSSING_GOAL, GROUP_RATIO_GOALS
+from pathsc_apps.experiments.evaluation import variants as registry
+from pathsc_apps.experiments.evaluation.report import _plt
+from pathsc_apps.experiments.evaluation.summary import GROUP_CROSSING_GOAL, GROUP_RATIO_GOALS
 
 SECTION = "by_map_group_awgn_12db"
 GROUP_TITLES = {
@@ -96,12 +97,14 @@ def draw_goals(sources: Sequence[tuple[str, Path]], out: Path, title: str = "") 
                 axis.axhline(deit, color="tab:blue", ls=":", lw=1.2, label=f"DeiT-SC {deit:.3f}")
             axis.set_title(f"{GROUP_TITLES[group]} ({maps} maps): {name}", fontsize=9)
             axis.legend(fontsize=7)
-    names = [LABELS.get(variant, variant).replace(" (ours)", "") for variant, _ in sources]
+    names = [
+        registry.labels().get(variant, variant).replace(" (ours)", "") for variant, _ in sources
+    ]
     for axis in axes[-1]:
         axis.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=7)
     files = sorted({path.name for _, path in sources})
     fig.suptitle(
-        f"{title or 'issue #15 goals at 12 dB AWGN'} (green: within the goal)\n"
+        f"{title or 'development goals at 12 dB AWGN'} (green: within the goal)\n"
         f"from {', '.join(files)}",
         fontsize=9,
     )

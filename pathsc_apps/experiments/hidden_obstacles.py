@@ -1,4 +1,4 @@
-"""Fit the hidden-obstacle model of :mod:`pathsc.allocation.hidden_obstacles`.
+"""Fit the hidden-obstacle model of :mod:`pathsc.planner.hidden_obstacles`.
 
 The data are synthetic maps received through the shipped Path-SC as the UGV would receive
 them (:data:`RECEPTIONS`: one δ for every tile, or δ drawn per tile from a mix, over 12 dB
@@ -8,12 +8,10 @@ on the original (same camera) calls it an obstacle. Cells of a tile that did not
 block fading, its coded side information in an outage) are no samples: the UGV reads them as
 ``unknown_tau`` and prices them by the unseen-ground share (:func:`unseen_obstacle_share`),
 never by this model, and the routes measured here treat them the same way. The model is
-fitted per camera on training-seed maps, optionally weighted towards the cells planned routes
-take (:func:`route_visits`, :func:`sample_weights`), optionally Platt-recalibrated
-(:func:`recalibrate`) on other training-seed maps, and measured on held-out calibration-seed
-maps: the hidden-obstacle rate, the AUC, the calibration (mean p against the observed rate in
-bands of p) and what it does to routes: per received map, four start/goal pairs planned on
-the plain and on the expected cost, weighed on the original graph.
+fitted per camera on training-seed maps and measured on held-out calibration-seed maps: the
+hidden-obstacle rate, the AUC, the calibration (mean p against the observed rate in bands of
+p) and what it does to routes: per received map, four start/goal pairs planned on the plain
+and on the expected cost, weighed on the original graph.
 """
 
 from __future__ import annotations
@@ -25,14 +23,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pathsc.allocation.hidden_obstacles import (
-    HiddenObstacleModel,
-    expected_costs,
-    image_features,
-    model_inputs,
-    tau_features,
-    unseen_obstacle_share,
-)
 from pathsc.allocation.perturbation import default_perturbation
 from pathsc.channels import ChannelConfig
 from pathsc.codecs import load_transceiver
@@ -40,12 +30,20 @@ from pathsc.link import Uplink
 from pathsc.maps import generate_map, panchromatic
 from pathsc.metrics import compare_paths
 from pathsc.pipeline import send_map
+from pathsc.planner import PlannerConfig
+from pathsc.planner.hidden_obstacles import (
+    HiddenObstacleModel,
+    expected_costs,
+    image_features,
+    model_inputs,
+    tau_features,
+    unseen_obstacle_share,
+)
 from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
-from pathsc.ugv import PlannerConfig
-from pathsc_apps.experiments.mlp_fit import fit_platt, fit_tanh_mlp, roc_auc
+from pathsc_apps.experiments.mlp_fit import fit_tanh_mlp, roc_auc
 
 CELL_PX = 10
 CODEC = "path_sc"
@@ -151,34 +149,14 @@ def fit(
     hidden: int = 16,
     cost: CostModel | None = None,
     seed: int = 0,
-    route_share: float = 0.0,
-    guide: HiddenObstacleModel | None = None,
 ) -> HiddenObstacleModel:
-    """One logistic-output network per camera (:func:`fit_tanh_mlp`, binary cross-entropy).
-
-    With ``route_share`` > 0 the fit is weighted towards where the planner looks: the cells
-    on the routes planned on the plain and on the expected cost (:func:`route_visits`, with
-    the ``guide`` model, by default this fit without the weighting) carry that share of the
-    total weight, in proportion to the routes through them. A planner picks, among the cells
-    that open a shortcut, those whose p the model underrates (the optimiser's curse), so a fit
-    calibrated over all cells is least right on the cells routes take."""
+    """One logistic-output network per camera (:func:`fit_tanh_mlp`, binary cross-entropy)."""
     cost = cost or CostModel()
-    check_route_share(route_share)  # before the guide's fit, not after it
-    if route_share > 0.0 and guide is None:
-        guide = fit(collection, hidden, cost, seed)
     networks = {}
     for sensor in SENSORS:
         inputs, targets = collection.samples(sensor, cost.tau_min)
-        visits = np.zeros(len(targets))
-        if route_share > 0.0 and guide is not None:
-            visits = np.concatenate(
-                [
-                    route_visits(guide, r, cost)[r.sampled(cost.tau_min)]
-                    for r in collection.of_sensor(sensor)
-                ]
-            )
         rng = np.random.default_rng(derive_seed("hidden-obstacles-subsample", sensor, seed))
-        kept, weights = sample_weights(targets, visits, rng, route_share)
+        kept, weights = sample_weights(targets, rng)
         networks[sensor] = fit_tanh_mlp(
             inputs[kept],
             targets[kept],
@@ -191,29 +169,13 @@ def fit(
     return HiddenObstacleModel(networks)
 
 
-def check_route_share(route_share: float) -> None:
-    if not 0.0 <= route_share < 1.0:
-        raise ValueError(f"route_share must lie in [0, 1), got {route_share}")
-
-
-def sample_weights(
-    targets: np.ndarray, visits: np.ndarray, rng: np.random.Generator, route_share: float = 0.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """Which samples a fit keeps and their weights. Every hidden obstacle and every route cell
-    (``visits`` > 0) is kept at weight 1, the others at random with chance NEGATIVE_SHARE and
-    weight 1 / NEGATIVE_SHARE, so the weighted likelihood is that of all cells. With
-    ``route_share`` > 0 those weights are scaled by 1 − route_share and the route cells get
-    route_share of their total besides, in proportion to their visits."""
-    check_route_share(route_share)
-    targets, visits = np.asarray(targets), np.asarray(visits, np.float64)
-    if route_share > 0.0 and not visits.any():
-        raise ValueError("route_share > 0 but no sample lies on a route")
-    always = (targets > 0) | (visits > 0)
-    kept = always | (rng.random(len(targets)) < NEGATIVE_SHARE)
+def sample_weights(targets: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Which samples a fit keeps and their weights: every hidden obstacle at weight 1, the
+    other cells at random with chance NEGATIVE_SHARE and weight 1 / NEGATIVE_SHARE, so the
+    weighted likelihood is that of all cells."""
+    always = np.asarray(targets) > 0
+    kept = always | (rng.random(len(always)) < NEGATIVE_SHARE)
     weights = np.where(always[kept], 1.0, 1.0 / NEGATIVE_SHARE)
-    if route_share > 0.0:
-        route = visits[kept] * weights.sum() / visits[kept].sum()
-        weights = (1.0 - route_share) * weights + route_share * route
     return kept, weights
 
 
@@ -227,53 +189,6 @@ def planning_costs(
     p[~r.arrived] = unseen_obstacle_share(p, r.tau, cost.tau_min, r.arrived)
     plain = cost.vertex_costs(r.tau)
     return p, {"plain": plain, "expected": expected_costs(plain, p, cost.blocked_cost)}
-
-
-def route_visits(
-    model: HiddenObstacleModel, received: Received, cost: CostModel, pairs: int = ROUTE_PAIRS
-) -> np.ndarray:
-    """(R, C) how many of the plain and expected-cost routes of ``pairs`` start/goal pairs
-    (:func:`choose_endpoints` on the original, as the evaluation picks them) pass each cell."""
-    _, planned = planning_costs(model, received, cost)
-    traversable = cost.traversable(received.reference)
-    visits = np.zeros(received.tau.shape)
-    for pair in range(pairs):
-        seed = derive_seed("hidden-obstacles-route-pair", received.map_label, pair)
-        s, g = choose_endpoints(traversable, seed)
-        for costs in planned.values():
-            route = shortest_path(costs, s, g).vertices
-            np.add.at(visits, (route[:, 0], route[:, 1]), 1.0)
-    return visits
-
-
-def recalibrate(
-    model: HiddenObstacleModel, collection: Collection, cost: CostModel | None = None
-) -> tuple[HiddenObstacleModel, dict]:
-    """``model`` with each camera's network Platt-recalibrated (:func:`fit_platt`) on
-    ``collection``, maps the network was not fitted on; and, per camera, the slope, the
-    intercept and the number of cells they were fitted on."""
-    cost = cost or CostModel()
-    networks, figures = {}, {}
-    for sensor, network in model.networks.items():
-        inputs, targets = collection.samples(sensor, cost.tau_min)
-        slope, intercept = fit_platt(network.logits(inputs)[:, 0], targets)
-        networks[sensor] = network.rescaled(slope, intercept)
-        figures[sensor] = {"slope": slope, "intercept": intercept, "cells": len(targets)}
-    return HiddenObstacleModel(networks), figures
-
-
-def without_recalibration(model: HiddenObstacleModel, figures: dict) -> HiddenObstacleModel:
-    """The networks before :func:`recalibrate` folded ``figures`` (its per-camera slope and
-    intercept) into them: each Platt map inverted, z = (logit − intercept) / slope."""
-    return HiddenObstacleModel(
-        {
-            sensor: network.rescaled(
-                1.0 / figures[sensor]["slope"],
-                -figures[sensor]["intercept"] / figures[sensor]["slope"],
-            )
-            for sensor, network in model.networks.items()
-        }
-    )
 
 
 def held_out_figures(

@@ -71,40 +71,6 @@ def fit_tanh_mlp(
     )
 
 
-def fit_platt(
-    logits: np.ndarray, targets: np.ndarray, weights: np.ndarray | None = None
-) -> tuple[float, float]:
-    """(slope, intercept) of the Platt recalibration σ(slope · logit + intercept) that
-    maximises the (weighted) likelihood of 0/1 ``targets`` on data the network was not fitted
-    on: a network fitted on few maps is over-confident on new ones (its rare low-p cells
-    come true more often than it says, its high-p ones less), which a slope below 1 undoes.
-    Both classes must be present, or the likelihood has no maximum."""
-    from scipy.optimize import minimize
-    from scipy.special import expit, log_expit
-
-    z = np.asarray(logits, np.float64).ravel()
-    y = np.asarray(targets, np.float64).ravel()
-    w = np.ones_like(z) if weights is None else np.asarray(weights, np.float64).ravel()
-    if not (len(z) == len(y) == len(w)):
-        raise ValueError(f"{len(z)} logits, {len(y)} targets and {len(w)} weights")
-    positive = float(np.sum(w * y))
-    if positive <= 0 or positive >= float(np.sum(w)):
-        raise ValueError("Platt recalibration needs both classes among the targets")
-
-    w = w / np.sum(w)  # the mean log-likelihood: its scale does not depend on the sample size
-
-    def loss(theta: np.ndarray) -> tuple[float, np.ndarray]:
-        u = theta[0] * z + theta[1]
-        nll = -np.sum(w * (y * log_expit(u) + (1.0 - y) * log_expit(-u)))
-        residual = w * (expit(u) - y)
-        return float(nll), np.array([np.sum(residual * z), np.sum(residual)])
-
-    result = minimize(loss, np.array([1.0, 0.0]), jac=True, method="L-BFGS-B")
-    if not result.success:
-        raise RuntimeError(f"Platt recalibration did not converge: {result.message}")
-    return float(result.x[0]), float(result.x[1])
-
-
 def roc_auc(positive: np.ndarray, negative: np.ndarray) -> float | None:
     """P(score of a positive > score of a negative), ties counted half (Mann-Whitney U)."""
     from scipy.stats import rankdata

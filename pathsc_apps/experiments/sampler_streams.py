@@ -8,8 +8,8 @@ with the statistics of the sweep itself (the same bootstrap keys, so stream 0's 
 Table I row), the unit-by-unit differences against the lowest stream, and every unit averaged
 over the streams, an estimate of Path-SC's figures with the walks' randomness averaged out.
 Any closed-loop variant can be compared (``codec``: plain Path-SC or a planner extension),
-with its ratios to DeiT-SC per map group (synthetic, real, ...), where issue #15's goals are
-set, so that a goal missed or met by a few hundredths can be set beside the walks' spread.
+with its ratios to DeiT-SC per map group (synthetic, real, ...), where the development goals
+are set, so that a goal missed or met by a few hundredths can be set beside the walks' spread.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc_apps.experiments.evaluation_summary import (
-    EXTENSION_VARIANTS,
+from pathsc_apps.experiments.evaluation import variants as registry
+from pathsc_apps.experiments.evaluation.summary import (
     ratio_or_none,
 )
 from pathsc_apps.experiments.statistics import describe, paired_test
@@ -34,7 +34,6 @@ from pathsc_apps.experiments.sweep_comparison import (
 )
 
 CONTROL = "deit_sc"
-CLOSED_LOOPS = ("path_sc", *EXTENSION_VARIANTS)  # the variants whose runs draw MC-LBC walks
 TOP_UNITS = 5  # units listed as carrying most of a difference
 
 
@@ -67,9 +66,9 @@ def compare_streams(
 ) -> dict:
     """The comparison of ``codec``'s runs in the sweeps in ``folders`` (each with runs.csv and
     summary.json); ``sources`` says, per stream, how its sweep was run."""
-    if codec not in CLOSED_LOOPS:
+    if codec not in registry.closed_loops():
         raise StreamComparisonError(
-            f"{codec!r} draws no MC-LBC walks: expected one of {', '.join(CLOSED_LOOPS)}"
+            f"{codec!r} draws no MC-LBC walks: expected one of {', '.join(registry.closed_loops())}"
         )
     streams: dict[int, Path] = {}
     summaries: dict[int, dict] = {}

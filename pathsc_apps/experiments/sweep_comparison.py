@@ -8,7 +8,7 @@ the candidate) and then, per map group (runs.csv's ``group``) and for each codec
 whose runs changed, sets the two sweeps' figures side by side on the same (map, pair) units: the
 map-bootstrap statistics of each, the crossing runs of each and of both, how many maps the
 candidate lowers and raises (per-map mean differences), one-sided Wilcoxon tests both ways
-over the map-level differences, and both sweeps' issue #15 goal figures
+over the map-level differences, and both sweeps' development goal figures
 (``by_map_group_awgn_12db`` of their summaries) where the condition is the goals'.
 """
 
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc_apps.experiments.evaluation_summary import TABLE_I_CONDITION, is_budget_row
+from pathsc_apps.experiments.evaluation.summary import TABLE_I_CONDITION, is_budget_row
 from pathsc_apps.experiments.statistics import describe, paired_test
 
 Unit = tuple[str, int]  # (map, pair)

@@ -1,6 +1,6 @@
 """What a sweep writes: runs.csv, summary.json, the figures, Table I and the results page.
 
-Everything here reads the summary (:mod:`pathsc_apps.experiments.evaluation_summary`): the
+Everything here reads the summary (:mod:`pathsc_apps.experiments.evaluation.summary`): the
 figures draw its means, medians and map-bootstrap intervals, and every number and every
 sentence that carries a number on the results page is formatted from it, so the page cannot
 drift from the data it describes.
@@ -14,48 +14,17 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc_apps.experiments.evaluation_summary import (
-    EXTENSION_VARIANTS,
-    TABLE_I_CONDITION,
-    summarise,
-)
+from pathsc_apps.experiments.evaluation import variants as registry
+from pathsc_apps.experiments.evaluation.summary import TABLE_I_CONDITION, summarise
+from pathsc_apps.experiments.evaluation.variants import BUDGET_CODECS
 
-LABELS = {
-    "path_sc": "Path-SC (MC-LBC)",
-    "path_sc_risk": "Path-SC, risk-aware (z = 1, ours)",
-    "path_sc_expected": "Path-SC, expected cost (ours)",
-    "path_sc_fused": "Path-SC, fused epochs (ours)",
-    "path_sc_fused_route": "Path-SC, fused, route first (ours)",
-    "path_sc_fused_expected": "Path-SC, fused, expected cost (ours)",
-    "path_sc_chance": "Path-SC, crossing chance ≤ 0.5 % (ours)",
-    "path_sc_expected_route": "Path-SC, expected cost, route first within δ̄ 0.45 (ours)",
-    "path_sc_fused_expected_route": "Path-SC, fused, expected cost, route first (ours)",
-    "path_sc_hints": "Path-SC, the UAVs' obstacle hints (ours)",
-    "path_sc_hints_route": "Path-SC, obstacle hints, route first within δ̄ 0.45 (ours)",
-    "path_sc_fused_hints": "Path-SC, fused epochs, obstacle hints (ours)",
-    "deit_sc": "DeiT-SC",
-    "deit_sc_fused": "DeiT-SC, sent every epoch, fused (control)",
-    "deit_sc_hints": "DeiT-SC, with the UAVs' obstacle hints (control)",
-    "mae_sc": "MAE-SC",
-    "jpeg": "JPEG q30 (LDPC + QAM)",
-    "jpeg_capacity_bound": "JPEG q30 at capacity (upper bound)",
-    "avif": "AVIF (LDPC + QAM)",
-    "path_sc_uniform": "Path-SC, uniform δ",
-    "path_sc_path_only": "Path-SC, path-only δ",
-    "path_sc_oracle": "Path-SC, oracle δ",
-}
-MAIN = (
-    "deit_sc",
-    "path_sc",
-    *EXTENSION_VARIANTS,
-    "deit_sc_fused",
-    "deit_sc_hints",
-    "mae_sc",
-    "jpeg",
-    "jpeg_capacity_bound",
-)
-BUDGET_LABELS = {**LABELS, "jpeg": "JPEG (LDPC + QAM)"}  # fitted to the budget, not q30
-BUDGET_CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "avif")
+
+def main_order() -> tuple[str, ...]:
+    """The main variants as tables and figures list them: the paper's reference first,
+    then the registry's order."""
+    return ("deit_sc", *(name for name in registry.main() if name != "deit_sc"))
+
+
 ABLATION = ("path_sc", "path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
 CHANNEL_NAMES = {"awgn": "AWGN", "rayleigh_block": "Rayleigh (block)"}
 FIGURES = (
@@ -89,9 +58,15 @@ def write_outputs(rows: list[dict], out: Path, sweep: dict | None = None) -> dic
 
 def write_figures(summary: dict, out: Path) -> None:
     figures = {
-        "fig4_weight_error.png": _versus_snr(summary, "weight_error", "total weight error", MAIN),
+        "fig4_weight_error.png": _versus_snr(
+            summary, "weight_error", "total weight error", main_order()
+        ),
         "fig5_non_traversable.png": _versus_snr(
-            summary, "non_traversable_traversals", "non-traversable traversals", MAIN, log=False
+            summary,
+            "non_traversable_traversals",
+            "non-traversable traversals",
+            main_order(),
+            log=False,
         ),
         "fig6_urban.png": _urban(summary),
         "ablation_allocators.png": _ablation(summary),
@@ -216,7 +191,7 @@ def _versus_snr(summary: dict, metric: str, ylabel: str, codecs, log: bool = Tru
             if len(snrs) < 2:
                 continue
             stats = [cells[(codec, channel, s)][metric] for s in snrs]
-            _errorbar(axis, snrs, stats, LABELS[codec], log, colours[codec])
+            _errorbar(axis, snrs, stats, registry.labels()[codec], log, colours[codec])
         _label(axis, "SNR (dB)", ylabel, CHANNEL_NAMES.get(channel, channel), log)
         if axis.get_legend_handles_labels()[0]:
             axis.legend(fontsize=7)
@@ -269,7 +244,7 @@ def _crossings(summary: dict):
         ("crossing_share", "runs crossing an obstacle"),
     )
     for axis, (group, by_codec) in zip(axes[0], groups.items(), strict=True):
-        codecs = [c for c in LABELS if c in by_codec]
+        codecs = [c for c in registry.labels() if c in by_codec]
         positions = np.arange(len(codecs))
         width = 0.8 / len(measures)
         for index, (key, label) in enumerate(measures):
@@ -280,7 +255,9 @@ def _crossings(summary: dict):
                 width,
                 label=label,
             )
-        axis.set_xticks(positions, [LABELS[c] for c in codecs], fontsize=7, rotation=25, ha="right")
+        axis.set_xticks(
+            positions, [registry.labels()[c] for c in codecs], fontsize=7, rotation=25, ha="right"
+        )
         axis.set_title(group.replace("_", ", "), fontsize=9)
         axis.set_ylim(0, 1)
         axis.grid(alpha=0.3, axis="y")
@@ -303,7 +280,7 @@ def _ablation(summary: dict):
         present = [c for c in ABLATION if (c, channel, snr) in cells]
         _bars(
             axis,
-            [LABELS[c] for c in present],
+            [registry.labels()[c] for c in present],
             [cells[(c, channel, snr)]["weight_error"] for c in present],
         )
         axis.set_title(_condition(channel, snr), fontsize=9)
@@ -318,7 +295,7 @@ def _urban(summary: dict):
     if not stats:
         return None
     plt = _plt()
-    keys = [k for k in stats if k.split("/")[2] in MAIN]
+    keys = [k for k in stats if k.split("/")[2] in main_order()]
     figure, axis = plt.subplots(figsize=(10, 4.2))
     _bars(
         axis,
@@ -390,7 +367,7 @@ def _versus_budget(summary: dict, metric: str, ylabel: str, log: bool = True):
                 continue
             stats = [cells[(codec, channel, snr, b)] for b in budgets]
             uses = [s["channel_uses"]["mean"] / 1e3 for s in stats]
-            _errorbar(axis, uses, [s[metric] for s in stats], BUDGET_LABELS[codec], log)
+            _errorbar(axis, uses, [s[metric] for s in stats], registry.budget_labels()[codec], log)
         _label(axis, "channel uses per map (k)", ylabel, _condition(channel, snr), log)
         axis.legend(fontsize=7)
     figure.tight_layout()
@@ -410,13 +387,13 @@ def table_i(summary: dict) -> str:
         "| Weight error: mean [95 % CI] | median | 90th pct | NT traversals (mean) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for codec in (*MAIN, *ABLATION[1:]):
+    for codec in (*main_order(), *ABLATION[1:]):
         if codec in rows:
             r = rows[codec]
             error = r["weight_error"]
             window = r.get("window_share") or {}  # only where MC-LBC ran
             lines.append(
-                f"| {LABELS[codec]} | {_fmt(r['data_kb']['mean'])} "
+                f"| {registry.labels()[codec]} | {_fmt(r['data_kb']['mean'])} "
                 f"| {_fmt(r['channel_uses']['mean'] / 1e3)} "
                 f"| {_fmt(r['airtime_ms']['mean'], 2)} | {_fmt(r['ugv_ms']['mean'], 2)} "
                 f"| {_fmt(window.get('mean'), 2)} "
@@ -435,13 +412,13 @@ def condition_table(summary: dict) -> str:
     ]
     cells = _cells(summary)
     for channel, snr in sorted({(k[1], k[2]) for k in cells}):
-        for codec in (*MAIN, *ABLATION[1:]):
+        for codec in (*main_order(), *ABLATION[1:]):
             stats = cells.get((codec, channel, snr))
             if stats is None:
                 continue
             error, nt = stats["weight_error"], stats["non_traversable_traversals"]
             lines.append(
-                f"| {_condition(channel, snr)} | {LABELS[codec]} | {error['maps']} "
+                f"| {_condition(channel, snr)} | {registry.labels()[codec]} | {error['maps']} "
                 f"| {error['runs']} | {_spread(error)} | {_fmt(nt['mean'], 2)} {_interval(nt, 2)} |"
             )
     return "\n".join(lines) + "\n"
@@ -462,7 +439,8 @@ def budget_table(summary: dict) -> str:
         )
         for codec, stats in entries:
             lines.append(
-                f"| {_condition(channel, snr)} | {budget / 1e3:g} | {BUDGET_LABELS[codec]} "
+                f"| {_condition(channel, snr)} | {budget / 1e3:g} "
+                f"| {registry.budget_labels()[codec]} "
                 f"| {_fmt(stats['channel_uses']['mean'] / 1e3)} | {_spread(stats['weight_error'])} "
                 f"| {_fmt(stats['non_traversable_traversals']['mean'], 2)} |"
             )

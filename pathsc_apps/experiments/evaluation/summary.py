@@ -14,6 +14,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from pathsc.seeds import derive_seed
+from pathsc_apps.experiments.evaluation import variants as registry
+from pathsc_apps.experiments.evaluation.variants import SEMANTIC
 from pathsc_apps.experiments.statistics import (
     ALPHA,
     LEVEL,
@@ -43,27 +45,6 @@ METRICS = (
 )
 BUDGET_METRICS = ("weight_error", "non_traversable_traversals", "channel_uses", "data_kb")
 TABLE_I_CONDITION = ("awgn", 12.0)
-SEMANTIC = ("path_sc", "deit_sc", "mae_sc")
-# Path-SC's closed loop with our planner extensions (pathsc_apps.experiments.evaluation)
-EXTENSION_VARIANTS = (
-    "path_sc_risk",
-    "path_sc_expected",
-    "path_sc_fused",
-    "path_sc_fused_route",
-    "path_sc_fused_expected",
-    "path_sc_chance",
-    "path_sc_expected_route",
-    "path_sc_fused_expected_route",
-    "path_sc_hints",
-    "path_sc_hints_route",
-    "path_sc_fused_hints",
-)
-# DeiT-SC sent at every epoch and planned on the fused map: fused planning's control
-FUSED_CONTROL = "deit_sc_fused"
-# DeiT-SC sent once with the UAVs' obstacle hints: the hints' control
-HINTS_CONTROL = "deit_sc_hints"
-CONTROLS = (FUSED_CONTROL, HINTS_CONTROL)
-DIGITAL = ("jpeg", "avif")
 # Crossing anatomy: a crossed tile sent at δ >= HIGH_DELTA was sent about as well as the
 # codec sends anything; a crossed cell with τ >= MARGINAL_TAU on G lies near τ_min (0.1), an
 # obstacle the original itself barely calls one.
@@ -132,11 +113,11 @@ MAIN_CLAIMS = (
 
 def budget_claims(codecs: set[str]) -> list[Claim]:
     """Path-SC against every other codec at the same channel-use budget."""
-    names = {"deit_sc": "DeiT-SC", "mae_sc": "MAE-SC", "jpeg": "JPEG", "avif": "AVIF"}
     return [
         Claim(
             f"path_sc_vs_{other}_at_budget",
-            f"At equal channel uses, Path-SC's weight error is below {names[other]}'s",
+            "At equal channel uses, Path-SC's weight error is below "
+            f"{registry.variant(other).short}'s",
             "path_sc",
             other,
             source="ours",
@@ -232,9 +213,10 @@ def _tested(claim: Claim, a: dict, b: dict, channel: str, snr: float, budget: in
     }
 
 
-# Issue #15's goals per map group at Table I's condition: Path-SC's mean and median weight
-# error at most this many times DeiT-SC's, at most half its channel uses, below MAE-SC's, and
-# at most 2 % of its runs crossing a cell that is non-traversable on the original map.
+# The development goals per map group at Table I's condition (docs/evaluation.md tabulates
+# them): a Path-SC variant's mean and median weight error at most this many times DeiT-SC's,
+# at most half its channel uses, below MAE-SC's, and at most 2 % of its runs crossing a cell
+# that is non-traversable on the original map.
 GROUP_RATIO_GOALS = {"synthetic": 1.10, "real": 1.25, "synthetic_grey": 1.25, "real_grey": 1.25}
 GROUP_CHANNEL_USE_GOAL = 0.50
 GROUP_CROSSING_GOAL = 0.02
@@ -264,7 +246,7 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
                 for r in at
                 if r.get("group") == group and r["codec"] == codec
             }
-            for codec in (*SEMANTIC, *EXTENSION_VARIANTS, *CONTROLS)
+            for codec in (*SEMANTIC, *registry.extensions(), *registry.controls())
         }
         units = sorted(set.intersection(*(set(runs[codec]) for codec in SEMANTIC)))
         if not units:
@@ -285,17 +267,17 @@ def group_goals(rows: list[dict]) -> dict[str, dict]:
             },
             **_against_baselines(runs, units, "path_sc", GROUP_RATIO_GOALS.get(group)),
         }
-        for variant in EXTENSION_VARIANTS:
+        for variant in registry.extensions():
             if set(units) <= set(runs[variant]):
                 row[variant] = _against_baselines(
                     runs, units, variant, GROUP_RATIO_GOALS.get(group)
                 )
-        for control in CONTROLS:
+        for control in registry.controls():
             if set(units) <= set(runs[control]):
                 row.update(_against_control(runs, units, control))
         row["crossings"] = {
             codec: crossing_anatomy(runs, units, codec)
-            for codec in (*SEMANTIC, *EXTENSION_VARIANTS, *CONTROLS)
+            for codec in (*SEMANTIC, *registry.extensions(), *registry.controls())
             if set(units) <= set(runs[codec])
         }
         out[group] = row
@@ -351,7 +333,7 @@ def _against_control(runs: dict[str, dict[tuple, dict]], units: list[tuple], con
             _paired(runs["deit_sc"], units, "channel_uses").mean(),
         ),
     }
-    for variant in ("path_sc", *EXTENSION_VARIANTS):
+    for variant in ("path_sc", *registry.extensions()):
         if set(units) <= set(runs[variant]):
             mine = _paired(runs[variant], units, "weight_error")
             row[f"{variant}_ratios_to_{control}"] = {

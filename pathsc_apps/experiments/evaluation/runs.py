@@ -1,0 +1,472 @@
+"""One map's runs (Section VI): its reference paths on the original and every variant's
+received maps, plans and metrics.
+
+Per map: the reference path p* on the ORIGINAL map's graph G for each start/goal pair; then
+for every channel, SNR and variant the received map, its graph Ĝ, p̂* and the metrics of
+:mod:`pathsc.metrics`, all weights on G. How each variant runs is declared in the registry
+(:mod:`~pathsc_apps.experiments.evaluation.variants`):
+
+- closed loops (Path-SC and our extensions) run MC-LBC over ``epochs`` epochs (epoch 0 at a
+  uniform δ, the same transmission for every pair) and report the last epoch; the
+  ablations re-send that epoch's map at the same mean δ: ``uniform``, ``path_only`` (the
+  tiles the previous epoch's p̂* crosses first) and ``oracle`` (the same with p* of the
+  original map);
+- codecs sent once (DeiT-SC, MAE-SC, the paper's JPEG q30 over the coded LDPC link at link
+  adaptation's MCS, and the same bytes over an ideal code at capacity, an upper bound) are
+  planned for every pair on that one received map;
+- fused planning's control sends DeiT-SC at each of the loop's epochs and plans on the
+  fused map.
+
+Equal-budget sweep (complex channel uses per map): at every channel, SNR and budget, each
+codec fitted to the budget (:mod:`pathsc.budget`): Path-SC by its allocator's mean δ,
+MAE-SC by its keep ratio, DeiT-SC only where its full cost fits, JPEG and AVIF by resolution
+and quality at the MCS (:class:`pathsc.codecs.image.TileBudget`). Rows carry ``budget``;
+the main variants' rows have ``budget`` None.
+
+Costs: ``channel_uses`` = complex uses of every packet of the map; airtime = uses /
+bandwidth. Timings (Table I): UGV computation = traversability + graph + Dijkstra
+(+ allocation for Path-SC); end-to-end = the median tile encode (the UAVs encode in
+parallel) + the airtime of all 16 packets on the one shared uplink + the UGV decoding all 16
+tiles (one batch); total = end-to-end + UGV computation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from pathsc.allocation import (
+    AllocationParams,
+    LinkState,
+    oracle_delta,
+    path_only_delta,
+    uniform_delta,
+)
+from pathsc.budget import header_scheme, kept_for_budget, tile_budget
+from pathsc.channels import ChannelConfig
+from pathsc.codecs.base import NO_MCS, Transceiver
+from pathsc.codecs.image import ImageTransceiver, TileBudget
+from pathsc.digital.mcs import LinkAdaptation
+from pathsc.link import Uplink
+from pathsc.metrics import blocked_read_open, compare_paths, crossed_cells
+from pathsc.pipeline import SentMap, send_map
+from pathsc.planner import PlannerConfig, PlanResult, UgvPlanner
+from pathsc.planning import CostModel, choose_endpoints, shortest_path
+from pathsc.seeds import derive_seed
+from pathsc.tiling import TileGrid
+from pathsc.traversability import estimate_traversability
+from pathsc.traversability.hints import HintReading
+from pathsc.traversability.labels import (
+    BLOCKED_BY_BUILDING,
+    BLOCKED_BY_WATER,
+    blocking_cover,
+)
+from pathsc_apps.experiments.evaluation import variants as registry
+from pathsc_apps.experiments.evaluation.maps import MapSpec
+from pathsc_apps.experiments.evaluation.variants import Run
+
+if TYPE_CHECKING:
+    from pathsc_apps.experiments.evaluation.sweep import SweepConfig
+
+
+@dataclass
+class _Codecs:
+    """Transceivers loaded once per worker."""
+
+    jpeg_quality: int
+    seed: int
+    cache: dict = field(default_factory=dict)
+
+    def get(self, variant: str):
+        from pathsc.codecs import load_transceiver
+
+        name = registry.variant(variant).codec
+        if name not in self.cache:
+            self.cache[name] = load_transceiver(
+                name, jpeg_quality=self.jpeg_quality, seed=self.seed
+            )
+        return self.cache[name]
+
+
+class MapEvaluation:
+    """One map of the sweep: its original graph, start/goal pairs and reference paths p*,
+    and every run on it (see the module docstring)."""
+
+    def __init__(self, spec: MapSpec, config: SweepConfig) -> None:
+        self.spec, self.config = spec, config
+        self.image, labels = spec.load_with_labels()
+        self.grid = TileGrid(self.image.shape[0], self.image.shape[1], 4)
+        self.cost_model = model = CostModel()
+        self.tau = estimate_traversability(self.image, 10, sensor=spec.sensor)
+        traversable = model.traversable(self.tau)
+        self.costs, self.blocked = model.vertex_costs(self.tau), ~traversable
+        # What blocks each cell on the ground, where labels exist (crossing anatomy)
+        self.cover = None if labels is None else blocking_cover(labels, 10)
+        label = spec.label
+        self.pairs = [
+            choose_endpoints(traversable, seed=derive_seed(config.seed, label, "pair", i))
+            for i in range(config.pairs)
+        ]
+        self.references = [shortest_path(self.costs, s, g).vertices for s, g in self.pairs]
+        # How a hinted variant's UAVs read their obstacle hints (the default footprint margin)
+        self.hint_reading = HintReading(spec.sensor, model.tau_min, PlannerConfig.cell_px)
+        self.codecs = _Codecs(config.jpeg_quality, config.seed)
+        self.adaptation = LinkAdaptation()
+        # Path-SC's epoch 0 (a uniform δ, before any route is known) is the same
+        # transmission for every pair: sent once per link and δ, planned per pair.
+        self._first_epoch: dict[tuple, SentMap] = {}
+
+    def rows(self) -> list[dict]:
+        """Every run of the map: all conditions, codecs, pairs, ablations and budgets."""
+        rows: list[dict] = []
+        for channel, snr in self.config.conditions:
+            link = ChannelConfig(channel, float(snr))
+            context = dict(
+                map=self.spec.label,
+                kind=self.spec.kind,
+                group=self.spec.group,
+                channel=channel,
+                snr_db=float(snr),
+                budget=None,
+            )
+            for variant in self.config.codecs:
+                if not self.config.runs_at(variant, link):
+                    continue
+                run = registry.variant(variant).run
+                if run is Run.EVERY_EPOCH:
+                    rows += self.fused_control_rows(context, variant, link)
+                elif run is Run.SENT_ONCE:
+                    rows += self.sent_once_rows(context, variant, link)
+            for variant in registry.closed_loops():
+                if variant in self.config.codecs and self.config.runs_at(variant, link):
+                    for pair in range(self.config.pairs):
+                        rows += self.path_sc_rows(context, pair, link, variant=variant)
+            if (channel, float(snr)) in self.config.budget_conditions:
+                for budget in self.config.budgets:
+                    rows += self.budget_rows({**context, "budget": budget}, link, budget)
+        return rows
+
+    def planner(
+        self,
+        pair: int,
+        adaptive: bool,
+        mean_delta: float | None = None,
+        link: ChannelConfig | None = None,
+        variant: str = "path_sc",
+    ) -> UgvPlanner:
+        """The UGV of one pair; an adaptive one's MC-LBC sampler is seeded by the run
+        (map, pair, channel, SNR, mean δ and, past 0, the sweep's sampler stream), not by a
+        stream shared with other runs."""
+        start, goal = self.pairs[pair]
+        declared = registry.variant(variant)
+        # A variant's own budget (its allocation options) replaces the free loop's None.
+        allocation = AllocationParams(**{"budget": mean_delta, **declared.allocation})
+        identity = (None, None) if link is None else (link.model, float(link.snr_db))
+        stream = () if self.config.sampler_stream == 0 else ("stream", self.config.sampler_stream)
+        seed = derive_seed(
+            self.config.seed,
+            self.spec.label,
+            "sampler",
+            pair,
+            *identity,
+            "free" if mean_delta is None else float(mean_delta),
+            *stream,
+        )
+        config = PlannerConfig(
+            start=start,
+            goal=goal,
+            adaptive=adaptive,
+            seed=seed,
+            allocation=allocation,
+            sensor=self.spec.sensor,
+            **declared.planner,
+        )
+        return UgvPlanner(self.grid, config)
+
+    def send(
+        self,
+        variant: str,
+        delta: np.ndarray,
+        epoch: int,
+        link: ChannelConfig,
+        codec: Transceiver | None = None,
+    ) -> SentMap:
+        codec = codec or self.codecs.get(variant)
+        declared = registry.variant(variant)
+        seed = channel_seed(self.config.seed, self.spec.label, link)
+        uplink = Uplink(link, declared.link, seed, self.adaptation)
+        key = (self.config.seed, self.spec.label)  # MAE-SC's masks: map, epoch and UAV
+        return send_map(
+            codec,
+            self.grid,
+            self.image,
+            delta,
+            uplink,
+            epoch,
+            key,
+            hints=self.hint_reading if declared.hints else None,
+        )
+
+    def plan(
+        self, sent: SentMap, codec: str, link: ChannelConfig, planner: UgvPlanner
+    ) -> PlanResult:
+        assembled = sent.assembled
+        return planner.plan(
+            sent.assembled.epoch,
+            assembled.image,
+            assembled.received,
+            assembled.delta,
+            LinkState(codec, link.snr_db, link.model),
+            sent.hints,
+        )
+
+    def send_and_plan(
+        self,
+        variant: str,
+        delta: np.ndarray,
+        epoch: int,
+        link: ChannelConfig,
+        planner: UgvPlanner,
+    ) -> tuple[SentMap, PlanResult]:
+        sent = self.send(variant, delta, epoch, link)
+        return sent, self.plan(sent, registry.variant(variant).codec, link, planner)
+
+    def row(
+        self,
+        context: dict,
+        variant: str,
+        pair: int,
+        run: tuple[SentMap, PlanResult],
+        delta: np.ndarray | None = None,
+    ) -> dict:
+        sent, plan = run
+        row = _row(
+            context,
+            variant,
+            pair,
+            sent,
+            plan,
+            self.costs,
+            self.blocked,
+            self.references[pair],
+            delta,
+        )
+        # The hidden-obstacle model's chance that the route crosses an obstacle (expected-cost
+        # planners only): what the chance-constrained variant bounds, beside what happened
+        modelled = {"modelled_crossing_chance": plan.crossing_chance}
+        # What the UAVs' obstacle hints cost and how many failed to decode (0 without hints)
+        hints = {
+            "hint_bits": sum(8 * len(p.obstacle_hint) for p in sent.packets),
+            "hint_drops": sent.hint_drops,
+        }
+        return {**row, **self.crossing_anatomy(sent, plan), **modelled, **hints}
+
+    def crossing_anatomy(self, sent: SentMap, plan: PlanResult) -> dict:
+        """What the planning map lost and what the route ran into.
+
+        ``blocked_read_open``: the share of G's obstacles the planning τ̂ reads as
+        traversable; ``..._route_tiles``: the same within the tiles the planned route
+        crosses (those an adaptive codec sends best). For a route that crosses an obstacle:
+        the lowest δ its crossed cells' tiles were sent at in this epoch (None if one was
+        lost), the highest τ on G among those cells (near τ_min: a marginal obstacle) and,
+        on synthetic maps, how many were water and how many buildings."""
+        path = plan.path.vertices
+        crossed = crossed_cells(self.blocked, path)
+        read_open = self.cost_model.traversable(plan.tau)
+        owners = self.grid.cell_owners(*self.tau.shape)
+        route_tiles = self.grid.crossed_by(path, *self.tau.shape)[owners]
+        row: dict = {
+            "blocked_read_open": blocked_read_open(self.blocked, read_open),
+            "blocked_read_open_route_tiles": blocked_read_open(
+                self.blocked & route_tiles, read_open
+            ),
+            "crossed_tile_delta_min": None,
+            "crossed_tau_original_max": None,
+            "crossed_water": None,
+            "crossed_building": None,
+        }
+        if not len(crossed):
+            return row
+        sent_delta = sent.assembled.delta[owners[crossed[:, 0], crossed[:, 1]]]
+        if np.all(np.isfinite(sent_delta)):
+            row["crossed_tile_delta_min"] = float(sent_delta.min())
+        row["crossed_tau_original_max"] = float(self.tau[crossed[:, 0], crossed[:, 1]].max())
+        if self.cover is not None:
+            cover = self.cover[crossed[:, 0], crossed[:, 1]]
+            row["crossed_water"] = int(np.sum(cover == BLOCKED_BY_WATER))
+            row["crossed_building"] = int(np.sum(cover == BLOCKED_BY_BUILDING))
+        return row
+
+    def sent_once_rows(
+        self, context: dict, variant: str, link: ChannelConfig, codec: Transceiver | None = None
+    ) -> list[dict]:
+        """A codec that does not adapt to the route: one received map, every pair planned on
+        it."""
+        sent = self.send(variant, np.ones(self.grid.count), 0, link, codec)
+        if codec is not None:
+            context = {**context, **_operating_point_fields(codec, self.grid.split(self.image))}
+        rows = []
+        for pair in range(self.config.pairs):
+            plan = self.plan(sent, registry.variant(variant).codec, link, self.planner(pair, False))
+            rows.append(self.row(context, variant, pair, (sent, plan)))
+        return rows
+
+    def fused_control_rows(self, context: dict, variant: str, link: ChannelConfig) -> list[dict]:
+        """A fixed-ratio codec sent at each of the loop's epochs (epoch 0 is the sent-once
+        variant's transmission), every pair planned on the fused map of the last epoch."""
+        codec = registry.variant(variant).codec
+        sends = [
+            self.send(codec, np.ones(self.grid.count), epoch, link)
+            for epoch in range(self.config.epochs)
+        ]
+        rows = []
+        for pair in range(self.config.pairs):
+            planner = self.planner(pair, False, variant=variant)
+            plans = [self.plan(sent, codec, link, planner) for sent in sends]
+            rows.append(self.row(context, variant, pair, (sends[-1], plans[-1])))
+        return rows
+
+    def path_sc_rows(
+        self,
+        context: dict,
+        pair: int,
+        link: ChannelConfig,
+        mean_delta: float | None = None,
+        variant: str = "path_sc",
+    ) -> list[dict]:
+        """The closed MC-LBC loop over ``epochs`` epochs, its last epoch, and (for plain
+        ``path_sc`` without a budget) the ablations re-sending that epoch's map at other δ of
+        the same mean. ``variant`` is one run as a closed loop."""
+        epochs = self.config.epochs
+        planner = self.planner(pair, True, mean_delta=mean_delta, link=link, variant=variant)
+        first = 0.5 if mean_delta is None else mean_delta
+        delta = np.full(self.grid.count, first)
+        known = None  # p̂* the UGV had when it chose the δ of the last epoch
+        # What the UAVs send: Path-SC's packets, with obstacle hints for a hinted variant
+        sent_as = variant if registry.variant(variant).hints else "path_sc"
+        for epoch in range(epochs):
+            if epoch == 0:
+                key = (link, first, sent_as)
+                if key not in self._first_epoch:
+                    self._first_epoch[key] = self.send(sent_as, delta, 0, link)
+                sent = self._first_epoch[key]
+                run = (sent, self.plan(sent, "path_sc", link, planner))
+            else:
+                run = self.send_and_plan(sent_as, delta, epoch, link, planner)
+            if epoch == epochs - 2:
+                known = run[1].path.vertices
+            delta_used, delta = delta, run[1].delta_next
+        rows = [self.row(context, variant, pair, run, delta_used)]
+        plain_loop = variant == "path_sc" and mean_delta is None
+        if not plain_loop or not self.config.runs_at(registry.ablations()[0], link):
+            return rows
+        known = run[1].path.vertices if known is None else known
+        mean = float(np.mean(delta_used))  # every ablation spends what MC-LBC spent
+        shape = self.tau.shape
+        ablations = {
+            "path_sc_uniform": uniform_delta(16, mean),
+            "path_sc_path_only": path_only_delta(self.grid, known, shape, mean=mean),
+            "path_sc_oracle": oracle_delta(self.grid, self.references[pair], shape, mean=mean),
+        }
+        for variant, ablation in ablations.items():
+            replay = self.send_and_plan(
+                variant, ablation, epochs - 1, link, self.planner(pair, False)
+            )
+            rows.append(self.row(context, variant, pair, replay, ablation))
+        return rows
+
+    def budget_rows(self, context: dict, link: ChannelConfig, budget: int) -> list[dict]:
+        """Every budget codec fitted to ``budget`` channel uses per map (module docstring)."""
+        per_tile = tile_budget(budget, self.grid.count)
+        rows: list[dict] = []
+        for variant in self.config.budget_codecs:
+            if variant in ("jpeg", "avif"):
+                scheme = self.adaptation.choose(link.snr_db, link.model)
+                codec = ImageTransceiver(variant, budget=TileBudget(per_tile, scheme))
+                rows += self.sent_once_rows(context, variant, link, codec)
+                continue
+            semantic = self.codecs.get(variant)
+            config = semantic.config
+            header = header_scheme(self.adaptation, link.snr_db, link.model, config.tokens)
+            kept = kept_for_budget(per_tile, config.tokens, config.symbol_dim, header)
+            ratio = kept / config.tokens
+            if variant == "deit_sc" and kept == config.tokens:
+                rows += self.sent_once_rows(context, variant, link)
+            elif variant == "mae_sc" and kept > 0:
+                rows += self.sent_once_rows(context, variant, link, semantic.with_mae_keep(ratio))
+            elif variant == "path_sc" and ratio >= AllocationParams.delta_min:
+                for pair in range(self.config.pairs):
+                    rows += self.path_sc_rows(context, pair, link, min(ratio, 1.0))
+        return rows
+
+
+def channel_seed(base: int, map_label: str, link: ChannelConfig) -> int:
+    """The uplink seed of one map under one channel and SNR (the uplink keys each packet's
+    draws further by epoch and UAV): every map draws its own noise and fades (with one seed
+    for all, the 16 UAVs' fades would repeat on every map). The codec, pair and budget are
+    left out on purpose: every codec on a map and condition meets the same fades (common
+    random numbers), so that a paired comparison compares codecs, not channel luck."""
+    return derive_seed(base, map_label, "channel", link.model, float(link.snr_db))
+
+
+def evaluate_map(spec: MapSpec, config: SweepConfig) -> list[dict]:
+    """Every run of one map (one process-pool task)."""
+    import torch
+
+    torch.set_num_threads(1)
+    return MapEvaluation(spec, config).rows()
+
+
+def _median_mcs(sent: SentMap) -> int | None:
+    """The median MCS index of the map's digital parts (None: nothing sent digitally)."""
+    indices = [p.mcs for p in sent.packets if p.mcs != NO_MCS]
+    return int(np.median(indices)) if indices else None
+
+
+def _operating_point_fields(codec: Transceiver, tiles: list[np.ndarray]) -> dict:
+    """What a budgeted image transmitter chose per tile: median scale and quality, and how
+    many tiles nothing fitted."""
+    if not isinstance(codec, ImageTransceiver) or codec.budget is None:
+        return {}
+    points = [codec.choose(tile) for tile in tiles]
+    chosen = [p for p in points if p is not None]
+    return {
+        "digital_scale": float(np.median([p.scale for p in chosen])) if chosen else None,
+        "digital_quality": float(np.median([p.quality for p in chosen])) if chosen else None,
+        "tiles_unsent": len(points) - len(chosen),
+    }
+
+
+def _row(context, variant, pair_index, sent, plan, costs, blocked, reference, delta=None):
+    comparison = compare_paths(costs, blocked, reference, plan.path.vertices)
+    airtime_ms = sum(p.airtime_s for p in sent.packets) * 1e3
+    encode_ms = float(np.median(sent.encode_ms))
+    decode_ms = sent.decode_ms
+    end_to_end = encode_ms + airtime_ms + decode_ms
+    row = {
+        **context,
+        "codec": variant,
+        "pair": pair_index,
+        **comparison.as_dict(),
+        "data_kb": sent.assembled.data_bits / 1e3,
+        "channel_uses": sent.assembled.channel_uses,
+        "mcs": _median_mcs(sent),
+        "ugv_ms": plan.ugv_ms,
+        "encode_ms": encode_ms,
+        "decode_ms": decode_ms,
+        "airtime_ms": airtime_ms,
+        "end_to_end_ms": end_to_end,
+        "total_ms": end_to_end + plan.ugv_ms,
+        "mean_delta": float(np.mean(delta))
+        if delta is not None
+        else float(np.nanmean(sent.assembled.delta)),
+        "tiles_lost": int((~sent.assembled.received).sum()),
+        # |W_t| / |V| of the epoch's MC-LBC pass (1 for an offline pass), None without one
+        "window_share": None
+        if plan.allocation is None
+        else plan.allocation.window_vertices / plan.allocation.total_vertices,
+    }
+    row["exact_match"] = int(row["exact_match"])
+    return row
