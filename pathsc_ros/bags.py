@@ -290,16 +290,15 @@ def _mcap_messages(
 ) -> Iterator[BagMessage]:
     for file in files:
         scan = mcap_crc.ScanReport()
-        for message in mcap_crc.scan(file, scan):
-            channel = message.channel
-            if declared.get(channel.topic) != channel.msgtype:
+        for topic, msgtype, log_time, data in mcap_crc.scan(file, scan):
+            if declared.get(topic) != msgtype:
                 raise BagError(
-                    f"bag {path}: the MCAP file gives {channel.topic} the type "
-                    f"{channel.msgtype!r}, metadata.yaml {declared.get(channel.topic)!r}"
+                    f"bag {path}: the MCAP file gives {topic} the type "
+                    f"{msgtype!r}, metadata.yaml {declared.get(topic)!r}"
                 )
-            if channel.topic in wanted:
-                yield BagMessage(channel.topic, channel.msgtype, message.log_time, message.data)
-        report.corrupt_chunks += len(scan.corrupt_chunks)
+            if topic in wanted:
+                yield BagMessage(topic, msgtype, log_time, data)
+        report.corrupt_chunks += scan.corrupt_chunks
         report.corrupt_messages += scan.corrupt_messages
         report.checksummed &= scan.unchecked_chunks == 0 and scan.data_section_ok is not None
 
