@@ -57,7 +57,6 @@ RECEPTIONS: tuple[tuple[str, tuple[float, ...], ChannelConfig], ...] = (
     ("rayleigh12_mix", MIX, ChannelConfig("rayleigh_block", 12.0)),
 )
 PAIRS = 4  # start/goal pairs per held-out received map
-ROUTE_PAIRS = 8  # start/goal pairs per training map whose routes a route-weighted fit weighs
 # The fit keeps every hidden obstacle and this share of the other cells, weighted by its
 # inverse, so the likelihood is that of all cells (p stays calibrated) at a fifth of the data.
 NEGATIVE_SHARE = 0.2

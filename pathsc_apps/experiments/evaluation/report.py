@@ -25,7 +25,6 @@ def main_order() -> tuple[str, ...]:
     return ("deit_sc", *(name for name in registry.main() if name != "deit_sc"))
 
 
-ABLATION = ("path_sc", "path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
 CHANNEL_NAMES = {"awgn": "AWGN", "rayleigh_block": "Rayleigh (block)"}
 FIGURES = (
     "fig4_weight_error.png",
@@ -277,7 +276,7 @@ def _ablation(summary: dict):
     plt = _plt()
     figure, axes = plt.subplots(1, len(conditions), figsize=(5 * len(conditions), 4), squeeze=False)
     for axis, (channel, snr) in zip(axes[0], conditions, strict=True):
-        present = [c for c in ABLATION if (c, channel, snr) in cells]
+        present = [c for c in ("path_sc", *registry.ablations()) if (c, channel, snr) in cells]
         _bars(
             axis,
             [registry.labels()[c] for c in present],
@@ -387,7 +386,7 @@ def table_i(summary: dict) -> str:
         "| Weight error: mean [95 % CI] | median | 90th pct | NT traversals (mean) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for codec in (*main_order(), *ABLATION[1:]):
+    for codec in (*main_order(), *registry.ablations()):
         if codec in rows:
             r = rows[codec]
             error = r["weight_error"]
@@ -412,7 +411,7 @@ def condition_table(summary: dict) -> str:
     ]
     cells = _cells(summary)
     for channel, snr in sorted({(k[1], k[2]) for k in cells}):
-        for codec in (*main_order(), *ABLATION[1:]):
+        for codec in (*main_order(), *registry.ablations()):
             stats = cells.get((codec, channel, snr))
             if stats is None:
                 continue

@@ -15,7 +15,7 @@ import numpy as np
 
 from pathsc.seeds import derive_seed
 from pathsc_apps.experiments.evaluation import variants as registry
-from pathsc_apps.experiments.evaluation.variants import SEMANTIC
+from pathsc_apps.experiments.evaluation.variants import BUDGET_CODECS, SEMANTIC
 from pathsc_apps.experiments.statistics import (
     ALPHA,
     LEVEL,
@@ -122,8 +122,8 @@ def budget_claims(codecs: set[str]) -> list[Claim]:
             other,
             source="ours",
         )
-        for other in ("deit_sc", "mae_sc", "jpeg", "avif")
-        if other in codecs
+        for other in BUDGET_CODECS
+        if other != "path_sc" and other in codecs
     ]
 
 

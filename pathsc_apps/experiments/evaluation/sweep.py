@@ -25,7 +25,6 @@ from pathsc_apps.experiments.evaluation.maps import MapSpec
 from pathsc_apps.experiments.evaluation.runs import evaluate_map
 from pathsc_apps.experiments.evaluation.variants import BUDGET_CODECS, Run
 
-CHANNELS = ("awgn", "rayleigh_block")
 # The default grid (channel, SNR dB), sized so that the development maps fit 90 minutes on
 # two workers with the paper's variants: the main variants on every condition; the
 # ablations, the coded JPEG q30 (1.2 Mbit of LDPC decoding per map) and the equal-budget
