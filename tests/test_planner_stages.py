@@ -7,7 +7,7 @@ import pytest
 
 from pathsc.allocation import LinkState
 from pathsc.planner import PlannerConfig, planner_stages
-from pathsc.planner.hidden_obstacles import expected_costs
+from pathsc.planner.hidden_obstacles import expected_costs, load_hidden_obstacles
 from pathsc.planner.stages import (
     CERTAIN,
     EpochFusion,
@@ -77,19 +77,22 @@ def test_cell_sigma_reads_each_cells_tile_as_sent():
     np.testing.assert_allclose(sigma, np.where(OWNERS == 0, 0.2, 0.01))
 
 
-def test_the_obstacle_chance_is_asked_of_this_reception():
-    class Recorder:
-        def probability(self, tau, sigma, image, tau_min, sensor, cell_px):
-            self.seen = (tau.copy(), sigma.copy(), tau_min, sensor, cell_px)
-            return np.full(tau.shape, 0.25)
+def test_the_obstacle_chance_is_the_shipped_models_on_this_reception():
+    image = np.random.default_rng(3).integers(0, 256, (40, 40, 3), dtype=np.uint8)
+    tau = np.random.default_rng(4).uniform(0.2, 1.0, (4, 4))
+    model = load_hidden_obstacles()
 
-    model = Recorder()
-    state = _state(np.full((4, 4), 0.7), delta=0.1)
-    ObstacleChance(model, _SigmaByDelta(), 0.1, "grey", 10).apply(state)  # type: ignore[arg-type]
-    np.testing.assert_array_equal(state.p_blocked, 0.25)
-    _, sigma, tau_min, sensor, cell_px = model.seen
-    np.testing.assert_allclose(sigma, 0.2)
-    assert (tau_min, sensor, cell_px) == (0.1, "grey", 10)
+    def chance(delta: float) -> np.ndarray:
+        state = _state(tau, delta=delta)
+        state.image = image
+        ObstacleChance(model, _SigmaByDelta(), 0.1, "rgb", 10).apply(state)
+        return state.p_blocked
+
+    # σ_τ of the tile as sent: 0.2 at δ 0.1 (the perturbation model's answer)
+    expected = model.probability(tau, np.full((4, 4), 0.2), image, 0.1, "rgb", 10)
+    np.testing.assert_allclose(chance(0.1), expected)
+    # Control: the same map sent at δ 1 (σ_τ 0.01) reads other chances
+    assert not np.allclose(chance(1.0), expected)
 
 
 def test_expected_cost_prices_hidden_and_unseen_obstacles():

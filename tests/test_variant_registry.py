@@ -27,15 +27,24 @@ TOY = Variant(
 )
 
 
-def test_every_variant_is_declared_once_with_a_known_transceiver_and_controls():
-    names = [v.name for v in registry.REGISTRY]
-    assert len(names) == len(set(names))
-    for v in registry.REGISTRY:
-        assert v.codec in ("path_sc", "deit_sc", "mae_sc", "jpeg", "avif"), v
-        assert set(v.controls) <= set(registry.controls()), v
-    # The derived lists follow the declarations, in the registry's order
-    assert registry.closed_loops()[0] == "path_sc"
-    assert registry.extensions() == tuple(v.name for v in registry.REGISTRY if v.role is Role.OURS)
+def test_the_registry_declares_the_shipped_variants_in_their_order():
+    assert registry.extensions() == (
+        "path_sc_expected",
+        "path_sc_fused",
+        "path_sc_fused_expected",
+        "path_sc_expected_route",
+        "path_sc_hints",
+        "path_sc_fused_hints",
+    )
+    assert registry.controls() == ("deit_sc_fused", "deit_sc_hints")
+    assert registry.ablations() == ("path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
+    assert registry.closed_loops() == ("path_sc", *registry.extensions())
+    # The main variants leave out the ablations and the budget-only AVIF
+    assert "avif" not in registry.main() and "path_sc_oracle" not in registry.main()
+    hinted = {v.name for v in registry.REGISTRY if v.hints}
+    assert hinted == {"path_sc_hints", "path_sc_fused_hints", "deit_sc_hints"}
+    assert registry.variant("jpeg_capacity_bound").link == "capacity_bound"
+    assert registry.variant("deit_sc_fused").run is Run.EVERY_EPOCH
 
 
 def test_a_malformed_registry_is_refused_with_the_names_at_fault():
