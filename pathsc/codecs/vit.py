@@ -335,15 +335,3 @@ def unpatchify(patches: torch.Tensor, config: ModelConfig) -> torch.Tensor:
     batch, grid, p = patches.shape[0], config.grid, config.patch
     x = patches.view(batch, grid, grid, p, p, 3)
     return x.permute(0, 5, 1, 3, 2, 4).reshape(batch, 3, grid * p, grid * p)
-
-
-def scatter_tokens(
-    index: torch.Tensor, symbols: torch.Tensor, tokens: int
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, K) indices and (B, K, C) symbols -> (B, N, C) symbols and (B, N) keep mask."""
-    batch, _, channels = symbols.shape
-    full = torch.zeros(batch, tokens, channels, dtype=symbols.dtype, device=symbols.device)
-    full.scatter_(1, index[..., None].expand(-1, -1, channels), symbols)
-    keep = torch.zeros(batch, tokens, dtype=symbols.dtype, device=symbols.device)
-    keep.scatter_(1, index, 1.0)
-    return full, keep
