@@ -6,7 +6,8 @@ The default sweep: 104 held-out maps (100 synthetic, every real image training d
 x 4 start/goal pairs, every run seeded by its own identity. Writes runs.csv, summary.json
 (per-cell means, medians, 90th percentiles and map-bootstrap CIs; a paired test for every
 claim), the figures and tables to --out (default out/eval); --results-page also writes
-docs/results.md, wholly from summary.json. An interrupted sweep resumes from its cache.
+docs/results.md, wholly from summary.json. The runs go to a local Dask cluster of --workers
+processes, or to the cluster at --scheduler; an interrupted sweep resumes from its store.
 --ros also checks that the ROS system gives the direct pipeline's metrics.
 
 Design choices are made on these development maps. --test-set runs the locked test set
@@ -78,7 +79,18 @@ def main() -> int:
         "--out", type=Path, help="output folder (default: out/eval, or out/test/PART)"
     )
     parser.add_argument(
-        "--workers", type=in_range(int, 1, 64), metavar="N", default=2, help="processes"
+        "--workers",
+        type=in_range(int, 1, 64),
+        metavar="N",
+        default=2,
+        help="worker processes of the local Dask cluster (without --scheduler)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on the Dask cluster whose scheduler is at ADDRESS (tcp://HOST:8786) instead "
+        "of a local one; its workers run this commit in the project's venv and read and write "
+        "--out (a shared folder on a cluster)",
     )
     parser.add_argument(
         "--no-ablations", action="store_true", help="skip the uniform/path-only/oracle re-sends"
@@ -197,7 +209,20 @@ def main() -> int:
             ablations=not args.no_ablations,
             sampler_stream=args.sampler_stream,
         )
-    rows = run_sweep(config, args.out)
+    from pathsc_apps.experiments.evaluation.engine import SchedulerError
+
+    try:
+        rows = run_sweep(config, args.out, scheduler=args.scheduler)
+    except SchedulerError as error:
+        print(f"evaluate.py: {error}", file=sys.stderr)
+        return 2
+    failed = json.loads((args.out / "failed.json").read_text())
+    if failed:
+        print(
+            f"{len(failed)} runs failed every attempt (failed.json); their maps are left out; "
+            "a rerun resumes with them",
+            file=sys.stderr,
+        )
     if not rows:
         print("no runs: every map was skipped (see skipped.json)", file=sys.stderr)
         return 1
@@ -245,7 +270,7 @@ def main() -> int:
         discussion = ROOT / "docs" / "results_discussion.md"
         (ROOT / "docs" / "results.md").write_text(results_page(summary, discussion))
     print(f"outputs in {args.out}")
-    return 0 if (ros is None or ros["equal"]) else 1
+    return 0 if (ros is None or ros["equal"]) and not failed else 1
 
 
 if __name__ == "__main__":

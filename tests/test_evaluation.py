@@ -14,6 +14,7 @@ import pytest
 
 from pathsc.codecs.base import CHECKPOINT_DIR
 from pathsc_apps.experiments.evaluation import variants as registry
+from pathsc_apps.experiments.evaluation.run_ids import RunId
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(
@@ -366,7 +367,7 @@ def test_the_results_page_is_written_from_the_summary_alone(quick):
 
 
 def test_a_change_to_the_algorithms_code_starts_the_sweep_cache_afresh(tmp_path, monkeypatch):
-    # The sweep caches runs under task_key. A run made by other code (a sampler that draws
+    # The sweep stores runs under run_key. A run made by other code (a sampler that draws
     # its walks differently) must not be reused: the key covers the sources of pathsc.
     import shutil
 
@@ -387,9 +388,39 @@ def test_a_change_to_the_algorithms_code_starts_the_sweep_cache_afresh(tmp_path,
     assert fingerprint() != same
     spec = MapSpec("rural", 1001)
     config = evaluation.SweepConfig(maps=(spec,))
-    key = config.task_key(spec)
+    run = RunId(spec.label, "awgn", 12.0, "path_sc", pair=0)
+    key = config.run_key(spec, run)
     monkeypatch.setattr(evaluation, "code_fingerprint", lambda: "other code")
-    assert config.task_key(spec) != key
+    assert config.run_key(spec, run) != key
+
+
+def test_a_runs_key_follows_what_shapes_the_run_not_the_rest_of_the_sweep():
+    import dataclasses
+
+    from pathsc_apps.experiments.evaluation.maps import MapSpec
+    from pathsc_apps.experiments.evaluation.sweep import SweepConfig
+
+    spec = MapSpec("rural", 1001)
+    run = RunId(spec.label, "awgn", 12.0, "path_sc", pair=0)
+    config = SweepConfig(maps=(spec,))
+    key = config.run_key(spec, run)
+    # Other maps, conditions, variants or workers in the sweep leave the run alone
+    larger = dataclasses.replace(
+        config,
+        maps=(spec, MapSpec("urban", 2001)),
+        conditions=(*config.conditions, ("rayleigh_block", 6.0)),
+        codecs=("path_sc", "deit_sc"),
+        workers=7,
+    )
+    assert larger.run_key(spec, run) == key
+    # Its own settings, identity and map do not
+    assert dataclasses.replace(config, epochs=2).run_key(spec, run) != key
+    assert dataclasses.replace(config, seed=1).run_key(spec, run) != key
+    assert dataclasses.replace(config, sampler_stream=1).run_key(spec, run) != key
+    assert config.run_key(spec, dataclasses.replace(run, pair=1)) != key
+    assert config.run_key(spec.in_grey(), run) != key
+    # Whether the plain loop replays its ablations here is part of it
+    assert dataclasses.replace(config, ablations=False).run_key(spec, run) != key
 
 
 def test_a_sweep_without_extensions_runs_the_papers_comparison_alone():

@@ -89,7 +89,6 @@ def test_the_goals_count_conditions_won_and_compare_the_best_within_30k_to_the_f
 
 
 def test_both_regimes_run_and_only_path_scs_loop_differs_between_them():
-    from pathsc.channels import ChannelConfig
     from pathsc_apps.experiments.evaluation.maps import MapSpec
     from pathsc_apps.experiments.evaluation.runs import MapEvaluation
     from pathsc_apps.experiments.evaluation.sweep import SweepConfig
@@ -110,8 +109,7 @@ def test_both_regimes_run_and_only_path_scs_loop_differs_between_them():
         budget_codecs=("path_sc", "mae_sc"),
         workers=1,
     )
-    context = {"map": spec.label, "channel": "awgn", "snr_db": 12.0, "budget": None}
-    rows = MapEvaluation(spec, config).budget_regimes(context, ChannelConfig("awgn", 12.0))
+    rows = MapEvaluation(spec, config).rows()
     by = {(r["regime"], r["codec"]): r for r in rows}
     assert set(by) == {(g, c) for g in ("one_shot", "steady_state") for c in ("path_sc", "mae_sc")}
     # Sent once, a codec spends a budget alike in both regimes: the same run

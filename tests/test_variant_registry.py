@@ -82,11 +82,12 @@ def test_the_cli_help_lists_the_registry(monkeypatch):
 
 
 @pytest.mark.skipif(not (CHECKPOINT_DIR / "path_sc.pt").exists(), reason="no checkpoints")
-def test_a_toy_variant_added_to_the_registry_alone_runs_and_is_reported(tmp_path, monkeypatch):
+def test_a_toy_variant_added_to_the_registry_alone_runs_and_is_reported(monkeypatch):
     from pathsc_apps.experiments.evaluation.maps import MapSpec
     from pathsc_apps.experiments.evaluation.page import results_page
+    from pathsc_apps.experiments.evaluation.runs import evaluate_map
     from pathsc_apps.experiments.evaluation.summary import summarise
-    from pathsc_apps.experiments.evaluation.sweep import SweepConfig, run_sweep
+    from pathsc_apps.experiments.evaluation.sweep import SweepConfig
 
     monkeypatch.setattr(registry, "REGISTRY", (*registry.REGISTRY, TOY))
     codecs = registry.main_variants(("path_sc_toy",), digital=False)
@@ -103,7 +104,9 @@ def test_a_toy_variant_added_to_the_registry_alone_runs_and_is_reported(tmp_path
         epochs=2,
         workers=1,
     )
-    rows = run_sweep(config, tmp_path, progress=False)
+    # In this process, where the toy is registered (a sweep's workers read the registry's
+    # source, which the toy is not in)
+    rows = evaluate_map(config.maps[0], config)
     toy = [r for r in rows if r["codec"] == "path_sc_toy"]
     assert len(toy) == 1
     plain = next(r for r in rows if r["codec"] == "path_sc")

@@ -44,7 +44,8 @@ tiles (one batch); total = end-to-end + UGV computation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import functools
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -79,6 +80,7 @@ from pathsc.traversability.labels import (
 )
 from pathsc_apps.experiments.evaluation import variants as registry
 from pathsc_apps.experiments.evaluation.maps import MapSpec
+from pathsc_apps.experiments.evaluation.run_ids import ONE_SHOT, RunId, map_slots
 from pathsc_apps.experiments.evaluation.variants import Run
 
 if TYPE_CHECKING:
@@ -87,21 +89,23 @@ if TYPE_CHECKING:
 
 @dataclass
 class _Codecs:
-    """Transceivers loaded once per worker."""
+    """The transceivers of one sweep's settings, each loaded once per process
+    (:func:`_transceiver`) however many maps and runs the process evaluates."""
 
     jpeg_quality: int
     seed: int
-    cache: dict = field(default_factory=dict)
 
     def get(self, variant: str):
-        from pathsc.codecs import load_transceiver
+        return _transceiver(registry.variant(variant).codec, self.jpeg_quality, self.seed)
 
-        name = registry.variant(variant).codec
-        if name not in self.cache:
-            self.cache[name] = load_transceiver(
-                name, jpeg_quality=self.jpeg_quality, seed=self.seed
-            )
-        return self.cache[name]
+
+@functools.cache
+def _transceiver(name: str, jpeg_quality: int, seed: int) -> Transceiver:
+    """A codec's transceiver, loaded once per process: every draw it makes is keyed by the
+    capture it encodes (:mod:`pathsc.seeds`), so one instance serves every run."""
+    from pathsc.codecs import load_transceiver
+
+    return load_transceiver(name, jpeg_quality=jpeg_quality, seed=seed)
 
 
 class MapEvaluation:
@@ -141,58 +145,41 @@ class MapEvaluation:
         self._first_epoch: dict[tuple, SentMap] = {}
 
     def rows(self) -> list[dict]:
-        """Every run of the map: all conditions, codecs, pairs, ablations and budgets."""
+        """Every run of the map: all conditions, codecs, pairs, ablations and budgets, in
+        the order of :func:`~.run_ids.map_slots`."""
+        done: dict[RunId, list[dict]] = {}
         rows: list[dict] = []
-        for channel, snr in self.config.conditions:
-            link = ChannelConfig(channel, float(snr))
-            context = dict(
-                map=self.spec.label,
-                kind=self.spec.kind,
-                group=self.spec.group,
-                channel=channel,
-                snr_db=float(snr),
-                budget=None,
-                regime=None,  # a budget row's: one_shot or steady_state
-            )
-            for variant in self.config.codecs:
-                if not self.config.runs_at(variant, link):
-                    continue
-                run = registry.variant(variant).run
-                if run is Run.EVERY_EPOCH:
-                    rows += self.fused_control_rows(context, variant, link)
-                elif run is Run.SENT_ONCE:
-                    rows += self.sent_once_rows(context, variant, link)
-            for variant in registry.closed_loops():
-                if variant in self.config.codecs and self.config.runs_at(variant, link):
-                    for pair in range(self.config.pairs):
-                        rows += self.path_sc_rows(context, pair, link, variant=variant)
-            rows += self.budget_regimes(context, link)
+        for slot in map_slots(self.config, self.spec):
+            if slot.run not in done:
+                done[slot.run] = self.run(slot.run)
+            rows += slot.rows(done[slot.run])
         return rows
 
-    def budget_regimes(self, context: dict, link: ChannelConfig) -> list[dict]:
-        """The budget rows of one condition, in each regime that runs there. A codec sent
-        once spends a budget the same way in both, so its one-shot rows serve the steady
-        state too where both run; Path-SC's loop is what differs."""
-        condition = (link.model, float(link.snr_db))
-        rows: list[dict] = []
-        one_shot: dict[int, list[dict]] = {}
-        if condition in self.config.budget_conditions:
-            for budget in self.config.budgets:
-                context_at = {**context, "budget": budget, "regime": "one_shot"}
-                one_shot[budget] = self.budget_rows(context_at, link, budget, "one_shot")
-                rows += one_shot[budget]
-        if condition in self.config.steady_budget_conditions:
-            for budget in self.config.budgets:
-                reused = None
-                if budget in one_shot:
-                    reused = [
-                        {**r, "regime": "steady_state"}
-                        for r in one_shot[budget]
-                        if r["codec"] != "path_sc"
-                    ]
-                context_at = {**context, "budget": budget, "regime": "steady_state"}
-                rows += self.budget_rows(context_at, link, budget, "steady_state", reused)
-        return rows
+    def run(self, run: RunId) -> list[dict]:
+        """The rows of one run identity (one unit of a sweep's work)."""
+        if run.map != self.spec.label:
+            raise ValueError(f"run {run} is not of map {self.spec.label}")
+        link = run.link
+        context = dict(
+            map=self.spec.label,
+            kind=self.spec.kind,
+            group=self.spec.group,
+            channel=run.channel,
+            snr_db=run.snr_db,
+            budget=run.budget,
+            regime=run.regime,  # a budget row's: one_shot or steady_state
+        )
+        if run.budget is not None:
+            assert run.regime is not None
+            return self.budget_rows(context, link, run.budget, run.regime, run.variant, run.pair)
+        declared = registry.variant(run.variant)
+        if declared.run is Run.EVERY_EPOCH:
+            return self.fused_control_rows(context, run.variant, link)
+        if declared.run is Run.SENT_ONCE:
+            return self.sent_once_rows(context, run.variant, link)
+        if declared.run is Run.CLOSED_LOOP and run.pair is not None:
+            return self.path_sc_rows(context, run.pair, link, variant=run.variant)
+        raise ValueError(f"run {run}: a {declared.run.value} variant is not run this way")
 
     def planner(
         self,
@@ -458,44 +445,40 @@ class MapEvaluation:
         context: dict,
         link: ChannelConfig,
         budget: int,
-        regime: str = "one_shot",
-        reused: list[dict] | None = None,
+        regime: str,
+        variant: str,
+        pair: int | None = None,
     ) -> list[dict]:
-        """Every budget codec fitted to ``budget`` (module docstring). One-shot, the budget is
-        a route's: a codec sent once spends it on one map, Path-SC's loop an equal share on
-        each of its epochs. Steady state, it is an epoch's, and every scheme spends it each
-        epoch. ``reused``: the rows of the codecs sent once, already run at this budget."""
+        """A budget codec fitted to ``budget`` (module docstring); Path-SC's loop for one
+        ``pair``. One-shot, the budget is a route's: a codec sent once spends it on one map,
+        Path-SC's loop an equal share on each of its epochs. Steady state, it is an epoch's,
+        and every scheme spends it each epoch. No rows where nothing fits the budget."""
         per_tile = tile_budget(budget, self.grid.count)
-        loop_share = self.config.epochs if regime == "one_shot" else 1
-        per_epoch_tile = tile_budget(budget // loop_share, self.grid.count)
-        rows: list[dict] = list(reused or [])
-        for variant in self.config.budget_codecs:
-            if reused is not None and variant != "path_sc":
-                continue
-            declared = registry.variant(variant)
-            if declared.codec == "hints":  # no image to fit: it costs what its hints cost
-                fitted = self.sent_once_rows(context, variant, link)
-                rows += [r for r in fitted if r["channel_uses"] <= budget]
-                continue
-            if declared.codec in ("jpeg", "avif"):
-                scheme = self.adaptation.choose(link.snr_db, link.model)
-                codec = ImageTransceiver(declared.codec, budget=TileBudget(per_tile, scheme))
-                rows += self.sent_once_rows(context, variant, link, codec)
-                continue
-            semantic = self.codecs.get(variant)
-            config = semantic.config
-            header = header_scheme(self.adaptation, link.snr_db, link.model, config.tokens)
-            own = per_epoch_tile if variant == "path_sc" else per_tile
-            kept = kept_for_budget(own, config.tokens, config.symbol_dim, header)
-            ratio = kept / config.tokens
-            if variant == "deit_sc" and kept == config.tokens:
-                rows += self.sent_once_rows(context, variant, link)
-            elif variant == "mae_sc" and kept > 0:
-                rows += self.sent_once_rows(context, variant, link, semantic.with_mae_keep(ratio))
-            elif variant == "path_sc" and ratio >= AllocationParams.delta_min:
-                for pair in range(self.config.pairs):
-                    rows += self.path_sc_rows(context, pair, link, min(ratio, 1.0))
-        return rows
+        loop_share = self.config.epochs if regime == ONE_SHOT else 1
+        declared = registry.variant(variant)
+        if declared.codec == "hints":  # no image to fit: it costs what its hints cost
+            fitted = self.sent_once_rows(context, variant, link)
+            return [r for r in fitted if r["channel_uses"] <= budget]
+        if declared.codec in ("jpeg", "avif"):
+            scheme = self.adaptation.choose(link.snr_db, link.model)
+            codec = ImageTransceiver(declared.codec, budget=TileBudget(per_tile, scheme))
+            return self.sent_once_rows(context, variant, link, codec)
+        semantic = self.codecs.get(variant)
+        config = semantic.config
+        header = header_scheme(self.adaptation, link.snr_db, link.model, config.tokens)
+        if variant == "path_sc":
+            per_tile = tile_budget(budget // loop_share, self.grid.count)
+        kept = kept_for_budget(per_tile, config.tokens, config.symbol_dim, header)
+        ratio = kept / config.tokens
+        if variant == "deit_sc" and kept == config.tokens:
+            return self.sent_once_rows(context, variant, link)
+        if variant == "mae_sc" and kept > 0:
+            return self.sent_once_rows(context, variant, link, semantic.with_mae_keep(ratio))
+        if variant == "path_sc" and ratio >= AllocationParams.delta_min:
+            if pair is None:
+                raise ValueError("a budgeted Path-SC loop runs per pair")
+            return self.path_sc_rows(context, pair, link, min(ratio, 1.0))
+        return []
 
 
 TRUTH_FIELDS = (
@@ -564,7 +547,7 @@ def channel_seed(base: int, map_label: str, link: ChannelConfig) -> int:
 
 
 def evaluate_map(spec: MapSpec, config: SweepConfig) -> list[dict]:
-    """Every run of one map (one process-pool task)."""
+    """Every run of one map, in this process (the oracle of the Dask sweep's tests)."""
     import torch
 
     torch.set_num_threads(1)

@@ -1,10 +1,11 @@
-"""A sweep: what it runs (:class:`SweepConfig`), the cache of finished maps, and the pool
-that runs them.
+"""A sweep: what it runs (:class:`SweepConfig`), the key that names each finished run, and
+the run of the whole sweep on Dask (:func:`run_sweep`).
 
-Each map is one process-pool task (:func:`~pathsc_apps.experiments.evaluation.runs.evaluate_map`);
-its runs are cached under ``out/cache`` by a key of the sweep's settings, the models' files
-and the code that makes a run, so that an interrupted sweep resumes and a changed model or
-algorithm never reuses old results.
+The unit of work is one run identity (:mod:`~.run_ids`); each is run once on a Dask worker
+(:mod:`~.engine`), on a local cluster or an existing one, and stored under ``out/cache`` by
+a key of its identity, the settings that shape it, the models' files and the code that makes
+a run (:mod:`~.store`), so that an interrupted sweep resumes, a cluster's workers share what
+each finished, and a changed model or algorithm never reuses old results.
 """
 
 from __future__ import annotations
@@ -14,15 +15,23 @@ import hashlib
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from pathsc.channels import ChannelConfig
 from pathsc.codecs.base import JPEG_QUALITY
 from pathsc_apps.experiments.evaluation import variants as registry
+from pathsc_apps.experiments.evaluation.engine import (
+    ATTEMPTS,
+    Finished,
+    Job,
+    Skipped,
+    client_for,
+    run_jobs,
+)
 from pathsc_apps.experiments.evaluation.maps import MapSpec
-from pathsc_apps.experiments.evaluation.runs import evaluate_map
+from pathsc_apps.experiments.evaluation.run_ids import RunId, map_slots
+from pathsc_apps.experiments.evaluation.store import RunStore
 from pathsc_apps.experiments.evaluation.variants import BUDGET_CODECS, Run
 
 # The default grid (channel, SNR dB), sized so that the development maps fit 90 minutes on
@@ -135,21 +144,32 @@ class SweepConfig:
             "sampler_stream": self.sampler_stream,
         }
 
-    def task_key(self, spec: MapSpec) -> str:
-        """Names a map's cached runs: the sweep's settings, the models' files and the code
-        that makes a run, so that a retrained checkpoint, a new σ² table or a changed
-        algorithm (a sampler that draws its walks differently) never reuses old results."""
+    def run_key(self, spec: MapSpec, run: RunId) -> str:
+        """Names a finished run in the store: its identity and map, the settings that shape
+        it (seed, pairs, epochs, JPEG quality, sampler stream, and whether a plain loop
+        replays its ablations), the models' files and the code that makes a run, so that a
+        retrained checkpoint, a new σ² table or a changed algorithm (a sampler that draws
+        its walks differently) never reuses old results. Other settings of the sweep (its
+        other maps, conditions or variants, its workers) leave a run's key alone."""
+        ablations = (
+            self.runs_at(registry.ablations()[0], run.link) if registry.ablations() else False
+        )
         payload = json.dumps(
             {
-                **asdict(self),
-                "maps": [asdict(spec)],
-                "workers": 0,
+                "run": run.as_dict(),
+                "map": asdict(spec),
+                "seed": self.seed,
+                "pairs": self.pairs,
+                "epochs": self.epochs,
+                "jpeg_quality": self.jpeg_quality,
+                "sampler_stream": self.sampler_stream,
+                "ablations": ablations,
                 "models": model_fingerprint(),
                 "code": code_fingerprint(),
             },
             sort_keys=True,
         )
-        return hashlib.sha256(payload.encode()).hexdigest()[:16]
+        return hashlib.sha256(payload.encode()).hexdigest()[:24]
 
 
 def rate_task_config(maps: tuple[MapSpec, ...], pairs: int = 2, **options) -> SweepConfig:
@@ -187,14 +207,16 @@ def model_fingerprint() -> str:
 @functools.cache
 def code_fingerprint() -> str:
     """SHA-256 of the sources a run executes: the algorithms (every module of ``pathsc``)
-    and the sweep's own modules (this package but what reads its rows: the summary, the
-    outputs, the figures and the page). Any edit there,
-    a comment included, starts the cache afresh: safer than judging which edits change
-    results."""
+    and the sweep's modules that make a run's rows (not those that read them, the summary,
+    outputs, figures and page, nor those that carry them, the engine and the store). Any
+    edit there, a comment included, starts the cache afresh: safer than judging which edits
+    change results."""
     import pathsc
 
     here = Path(__file__).parent
-    sweep = [here / name for name in ("maps.py", "runs.py", "sweep.py", "variants.py")]
+    sweep = [
+        here / name for name in ("maps.py", "run_ids.py", "runs.py", "sweep.py", "variants.py")
+    ]
     return _files_digest([*sorted(Path(pathsc.__file__).parent.rglob("*.py")), *sweep])
 
 
@@ -208,59 +230,88 @@ def _files_digest(paths: list[Path]) -> str:
     return digest.hexdigest()[:16]
 
 
-def run_sweep(config: SweepConfig, out: Path, progress: bool = True) -> list[dict]:
-    """Every map in a process pool, one task per map (its channels, SNRs, pairs and
-    budgets), each task's runs cached under ``out/cache`` so that an interrupted sweep
-    resumes; the bar shows maps done and the ETA. Writes ``skipped.json`` (maps that could
-    not be evaluated, and why) and ``timing.json`` (this call's wall time)."""
+def run_sweep(
+    config: SweepConfig, out: Path, progress: bool = True, scheduler: str | None = None
+) -> list[dict]:
+    """Every run of the sweep not yet in the store ``out/cache``, on Dask: a local cluster
+    of ``config.workers`` processes, or the scheduler at ``scheduler``. The bar shows runs
+    done, running and failed, and the time left. Writes ``skipped.json`` (maps that could not
+    be evaluated, and why), ``failed.json`` (runs that failed every attempt: identity and
+    error; their maps are left out of the rows) and ``timing.json``. Returns the rows of
+    every complete map, in the sweep's order, wherever each run ran."""
     from tqdm import tqdm
 
     started = time.monotonic()
-    cache = out / "cache"
-    cache.mkdir(parents=True, exist_ok=True)
-    by_map: dict[str, list[dict]] = {}
-    skipped: dict[str, str] = {}
-    todo = []
+    store = RunStore(out / "cache")
+    slots = {spec.label: map_slots(config, spec) for spec in config.maps}
+    jobs: dict[RunId, Job] = {}
     for spec in config.maps:
-        path = cache / f"{spec.label}-{config.task_key(spec)}.json"
-        if path.exists():
-            by_map[spec.label] = json.loads(path.read_text())
-        else:
-            todo.append((spec, path))
+        for slot in slots[spec.label]:
+            if slot.run not in jobs:
+                jobs[slot.run] = Job(slot.run, spec, config.run_key(spec, slot.run))
+    results: dict[RunId, list[dict]] = {}
+    for run, job in jobs.items():
+        rows = store.get(job.key)
+        if rows is not None:
+            results[run] = rows
+    # Real and user images first: their tiles are the slowest to code (large JPEG and AVIF
+    # payloads), and a slow map started last leaves a worker idle at the end. Within that,
+    # map by map, so a worker's kept set-up of a map serves its next runs.
+    todo = sorted((j for r, j in jobs.items() if r not in results), key=lambda j: j.spec.synthetic)
+    skipped: dict[str, str] = {}
+    failed: dict[RunId, str] = {}
     bar = tqdm(
-        total=len(config.maps),
-        initial=len(config.maps) - len(todo),
-        desc="maps",
-        unit="map",
+        total=len(jobs),
+        initial=len(results),
+        desc="runs",
+        unit="run",
         disable=None if progress else True,  # None: tqdm draws on a terminal only
     )
     if todo:
         os.environ.setdefault("OMP_NUM_THREADS", "1")
-        with ProcessPoolExecutor(max_workers=max(1, config.workers)) as pool:
-            # Real and user images first: their tiles are the slowest to code (large JPEG and
-            # AVIF payloads), and a slow map started last leaves a worker idle at the end.
-            ordered = sorted(todo, key=lambda item: item[0].synthetic)
-            futures = {
-                pool.submit(evaluate_map, spec, config): (spec, path) for spec, path in ordered
-            }
-            for future in as_completed(futures):
-                spec, path = futures[future]
-                try:
-                    by_map[spec.label] = future.result()
-                except ValueError as error:  # e.g. no connected start/goal pair on the map
-                    bar.write(f"map {spec.label} skipped: {error}")
-                    skipped[spec.label] = str(error)
+        with client_for(scheduler, config.workers, bar.write) as client:
+
+            def done(job: Job, outcome: Finished | Skipped | BaseException) -> None:
+                if isinstance(outcome, Finished):
+                    results[job.run] = outcome.rows
+                elif isinstance(outcome, Skipped):
+                    if job.spec.label not in skipped:
+                        bar.write(f"map {job.spec.label} skipped: {outcome.reason}")
+                    skipped[job.spec.label] = outcome.reason
                 else:
-                    path.write_text(json.dumps(by_map[spec.label]))
+                    failed[job.run] = f"{type(outcome).__name__}: {outcome}"
+                    bar.write(f"run failed {ATTEMPTS} times: {job.run}: {failed[job.run]}")
+                bar.set_postfix(running=store.running(), failed=len(failed), refresh=False)
                 bar.update(1)
+
+            run_jobs(client, todo, config, store, fingerprints(), done)
     bar.close()
+    incomplete = {run.map for run in failed} | set(skipped)
     (out / "skipped.json").write_text(json.dumps(skipped, indent=1))
+    (out / "failed.json").write_text(
+        json.dumps(
+            [{"run": run.as_dict(), "error": error} for run, error in failed.items()], indent=1
+        )
+    )
     timing = {
-        "maps_computed": len(todo),
-        "maps_cached": len(config.maps) - len(todo),
+        "runs_computed": len(todo) - len(failed),
+        "runs_cached": len(jobs) - len(todo),
+        "runs_failed": len(failed),
+        "maps_left_out": sorted(incomplete),
         "wall_s": time.monotonic() - started,
-        "workers": config.workers,
+        "workers": config.workers if scheduler is None else None,
+        "scheduler": scheduler or "local",
     }
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
-    # In the sweep's map order, whichever worker finished first.
-    return [row for spec in config.maps for row in by_map.get(spec.label, [])]
+    return [
+        row
+        for spec in config.maps
+        if spec.label not in incomplete
+        for slot in slots[spec.label]
+        for row in slot.rows(results[slot.run])
+    ]
+
+
+def fingerprints() -> dict[str, str]:
+    """The code and models a worker must run to serve this client (checked per run)."""
+    return {"code": code_fingerprint(), "models": model_fingerprint()}
