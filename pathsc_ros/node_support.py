@@ -4,6 +4,7 @@ one executor and shuts down cleanly (topic names and frame ids: :mod:`pathsc_ros
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import sys
@@ -20,6 +21,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -93,14 +95,29 @@ class PathScNode(Node):
             if (error := item.check(value)) is not None:  # before rclpy's own range check
                 raise ConfigError(f"parameter {item.name}={value!r}: {error}")
             self._settings[item.name] = item
-            values[item.name] = self.declare_parameter(
-                item.name, _ros_value(item, value), _descriptor(item)
-            ).value
+            try:
+                values[item.name] = self.declare_parameter(
+                    item.name, _ros_value(item, value), _descriptor(item)
+                ).value
+            except ParameterException as refused:  # a -p value outside the range, or mistyped
+                raise ConfigError(self._refused(item, refused)) from refused
             if (error := item.check(values[item.name])) is not None:  # choices from -p
                 raise ConfigError(f"parameter {item.name}={values[item.name]!r}: {error}")
         config = defaults.replace(**values)
         self._starvation_s = config.starvation_s
         return config
+
+    def _refused(self, item: Setting, error: ParameterException) -> str:
+        """One line for a ``-p`` value rclpy refused: the value, and what the setting takes."""
+        given = self._parameter_overrides.get(item.name)
+        if given is None:
+            return f"parameter {item.name}: {error}"
+        reason = None
+        with contextlib.suppress(TypeError):  # a string for a number: no range to compare
+            reason = item.check(given.value)
+        if reason is None:
+            reason = f"must be of type {_type_name(item)}"
+        return f"parameter {item.name}={given.value!r} (from -p): {reason}"
 
     def heard(self) -> None:
         """Note that input arrived (call it first in every subscription callback)."""
@@ -172,6 +189,11 @@ class PathScNode(Node):
 def _ros_value(item: Setting, value: Any) -> Any:
     """The value in the parameter type ROS infers for the setting (12 -> 12.0 for a float)."""
     return list(item.type(value)) if isinstance(item.default, tuple) else item.type(value)
+
+
+def _type_name(item: Setting) -> str:
+    kind = item.type.__name__ if not isinstance(item.default, tuple) else "list"
+    return {"float": "double", "str": "string", "int": "integer", "bool": "bool"}.get(kind, kind)
 
 
 def _descriptor(item: Setting) -> ParameterDescriptor:

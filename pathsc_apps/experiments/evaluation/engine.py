@@ -38,12 +38,21 @@ WAIT_POLL_S = 0.5
 # A worker process keeps the set-up of this many maps (the original's τ, the pairs and
 # their reference routes, the first epoch's transmissions); runs are sent map by map.
 MAPS_KEPT = 4
-# Dask's settings for the sweep's workers, local or started by scripts/dask_worker. Dask's
-# nanny sets MALLOC_TRIM_THRESHOLD_ for its workers by default, and glibc then stops raising
-# its mmap threshold: every large array of a run is mapped and unmapped afresh, and a run
-# took 1.5 times as long as in a plain process (3.25 s against 4.9 s, measured on this
-# machine's two cores). Unset, a worker runs as fast as a plain process.
-DASK_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+# Dask's settings for the sweep's workers, local or started by scripts/dask_worker.py, each
+# measured on this machine's two cores (a run is seconds of numpy and torch in one thread):
+# - Dask's nanny sets MALLOC_TRIM_THRESHOLD_ for its workers, and glibc then stops raising
+#   its mmap threshold: every large array is mapped and unmapped afresh, and a run took 1.5
+#   times as long as in a plain process (4.9 s against 3.25 s). Unset, it takes 3.3 s.
+# - The statistical profiler samples the worker's stacks every 10 ms, and the event loop
+#   ticks every 20 ms: with two busy workers on two cores, a map's runs took 42-44 s against
+#   37-38 s in a plain process pool; without the profiler, with a 1 s tick and a 5 s system
+#   monitor, 38-41 s. The dashboard keeps its task stream and progress; its profile is empty.
+DASK_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
 
 
 class SchedulerError(Exception):
