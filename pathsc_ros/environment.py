@@ -22,8 +22,13 @@ DDS_PROFILES = {
     "network": FASTDDS_NETWORK_PROFILE,
     "deployment": FASTDDS_DEPLOYMENT_PROFILE,
 }
-# Scripts use this domain unless ROS_DOMAIN_ID is set; tests pick their own per worker.
-DEFAULT_DOMAIN_ID = 57
+# Every tool and node uses ROS_DOMAIN_ID when it is set, and otherwise ROS 2's own default,
+# so that run_system, the bag tools, a node started by hand and a user's own rclpy script
+# all meet on one domain. Tests and the scripts that start a system of their own (the demo,
+# the benches, the ROS check) claim a free domain instead (claim_domain_id).
+DEFAULT_DOMAIN_ID = 0
+# Fast DDS gives domain d the ports 7400 + 250 d and up: above 232 they pass 65535.
+MAX_DOMAIN_ID = 232
 # Domains a process claims for itself (claim_domain_id): tests, and the scripts that start a
 # system of their own (run_system, the demo, the system and soak benches, the ROS check).
 # Every one keeps its RTPS ports (rtps_ports) below Linux's ephemeral range, which starts at
@@ -38,8 +43,46 @@ APP_DOMAINS = (60, 99)
 _DEFAULTS = {
     "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
     "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
-    "ROS_DOMAIN_ID": str(DEFAULT_DOMAIN_ID),
 }
+
+
+class DomainError(ValueError):
+    """A ROS domain id that is not one: not an integer, or past Fast DDS's ports."""
+
+
+def check_domain_id(domain_id: int) -> int:
+    if not 0 <= domain_id <= MAX_DOMAIN_ID:
+        raise DomainError(
+            f"ROS domain id must be in [0, {MAX_DOMAIN_ID}] (Fast DDS runs out of ports above "
+            f"{MAX_DOMAIN_ID}), got {domain_id}"
+        )
+    return domain_id
+
+
+def domain_from(env: Mapping[str, str] | None = None) -> tuple[int, str]:
+    """The ROS domain a process on ``env`` (default: ``os.environ``) joins, and where it
+    comes from (``ROS_DOMAIN_ID`` or the default); a bad ``ROS_DOMAIN_ID`` raises
+    :class:`DomainError`."""
+    text = (os.environ if env is None else env).get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return DEFAULT_DOMAIN_ID, "the default; set ROS_DOMAIN_ID for another"
+    try:
+        value = int(text)
+    except ValueError:
+        raise DomainError(
+            f"ROS_DOMAIN_ID={text!r} is not a domain id: expected an integer in "
+            f"[0, {MAX_DOMAIN_ID}]"
+        ) from None
+    try:
+        return check_domain_id(value), "ROS_DOMAIN_ID"
+    except DomainError as error:
+        raise DomainError(f"ROS_DOMAIN_ID={text}: {error}") from None
+
+
+def describe_domain(env: Mapping[str, str] | None = None) -> str:
+    """``ROS domain 0 (the default; ...)``: what a tool says at start."""
+    domain, source = domain_from(env)
+    return f"ROS domain {domain} ({source})"
 
 
 def ros_environment(
@@ -49,8 +92,9 @@ def ros_environment(
 ) -> dict[str, str]:
     """Return ``base`` (default: ``os.environ``) completed with the Path-SC DDS defaults.
 
-    ``domain_id`` overrides any inherited ``ROS_DOMAIN_ID``; ``profile`` (a key of
-    :data:`DDS_PROFILES`) overrides the Fast DDS profile.
+    ``domain_id`` overrides any inherited ``ROS_DOMAIN_ID`` (otherwise checked, or the
+    default); ``profile`` (a key of :data:`DDS_PROFILES`) overrides the Fast DDS profile.
+    Raises :class:`DomainError` for a bad domain id.
     """
     env = dict(os.environ if base is None else base)
     if profile is not None:
@@ -61,15 +105,14 @@ def ros_environment(
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(DDS_PROFILES[profile])
     for key, value in _DEFAULTS.items():
         env.setdefault(key, value)
+    if domain_id is None:
+        domain_id, _ = domain_from(env)  # a bad ROS_DOMAIN_ID: DomainError, before DDS
     # The profile follows the discovery range: loopback-bound ports for LOCALHOST.
     local = env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     env.setdefault(
         "FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE if local else FASTDDS_NETWORK_PROFILE)
     )
-    if domain_id is not None:
-        if not 0 <= domain_id <= 232:
-            raise ValueError(f"ROS domain id must be in [0, 232], got {domain_id}")
-        env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_DOMAIN_ID"] = str(check_domain_id(domain_id))
     return env
 
 

@@ -28,7 +28,12 @@ from rclpy.parameter import Parameter
 
 from pathsc.config import ConfigError, Setting, SystemConfig, settings
 from pathsc.epochs import Admission, EpochWindow
-from pathsc_ros.environment import apply_ros_environment, die_with_launcher, restrict_shm_files
+from pathsc_ros.environment import (
+    DomainError,
+    apply_ros_environment,
+    die_with_launcher,
+    restrict_shm_files,
+)
 from pathsc_ros.names import DIAGNOSTICS
 from pathsc_ros.qos import DIAGNOSTICS_QOS
 
@@ -221,7 +226,11 @@ def run(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) 
     """Create the nodes on one executor and spin until Ctrl-C or an external shutdown
     (SIGTERM); a node process whose launcher dies is killed with it (``die_with_launcher``)."""
     die_with_launcher()
-    apply_ros_environment()
+    try:
+        apply_ros_environment()
+    except DomainError as error:  # before DDS, which would fail with its own traceback
+        print(f"[{_program()}] {error}", file=sys.stderr, flush=True)
+        return 2
     rclpy.init(args=args if args is not None else sys.argv)
     executor = SingleThreadedExecutor()
     nodes: list[Node] = []

@@ -39,8 +39,9 @@ SMALL_FLEET_NODES = 4 + 3
 
 
 def _launcher_env() -> dict[str, str]:
-    """The launcher claims a free domain of its own."""
-    return {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    """This test process's own domain (conftest): the launcher joins ROS_DOMAIN_ID, as
+    every tool does."""
+    return dict(os.environ)
 
 
 def _no_leftovers(before: set[str]) -> None:
@@ -264,3 +265,75 @@ def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop(exclusive_laun
     finally:
         running.stop(signal.SIGINT)
     assert running.process.returncode == 0, "".join(lines[-30:])
+
+
+def _parameters(executor, node, names: tuple[str, ...]) -> dict[str, dict[str, object]]:
+    """Each Path-SC node's values of ``names`` (those it declares), read through its
+    parameter services as any ROS tool would."""
+    from rclpy.parameter import parameter_value_to_python
+    from rclpy.parameter_client import AsyncParameterClient
+
+    found: dict[str, dict[str, object]] = {}
+    for name, namespace in node.get_node_names_and_namespaces():
+        if name not in ("uav_encoder", "ugv_planner", "ugv_decoder", "channel_sim"):
+            continue
+        full = f"{namespace.rstrip('/')}/{name}"
+        client = AsyncParameterClient(node, full)
+        assert client.wait_for_services(timeout_sec=20.0), full
+        listed = client.list_parameters(list(names), 1)
+        executor.spin_until_future_complete(listed, timeout_sec=20.0)
+        declared = [n for n in listed.result().result.names if n in names]
+        got = client.get_parameters(declared)
+        executor.spin_until_future_complete(got, timeout_sec=20.0)
+        found[full] = {
+            n: parameter_value_to_python(v)
+            for n, v in zip(declared, got.result().values, strict=True)
+        }
+    return found
+
+
+@pytest.mark.parametrize("layout", [(), ("--single-process",)], ids=["processes", "single"])
+def test_ros_args_after_the_launchers_own_reach_every_node(
+    exclusive_launcher, ros_context, executor, tmp_path, layout
+):
+    """-p, --params-file, -r and --log-level after --ros-args, as on a node started by
+    hand; a -p wins over the launcher's flag of the same setting."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from pathsc_ros.qos import DIAGNOSTICS_QOS
+
+    params = tmp_path / "params.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    kappa: 3.5\n")
+    flags = ["--tau-min", "0.3", "--ros-args", "-p", "tau_min:=0.2", "--params-file"]
+    flags += [str(params), "-r", "/diagnostics:=/fleet_diagnostics", "--log-level", "rcl:=debug"]
+    node = rclpy.create_node("ros_args_probe", context=ros_context)
+    executor.add_node(node)
+    heard: dict[str, list] = {"/fleet_diagnostics": [], "/diagnostics": []}
+    for topic, received in heard.items():
+        node.create_subscription(DiagnosticArray, topic, received.append, DIAGNOSTICS_QOS)
+    running = _Launcher(*SMALL_FLEET, *layout, *flags)
+    try:
+        running.wait_for_a_plan()
+        values = _parameters(executor, node, ("tau_min", "kappa"))
+        deadline = time.monotonic() + 10
+        while not heard["/fleet_diagnostics"] and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        running.stop(signal.SIGINT)
+    assert running.process.returncode == 0, "".join(running.lines[-20:])
+    uavs = [n for n in values if n.endswith("/uav_encoder")]
+    planners = [n for n in values if n.endswith("/ugv_planner")]
+    assert len(uavs) == 4 and len(planners) == 1, sorted(values)
+    for name in uavs:
+        assert values[name] == {"tau_min": 0.2}, name
+    assert values[planners[0]] == {"tau_min": 0.2, "kappa": 3.5}
+    # The remap moved every node's diagnostics; nothing is left on the old topic
+    assert heard["/fleet_diagnostics"] and not heard["/diagnostics"]
+    # rcl's debug log, off by default, from every node (each process's lines carry its label)
+    debug = [line for line in running.lines if "[DEBUG]" in line and "[rcl]" in line]
+    assert debug
+    if not layout:
+        labels = {line.split("]")[0].lstrip("[") for line in debug}
+        assert {"uav_0", "uav_1", "uav_2", "uav_3", "channel_sim", "ugv_decoder"} <= labels
+        assert "ugv_planner" in labels

@@ -35,7 +35,7 @@ from pathsc_ros.bags import (
     read_bag,
     write_tile_bag,
 )
-from pathsc_ros.environment import apply_ros_environment
+from pathsc_ros.environment import DomainError, apply_ros_environment, describe_domain, domain_from
 from pathsc_ros.names import UGV_PATH, UGV_PLAN_STATS, resolve, system_topic
 
 
@@ -94,7 +94,8 @@ def replay(args: argparse.Namespace) -> int:
 
     from pathsc_ros.qos import LATEST, STREAM
 
-    apply_ros_environment()
+    if not _join_domain("replay_bag"):
+        return 2
     rclpy.init()
     node = rclpy.create_node("bag_replay")
     # One executor for the whole replay, not rclpy.spin_once's global one: that one is
@@ -242,7 +243,10 @@ def _replay_summary(topics: dict[str, Delivery], report: BagReport, planned: lis
     if unacknowledged:
         lost.append(f"not acknowledged on {', '.join(unacknowledged)}")
     if lost:
-        print(f"replay_bag: messages lost: {'; '.join(lost)}", file=sys.stderr)
+        domain = domain_from()[0]
+        print(
+            f"replay_bag: messages lost on ROS domain {domain}: {'; '.join(lost)}", file=sys.stderr
+        )
         return 1
     return 0
 
@@ -253,13 +257,27 @@ def _wait_for_subscribers(executor, delivery: Delivery, timeout_s: float) -> Non
     publisher = delivery.publisher
     if publisher.get_subscription_count() == 0 and not delivery.published:
         print(
-            f"replay_bag: waiting up to {timeout_s:g} s for a subscriber to {publisher.topic_name}",
+            f"replay_bag: waiting up to {timeout_s:g} s for a subscriber to "
+            f"{publisher.topic_name} on ROS domain {domain_from()[0]}",
             file=sys.stderr,
             flush=True,
         )
     deadline = time.monotonic() + timeout_s
     while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
+
+
+def _join_domain(tool: str) -> bool:
+    """Put the DDS environment in place and say which domain ``tool`` is on; a bad
+    ROS_DOMAIN_ID is one line (False) before DDS starts."""
+    try:
+        domain = describe_domain()  # before the environment below fills in the default
+    except DomainError as error:
+        print(f"{tool}: {error}", file=sys.stderr)
+        return False
+    apply_ros_environment()
+    print(f"{tool}: {domain}", file=sys.stderr, flush=True)
+    return True
 
 
 def _wait_for_plan(executor, planned: list[int], timeout_s: float) -> None:
@@ -277,7 +295,8 @@ def record(args: argparse.Namespace) -> int:
     if _refuse_existing("record_bag", args.out):
         return 2
 
-    apply_ros_environment()
+    if not _join_domain("record_bag"):
+        return 2
     rclpy.init()
     node = rclpy.create_node("bag_record")
     topics = {t: expected_type(t) or "" for t in args.topics}

@@ -12,6 +12,11 @@ to kill it when the launcher dies (``PR_SET_PDEATHSIG``), so even a SIGKILL of t
 leaves no node running. At start it reclaims the Fast DDS files that earlier runs left and no
 process uses any more. The stop itself is bounded (:func:`exit_if_stuck`): a launcher whose
 shutdown outlasts ``SHUTDOWN_LIMIT_S`` writes every thread's stack to stderr and exits 1.
+
+Everything after ``--ros-args`` (up to a ``--``) goes to every node it starts, as on a node
+started by hand: ``-p name:=value``, ``--params-file FILE``, ``-r from:=to``, ``--log-level``.
+A node process gets them after the launcher's own (so a ``-p`` wins over the flag of the same
+setting); ``--single-process`` gives them to its ROS context, which every node reads.
 """
 
 from __future__ import annotations
@@ -34,10 +39,11 @@ from pathsc.config import describe, setting
 from pathsc_apps.cli import add_settings, add_system_arguments, make_parser, system_config
 from pathsc_apps.system.roles import ROLES, NodeSpec, nodes_for_role, parse_uav_ids
 from pathsc_ros.environment import (
-    APP_DOMAINS,
     DDS_PROFILES,
     LAUNCHER_PID,
-    claim_domain_id,
+    MAX_DOMAIN_ID,
+    DomainError,
+    describe_domain,
     ros_environment,
 )
 from pathsc_ros.executors import EXECUTOR_KINDS, make_executor
@@ -86,7 +92,10 @@ class LaunchOptions:
         choices=("auto", *DDS_PROFILES),
     )
     domain_id: int | None = setting(
-        None, "ROS domain (default: ROS_DOMAIN_ID, else a free one is claimed)", low=0, high=232
+        None,
+        "ROS domain (default: ROS_DOMAIN_ID, else ROS's default 0, as for every other tool)",
+        low=0,
+        high=MAX_DOMAIN_ID,
     )
 
 
@@ -94,6 +103,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = make_parser("scripts/run_system", __doc__, summary_only=True)
     add_system_arguments(parser)
     add_settings(parser.add_argument_group("launcher"), describe(LaunchOptions))
+    parser.epilog = (
+        "ROS arguments for every node after --ros-args (up to --), as on a node started by "
+        "hand: scripts/run_system --ros-args -p tau_min:=0.2 --params-file P.yaml "
+        "-r from:=to --log-level warn"
+    )
     return parser
 
 
@@ -165,6 +179,7 @@ class ProcessGroup:
         env: dict[str, str],
         restart: bool,
         restart_limit: int = 5,
+        ros_args: list[str] | None = None,
         restart_delay_s: float = RESTART_DELAY_S,
     ) -> None:
         self.restart, self.restart_limit = restart, restart_limit
@@ -173,7 +188,13 @@ class ProcessGroup:
         self.members = [
             ManagedProcess(
                 spec.label,
-                [sys.executable, "-m", spec.module, *_ros_args(spec.namespace, spec.parameters)],
+                [
+                    sys.executable,
+                    "-m",
+                    spec.module,
+                    *_ros_args(spec.namespace, spec.parameters),
+                    *(ros_args or ()),  # after the launcher's own: the user's -p wins
+                ],
                 env,
             )
             for spec in specs
@@ -359,17 +380,35 @@ class EpochWatcher:
         self.node.create_subscription(PlanStats, UGV_PLAN_STATS, self.stats.append, LATEST)
 
 
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """The launcher's own arguments and the ROS arguments for its nodes: everything after
+    ``--ros-args`` up to a ``--`` (ROS's own convention), which ends them."""
+    if "--ros-args" not in argv:
+        return argv, []
+    start = argv.index("--ros-args")
+    rest = argv[start + 1 :]
+    end = rest.index("--") if "--" in rest else len(rest)
+    return argv[:start] + rest[end + 1 :], rest[:end]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    own, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(own)
     config = system_config(parser, args)  # a bad value or a missing map file: one line, rc 2
     try:
         uav_ids = parse_uav_ids(args.uav_ids, config.uavs)
     except ValueError as error:
         parser.error(f"--uav-ids: {error}")
     specs = nodes_for_role(config, args.role, uav_ids)
-    if args.domain_id is None and "ROS_DOMAIN_ID" not in os.environ:
-        args.domain_id = claim_domain_id(*APP_DOMAINS)
+    try:  # ROS_DOMAIN_ID, else ROS's default, as every other tool; checked before any node
+        domain = (
+            describe_domain()
+            if args.domain_id is None
+            else f"ROS domain {args.domain_id} (--domain-id)"
+        )
+    except DomainError as error:
+        parser.error(str(error))
     profile = None if args.dds_profile == "auto" else args.dds_profile
     env = child_environment(args.domain_id, profile)
     os.environ.update({k: v for k, v in env.items() if k != LAUNCHER_PID})
@@ -386,6 +425,8 @@ def main(argv: list[str] | None = None) -> int:
 
     context = rclpy.Context()
     rclpy.init(
+        # The nodes' ROS arguments are global to this context: the in-process nodes read them
+        args=["run_system", "--ros-args", *ros_args] if ros_args else None,
         context=context,
         domain_id=int(env["ROS_DOMAIN_ID"]),
         signal_handler_options=rclpy.SignalHandlerOptions.NO,
@@ -401,7 +442,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.monotonic()
     print(
         f"[run_system] {config.uavs} UAVs, codec {config.codec}, {config.channel_model} "
-        f"{config.snr_db} dB, domain {env['ROS_DOMAIN_ID']}, "
+        f"{config.snr_db} dB, {domain}, "
         f"{'single process' if args.single_process else 'one process per node'}, role "
         f"{args.role}: {len(specs)} nodes",
         file=sys.stderr,
@@ -418,7 +459,7 @@ def main(argv: list[str] | None = None) -> int:
                 nodes.append(factory())
                 executor.add_node(nodes[-1])
         else:
-            group = ProcessGroup(specs, env, args.restart, args.restart_limit)
+            group = ProcessGroup(specs, env, args.restart, args.restart_limit, ros_args)
             group.start()
         reported = 0
         last_watch = 0.0
