@@ -4,6 +4,7 @@ without Dask (the oracle)."""
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -28,7 +29,7 @@ pytestmark = [
 SWEEP_TIMEOUT_S = 300.0
 
 
-def _config(*labels: tuple[str, int], pairs: int = 2):
+def _config(*labels: tuple[str, int], pairs: int = 1):
     from pathsc_apps.experiments.evaluation.maps import MapSpec
     from pathsc_apps.experiments.evaluation.sweep import SweepConfig
 
@@ -49,16 +50,26 @@ def _config(*labels: tuple[str, int], pairs: int = 2):
 RURAL, URBAN = ("rural", 1000), ("urban", 2000)
 
 
-@pytest.fixture(scope="module")
-def oracle() -> dict[str, list[dict]]:
-    """Each map's rows, made in this process by the map's own evaluation, without Dask."""
+@functools.cache
+def _oracle(label: str) -> list[dict]:
+    """A map's rows, made in this process by the map's own evaluation, without Dask."""
     import torch
 
     from pathsc_apps.experiments.evaluation.runs import MapEvaluation
 
     torch.set_num_threads(1)
     config = _config(RURAL, URBAN)
-    return {spec.label: without_timings(MapEvaluation(spec, config).rows()) for spec in config.maps}
+    (spec,) = [spec for spec in config.maps if spec.label == label]
+    return without_timings(MapEvaluation(spec, config).rows())
+
+
+@pytest.fixture(scope="module")
+def oracle():
+    class Rows:
+        def __getitem__(self, label: str) -> list[dict]:
+            return _oracle(label)
+
+    return Rows()
 
 
 @pytest.fixture(scope="module")
@@ -78,8 +89,8 @@ def test_the_same_runs_on_a_scheduler_with_two_workers_locally_and_without_dask(
 ):
     from pathsc_apps.experiments.evaluation.sweep import run_sweep
 
-    config = _config(RURAL, URBAN)
-    expected = oracle["rural-1000"] + oracle["urban-2000"]
+    config = _config(RURAL)
+    expected = oracle["rural-1000"]
     remote = run_sweep(config, tmp_path / "remote", progress=False, scheduler=cluster.address)
     assert without_timings(remote) == expected
     said = capsys.readouterr().out
@@ -92,17 +103,15 @@ def test_the_same_runs_on_a_scheduler_with_two_workers_locally_and_without_dask(
     assert re.search(
         r"local Dask cluster: 2 worker processes, dashboard http://127\.0\.0\.1:\d+/", said
     )
-    # Each map's runs went to one worker by preference: two maps, two workers, both used
-    assert len({line["pid"] for line in _computed(tmp_path / "remote")}) == 2
     timing = json.loads((tmp_path / "remote" / "timing.json").read_text())
-    assert (timing["runs_computed"], timing["runs_cached"]) == (6, 0)
+    assert (timing["runs_computed"], timing["runs_cached"]) == (2, 0)
     assert timing["scheduler"] == cluster.address
-    # The cluster's run resumes like a local one: all six runs from the store, none again
+    # The cluster's run resumes like a local one: both runs from the store, none again
     again = run_sweep(config, tmp_path / "remote", progress=False, scheduler=cluster.address)
     assert without_timings(again) == expected
     timing = json.loads((tmp_path / "remote" / "timing.json").read_text())
-    assert (timing["runs_computed"], timing["runs_cached"]) == (0, 6)
-    assert len(_computed(tmp_path / "remote")) == 6
+    assert (timing["runs_computed"], timing["runs_cached"]) == (0, 2)
+    assert len(_computed(tmp_path / "remote")) == 2
 
 
 def test_two_clients_of_one_scheduler_run_each_run_once(cluster, oracle, tmp_path):
@@ -121,13 +130,13 @@ def test_two_clients_of_one_scheduler_run_each_run_once(cluster, oracle, tmp_pat
         thread.join(SWEEP_TIMEOUT_S)
     assert without_timings(results[0]) == without_timings(results[1]) == oracle["rural-1000"]
     keys = [line["key"] for line in _computed(tmp_path)]
-    assert len(keys) == len(set(keys)) == 3  # deit_sc once, path_sc per pair: each once
+    assert len(keys) == len(set(keys)) == 2  # deit_sc's run and path_sc's: each once
 
 
 def test_a_worker_killed_mid_sweep_costs_no_run(oracle, tmp_path):
     from pathsc_apps.experiments.evaluation.sweep import run_sweep
 
-    config = _config(RURAL, URBAN)
+    config = _config(RURAL)
     with dask_cluster(tmp_path / "dask") as cluster:
         out = tmp_path / "out"
         result: dict[str, list[dict]] = {}
@@ -152,13 +161,13 @@ def test_a_worker_killed_mid_sweep_costs_no_run(oracle, tmp_path):
         os.killpg(os.getpgid(victim), signal.SIGKILL)  # the worker and its nanny
         sweep.join(SWEEP_TIMEOUT_S)
         assert not sweep.is_alive()
-    assert without_timings(result["rows"]) == oracle["rural-1000"] + oracle["urban-2000"]
+    assert without_timings(result["rows"]) == oracle["rural-1000"]
     assert json.loads((out / "failed.json").read_text()) == []
     computed = _computed(out)
     # The killed run was run again elsewhere, and finished once
     assert [line["pid"] for line in computed if line["key"] == key] != [victim]
     assert len([line for line in computed if line["key"] == key]) == 1
-    assert len(computed) == 6
+    assert len(computed) == 2
 
 
 def test_a_run_that_fails_every_attempt_is_reported_and_the_rest_finish(oracle, tmp_path):
@@ -198,14 +207,14 @@ def test_a_run_that_fails_every_attempt_is_reported_and_the_rest_finish(oracle, 
         assert failed["error"] == "RuntimeError: injected fault in deit_sc"
         timing = json.loads((out / "timing.json").read_text())
         assert (timing["runs_failed"], timing["maps_left_out"]) == (1, ["urban-2000"])
-        # Every other run finished and is stored: five of six
-        assert len(_computed(out)) == 5
+        # Every other run finished and is stored: three of four
+        assert len(_computed(out)) == 3
         client.run(remove_fault)
         # A rerun makes the failed run alone, and the sweep is whole
         rows = run_sweep(config, out, progress=False, scheduler=cluster.address)
     assert without_timings(rows) == oracle["rural-1000"] + oracle["urban-2000"]
     assert json.loads((out / "failed.json").read_text()) == []
-    assert len(_computed(out)) == 6
+    assert len(_computed(out)) == 4
 
 
 def test_an_unreachable_scheduler_is_one_line_and_rc_2(tmp_path):

@@ -245,7 +245,7 @@ def _replay_summary(topics: dict[str, Delivery], report: BagReport, planned: lis
     if lost:
         domain = domain_from()[0]
         print(
-            f"replay_bag: messages lost on ROS domain {domain}: {'; '.join(lost)}", file=sys.stderr
+            f"replay_bag: messages lost: {'; '.join(lost)} (ROS domain {domain})", file=sys.stderr
         )
         return 1
     return 0
@@ -295,10 +295,6 @@ def record(args: argparse.Namespace) -> int:
     if _refuse_existing("record_bag", args.out):
         return 2
 
-    if not _join_domain("record_bag"):
-        return 2
-    rclpy.init()
-    node = rclpy.create_node("bag_record")
     topics = {t: expected_type(t) or "" for t in args.topics}
     unknown = [t for t, kind in topics.items() if not kind]
     if unknown:
@@ -308,6 +304,10 @@ def record(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    if not _join_domain("record_bag"):
+        return 2
+    rclpy.init()
+    node = rclpy.create_node("bag_record")
     recorder = Recorder(node, args.out, topics, args.storage, args.namespace)
     executor = SingleThreadedExecutor()  # its own, for the reason replay() gives
     executor.add_node(node)
