@@ -346,7 +346,7 @@ class SystemConfig:
         high=1.0,
     )
     metres_per_pixel: float = setting(
-        0.25, "ground resolution, m/px", nodes=("planner",), low=1e-4, high=100.0
+        0.25, "ground resolution, m/px", nodes=("uav", "planner"), low=1e-4, high=100.0
     )
 
     def __post_init__(self) -> None:

@@ -36,6 +36,7 @@ if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
 from pathsc_ros import mcap_crc
 from pathsc_ros.conversions import image_to_msg
+from pathsc_ros.frames import optical_frame
 from pathsc_ros.names import (
     DIAGNOSTICS,
     UAV_DELTA,
@@ -47,7 +48,6 @@ from pathsc_ros.names import (
     UGV_RECEIVED_MAP,
     UGV_RX_PACKET,
     UGV_TRAVERSABILITY,
-    camera_frame,
     system_topic,
     uav_topic,
 )
@@ -197,7 +197,7 @@ def write_tile_bag(
             stamp_ns = start + int(epoch * period_s * 1e9)
             stamp = Time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9)
             for uav_id, tile in enumerate(grid.split(image)):
-                msg = image_to_msg(tile, camera_frame(uav_id), stamp)
+                msg = image_to_msg(tile, optical_frame(uav_id), stamp)
                 writer.write(connections[uav_id], stamp_ns, serialize_message(msg))
                 count += 1
             if progress:

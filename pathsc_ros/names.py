@@ -1,4 +1,5 @@
-"""Topic names, namespaces and frame ids every node and tool agrees on (light: no rclpy).
+"""Topic names and namespaces every node and tool agrees on (light: no rclpy; the frames
+are in :mod:`pathsc_ros.frames`).
 
 Every topic is relative, so a system started in namespace ``fleet_a`` lives entirely under
 ``/fleet_a`` and two systems share a domain without hearing each other:
@@ -22,14 +23,11 @@ UGV_TRAVERSABILITY = "ugv/traversability"
 UGV_PATH = "ugv/path"
 UGV_PLAN_STATS = "ugv/plan_stats"
 DIAGNOSTICS = "/diagnostics"  # absolute by ROS convention (diagnostic_aggregator)
+# The TF tree (pathsc_ros.frames), in the system namespace: /tf and /tf_static for the root
+# namespace, /fleet_a/tf for fleet_a, as namespaced robots keep their trees apart in ROS 2.
+TF, TF_STATIC = "tf", "tf_static"
 
 UAV_PACKET, UAV_DELTA, UAV_IMAGE = "packet", "delta", "image"  # in the UAV's own namespace
-
-
-def camera_frame(uav_id: int) -> str:
-    """The frame of UAV k's tiles. A frame names a place, never an epoch: epochs live in the
-    packets' own fields and the UAV's count of captures (see :mod:`uav_encoder_node.node`)."""
-    return f"uav_{uav_id}/camera"
 
 
 def uav_topic(uav_id: int, name: str) -> str:

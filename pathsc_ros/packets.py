@@ -8,7 +8,7 @@ from pathsc_msgs.msg import SemanticPacket
 
 from pathsc.codecs.base import Packet
 from pathsc_ros.conversions import from_msg_array, to_msg_array
-from pathsc_ros.names import camera_frame
+from pathsc_ros.frames import optical_frame
 
 _SCALARS = (
     "uav_id",
@@ -37,7 +37,7 @@ def packet_to_msg(packet: Packet, stamp: Time | None = None) -> SemanticPacket:
     msg = SemanticPacket()
     if stamp is not None:
         msg.header.stamp = stamp
-    msg.header.frame_id = camera_frame(packet.uav_id)  # where it was captured
+    msg.header.frame_id = optical_frame(packet.uav_id)  # where it was captured
     for name in _SCALARS:
         value = getattr(packet, name)
         if name == "snr_db" and not np.isfinite(value):

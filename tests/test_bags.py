@@ -115,7 +115,7 @@ def test_a_tile_bag_is_what_rosbag2_jazzy_writes_and_foxglove_s_reader_decodes_i
         decoded = [m.decoded_message for m in reader.iter_decoded_messages()]
     assert len(decoded) == 12
     assert {(m.height, m.width, m.encoding, m.header.frame_id) for m in decoded[:4]} == {
-        (300, 300, "rgb8", f"uav_{k}/camera") for k in range(4)
+        (300, 300, "rgb8", f"uav_{k}/camera_optical_frame") for k in range(4)
     }
 
 
@@ -231,7 +231,10 @@ def test_tile_bags_are_stamped_with_the_capture_time_in_wall_time(tmp_path):
     for message in messages:
         header = deserialize_message(message.data, Image).header
         assert header.stamp.sec * 10**9 + header.stamp.nanosec == message.timestamp_ns
-        assert header.frame_id == f"uav_{message.topic.split('_')[1].split('/')[0]}/camera"
+        assert (
+            header.frame_id
+            == f"uav_{message.topic.split('_')[1].split('/')[0]}/camera_optical_frame"
+        )
 
 
 def test_loop_passes_are_stamped_one_bag_span_apart():

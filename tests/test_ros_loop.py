@@ -286,7 +286,7 @@ def test_the_capture_time_is_the_stamp_of_everything_planned_on_it(ros_context, 
 
     from pathsc.config import SystemConfig
     from pathsc_ros.conversions import image_to_msg
-    from pathsc_ros.names import camera_frame
+    from pathsc_ros.frames import optical_frame
     from pathsc_ros.qos import LATEST, MAP, STREAM
 
     observer = observer_node(ros_context, executor)
@@ -305,9 +305,9 @@ def test_the_capture_time_is_the_stamp_of_everything_planned_on_it(ros_context, 
     assert spin_until(executor, lambda: all(c.get_subscription_count() for c in cameras), 20)
     captured = Time(sec=1_700_000_000, nanosec=250_000_000)
     for k, tile in enumerate(TileGrid(750, 750, 2).split(generate_map(750, seed=8).image)):
-        cameras[k].publish(image_to_msg(tile, camera_frame(k), captured))
+        cameras[k].publish(image_to_msg(tile, optical_frame(k), captured))
     assert spin_until(executor, lambda: all(outputs.values()), timeout_s=60)
     for name, received in outputs.items():
         stamp = received[0].header.stamp
         assert (stamp.sec, stamp.nanosec) == (1_700_000_000, 250_000_000), name
-    assert outputs["packet"][0].header.frame_id.endswith("/camera")
+    assert outputs["packet"][0].header.frame_id.endswith("/camera_optical_frame")

@@ -25,7 +25,7 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
     from channel_sim_node.node import ChannelSimNode
     from pathsc.codecs.image import ImageTransceiver
     from pathsc_ros.conversions import image_to_msg
-    from pathsc_ros.names import camera_frame
+    from pathsc_ros.frames import optical_frame
     from pathsc_ros.packets import packet_to_msg
     from pathsc_ros.qos import LATEST, STREAM
     from uav_encoder_node.node import UavEncoderNode
@@ -107,7 +107,7 @@ def test_bad_input_is_dropped_counted_and_the_nodes_keep_working(ros_context, ex
         downlink.publish(packet)
 
     def tile_msg(tile, second=1):
-        return image_to_msg(tile, camera_frame(1), Time(sec=second))
+        return image_to_msg(tile, optical_frame(1), Time(sec=second))
 
     wrong_encoding = tile_msg(tiles[1])
     wrong_encoding.encoding = "16UC1"

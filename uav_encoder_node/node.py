@@ -38,6 +38,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from pathsc_msgs.msg import DeltaCommand, SemanticPacket
 from sensor_msgs.msg import Image
+from tf2_msgs.msg import TFMessage
 
 from pathsc.codecs import load_transceiver
 from pathsc.config import ConfigError
@@ -47,10 +48,11 @@ from pathsc.scene_change import ChangeWatch
 from pathsc.tiling import TileGrid
 from pathsc.traversability.hints import encode_hint, tile_obstacles
 from pathsc_ros.conversions import image_from_msg
-from pathsc_ros.names import UAV_DELTA, UAV_IMAGE, UAV_PACKET
+from pathsc_ros.frames import system_of, tf_message, uav_transforms
+from pathsc_ros.names import TF_STATIC, UAV_DELTA, UAV_IMAGE, UAV_PACKET, resolve
 from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_to_msg
-from pathsc_ros.qos import LATCHED, STREAM
+from pathsc_ros.qos import LATCHED, STREAM, TF_STATIC_QOS
 
 
 class UavEncoderNode(PathScNode):
@@ -94,6 +96,12 @@ class UavEncoderNode(PathScNode):
             self.footprint = aerial.image[grid.footprint(self.uav_id, margin)]
         self.grid = grid
         self.tile_shape = grid.tile_shape(self.uav_id)
+        # This UAV's part of the TF tree, latched as a tf2 static broadcaster latches it
+        tf_static = resolve(system_of(self.get_namespace()), TF_STATIC)
+        self.tf_static = self.create_publisher(TFMessage, tf_static, TF_STATIC_QOS)
+        stamp = self.get_clock().now().to_msg()
+        transforms = uav_transforms(grid, self.uav_id, config.metres_per_pixel)
+        self.tf_static.publish(tf_message(transforms, stamp))
         self.change_watch = ChangeWatch(config.refresh_policy())
 
         self.epoch = -1  # last epoch captured

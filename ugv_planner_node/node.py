@@ -22,6 +22,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from pathsc_msgs.msg import DeltaCommand, PlanStats, ReceivedMap
+from tf2_msgs.msg import TFMessage
 
 from pathsc.allocation import LinkState
 from pathsc.epochs import Admission, EpochWindow
@@ -36,7 +37,9 @@ from pathsc_ros.conversions import (
     occupancy_values,
     to_msg_array,
 )
+from pathsc_ros.frames import MAP_FRAME, tf_message, ugv_transform
 from pathsc_ros.names import (
+    TF,
     UGV_PATH,
     UGV_PLAN_STATS,
     UGV_RECEIVED_MAP,
@@ -44,9 +47,7 @@ from pathsc_ros.names import (
     uav_topic,
 )
 from pathsc_ros.node_support import PathScNode, run
-from pathsc_ros.qos import LATCHED, LATEST, MAP
-
-MAP_FRAME = "map"  # REP 105: the world-fixed frame, origin at the map's south-west corner
+from pathsc_ros.qos import LATCHED, LATEST, MAP, TF_QOS
 
 
 class UgvPlannerNode(PathScNode):
@@ -61,6 +62,7 @@ class UgvPlannerNode(PathScNode):
         self.traversability = self.create_publisher(OccupancyGrid, UGV_TRAVERSABILITY, MAP)
         self.path = self.create_publisher(Path, UGV_PATH, LATEST)
         self.stats = self.create_publisher(PlanStats, UGV_PLAN_STATS, LATEST)
+        self.tf = self.create_publisher(TFMessage, TF, TF_QOS)
         self.commands = [
             self.create_publisher(DeltaCommand, uav_topic(k, "delta"), LATCHED)
             for k in range(self.grid.count)
@@ -162,6 +164,9 @@ class UgvPlannerNode(PathScNode):
             pose.pose.orientation.w = 1.0
             path.poses.append(pose)
         self.path.publish(path)
+        if path.poses:  # the UGV where its route starts (pathsc_ros.frames)
+            start = path.poses[0].pose.position
+            self.tf.publish(tf_message([ugv_transform(start.x, start.y)], stamp))
         t = result.timings_ms
         stats = PlanStats(
             epoch=result.epoch,
@@ -179,7 +184,7 @@ class UgvPlannerNode(PathScNode):
             airtime_s=float(msg.airtime_s),
             dropped_messages=self.drops.total,
         )
-        stats.header.stamp, stats.header.frame_id = stamp, "map"
+        stats.header.stamp, stats.header.frame_id = stamp, MAP_FRAME
         stats.delta = to_msg_array(result.delta_next, np.float32)
         stats.psi = to_msg_array(result.tile_importance, np.float32)
         self.stats.publish(stats)
