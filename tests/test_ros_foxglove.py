@@ -1,0 +1,179 @@
+"""The Foxglove bridge with a real WebSocket client on loopback: every channel advertised with
+its ros2msg schema, subscribed, decoded with Foxglove's own ROS 2 decoder (mcap_ros2) and
+compared with what the ROS topic carried."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import struct
+import threading
+import time
+
+import numpy as np
+import pytest
+from ros_util import collect, observer_node, spin_until, start_nodes
+
+pytestmark = pytest.mark.ros
+
+CHANNELS = {
+    "/ugv/traversability",
+    "/ugv/path",
+    "/ugv/plan_stats",
+    "/tf",
+    "/tf_static",
+    "/ugv/map/compressed",
+    "/ugv/delta_map",
+}
+
+
+class WebSocketClient(threading.Thread):
+    """Foxglove's WebSocket protocol from the client's side: read the advertisements,
+    subscribe to every channel, keep each message's payload by topic."""
+
+    def __init__(self, port: int, seconds: float) -> None:
+        super().__init__(daemon=True)
+        self.port, self.seconds = port, seconds
+        self.channels: dict[int, dict] = {}
+        self.messages: dict[str, list[bytes]] = {}
+        self.subprotocol: str | None = None
+
+    def run(self) -> None:
+        asyncio.run(self._client())
+
+    async def _client(self) -> None:
+        import websockets
+
+        uri = f"ws://127.0.0.1:{self.port}"
+        async with websockets.connect(uri, subprotocols=["foxglove.sdk.v1"]) as ws:
+            self.subprotocol = ws.subprotocol
+            deadline = time.monotonic() + self.seconds
+            subscribed: dict[int, str] = {}
+            while time.monotonic() < deadline and not self.done():
+                try:
+                    frame = await asyncio.wait_for(ws.recv(), timeout=0.5)
+                except TimeoutError:
+                    continue
+                if isinstance(frame, str):
+                    message = json.loads(frame)
+                    if message["op"] == "advertise":
+                        new = [c for c in message["channels"] if c["id"] not in self.channels]
+                        for channel in new:
+                            self.channels[channel["id"]] = channel
+                            subscribed[channel["id"]] = channel["topic"]
+                        subscriptions = [{"id": c["id"], "channelId": c["id"]} for c in new]
+                        await ws.send(
+                            json.dumps({"op": "subscribe", "subscriptions": subscriptions})
+                        )
+                    continue
+                opcode, subscription, _ = struct.unpack_from("<BIQ", frame)
+                if opcode == 1:  # message data: opcode, subscription id, log time, payload
+                    topic = subscribed[subscription]
+                    self.messages.setdefault(topic, []).append(bytes(frame[13:]))
+
+    def done(self) -> bool:
+        return set(self.messages) >= CHANNELS and len(self.messages["/ugv/plan_stats"]) >= 2
+
+
+def _decoder(channel: dict):
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    schema = Schema(
+        id=channel["id"],
+        name=channel["schemaName"],
+        encoding=channel["schemaEncoding"],
+        data=channel["schema"].encode(),
+    )
+    return DecoderFactory().decoder_for(channel["encoding"], schema)
+
+
+def test_the_bridge_serves_the_systems_topics_as_the_topics_carried_them(ros_context, executor):
+    import cv2
+    from nav_msgs.msg import OccupancyGrid, Path
+    from pathsc_msgs.msg import PlanStats
+
+    from pathsc.config import SystemConfig
+    from pathsc_apps.system.foxglove_bridge import FoxgloveBridge
+    from pathsc_ros.qos import LATEST, MAP
+
+    observer = observer_node(ros_context, executor)
+    grids = collect(observer, OccupancyGrid, "/ugv/traversability", MAP)
+    paths = collect(observer, Path, "/ugv/path", LATEST)
+    stats = collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
+    bridge = FoxgloveBridge(port=0, context=ros_context)
+    executor.add_node(bridge)
+    client = WebSocketClient(bridge.port, seconds=150)
+    client.start()
+    config = SystemConfig(codec="deit_sc", grid_n=2, map_size=750, timeout_s=60.0)
+    start_nodes(executor, ros_context, config)
+    assert spin_until(executor, lambda: not client.is_alive(), timeout_s=160)
+    assert client.subprotocol == "foxglove.sdk.v1"
+    advertised = {c["topic"]: c for c in client.channels.values()}
+    assert set(advertised) == CHANNELS, sorted(advertised)
+    assert all(
+        c["encoding"] == "cdr" and c["schemaEncoding"] == "ros2msg" for c in advertised.values()
+    )
+    assert set(client.messages) >= CHANNELS, sorted(client.messages)
+    decoded = {
+        topic: [_decoder(advertised[topic])(data) for data in client.messages[topic]]
+        for topic in CHANNELS
+    }
+    # The passthrough channels: what the topics carried, field by field
+    by_epoch = {s.epoch: s for s in stats}
+    for sent in decoded["/ugv/plan_stats"]:
+        assert sent.path_weight == by_epoch[sent.epoch].path_weight
+        assert list(sent.delta) == list(by_epoch[sent.epoch].delta)
+    path = decoded["/ugv/path"][0]
+    (same,) = [
+        p
+        for p in paths
+        if p.header.stamp.sec == path.header.stamp.sec
+        and p.header.stamp.nanosec == path.header.stamp.nanosec
+    ]
+    assert [(q.pose.position.x, q.pose.position.y) for q in path.poses] == [
+        (q.pose.position.x, q.pose.position.y) for q in same.poses
+    ]
+    grid = decoded["/ugv/traversability"][0]
+    assert list(grid.data) == list(grids[0].data) and grid.info.width == grids[0].info.width
+    frames = {t.child_frame_id for m in decoded["/tf_static"] for t in m.transforms}
+    assert {f"uav_{k}/camera_optical_frame" for k in range(4)} <= frames
+    assert any(t.child_frame_id == "ugv/base_link" for m in decoded["/tf"] for t in m.transforms)
+    # δ per tile on the map: 2 x 2 cells of a tile's side, 100 δ, the north-west tile last row
+    delta = decoded["/ugv/delta_map"][-1]
+    epoch_stats = [
+        s
+        for s in stats
+        if (s.header.stamp.sec, s.header.stamp.nanosec)
+        == (delta.header.stamp.sec, delta.header.stamp.nanosec)
+    ]
+    assert epoch_stats, "a δ map from an epoch the topic did not carry"
+    expected = np.clip(np.round(100 * np.asarray(epoch_stats[0].delta).reshape(2, 2)[::-1]), 0, 100)
+    assert list(delta.data) == expected.astype(int).ravel().tolist()
+    assert (delta.info.width, delta.info.height, delta.header.frame_id) == (2, 2, "map")
+    assert delta.info.resolution == pytest.approx(
+        grids[0].info.width * grids[0].info.resolution / 2
+    )
+    # The map as a JPEG of at most 500 px a side (750 px sent)
+    image = decoded["/ugv/map/compressed"][0]
+    assert image.format == "jpeg"
+    pixels = cv2.imdecode(np.frombuffer(bytes(image.data), np.uint8), cv2.IMREAD_COLOR)
+    assert pixels.shape == (500, 500, 3)
+
+
+def test_the_shipped_layout_opens_only_what_the_bridge_serves():
+    import re
+    from pathlib import Path
+
+    layout = json.loads((Path(__file__).parents[1] / "docs" / "foxglove_layout.json").read_text())
+    panels = layout["configById"]
+    assert {name.split("!")[0] for name in panels} == {"3D", "Image", "Plot"}
+    named = set(panels["3D!pathsc"]["topics"]) | {panels["Image!pathsc"]["imageMode"]["imageTopic"]}
+    plotted = [p["value"] for p in panels["Plot!pathsc"]["paths"]]
+    named |= {re.match(r"(/[a-z_/]+?)\.", value).group(1) for value in plotted}
+    assert named <= CHANNELS, named - CHANNELS
+    # δ of every tile of the 4x4 grid and the path weight, against the epoch
+    assert sorted(plotted) == sorted(
+        ["/ugv/plan_stats.path_weight", *(f"/ugv/plan_stats.delta[{k}]" for k in range(16))]
+    )
+    assert panels["Plot!pathsc"]["xAxisPath"]["value"] == "/ugv/plan_stats.epoch"
