@@ -25,8 +25,11 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
     """
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
-        trivial = action.default is None or isinstance(action.default, bool)
+        # No default worth showing: none, a switch, an empty string; or the help says it
+        trivial = action.default in (None, "") or isinstance(action.default, bool)
         if action.required or not action.option_strings or trivial:
+            return action.help
+        if "(default:" in (action.help or ""):
             return action.help
         return super()._get_help_string(action)
 

@@ -336,6 +336,7 @@ class Recorder:
         self.writer.open()
         store = typestore()
         self.count = 0
+        self.bytes = 0  # of the messages' serialized data written
         self.counts: Counter[str] = Counter()  # messages written per topic
         self._connections = {}
         self._node = node
@@ -359,6 +360,7 @@ class Recorder:
         self.writer.write(self._connections[topic], time.time_ns(), data)
         self.count += 1
         self.counts[topic] += 1
+        self.bytes += len(data)
 
     def close(self) -> None:
         from pathsc_ros.bag_format import finish

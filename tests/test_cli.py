@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -86,14 +87,12 @@ def test_every_flag_has_help_and_shows_its_default(tool):
     for action in report["actions"]:
         assert action["help"], f"{tool} {action['flags'] or action['dest']} has no help"
         shows_default = "(default: %(default)s)" in action["text"]
+        # Nothing worth showing (none, a switch, an empty string), or the help states it
         trivial = (
             action["required"]
             or not action["flags"]
-            or action["default"]
-            in (
-                "None",
-                "False",
-            )
+            or action["default"] in ("None", "False", "''")
+            or "(default:" in action["help"]
         )
         assert shows_default != trivial, f"{tool} {action['flags']}: default shown {shows_default}"
     assert "``" not in report["description"] and ":mod:" not in report["description"]
@@ -317,7 +316,10 @@ def test_sigterm_stops_a_replay_with_its_summary_and_no_traceback(tmp_path):
         (["make_tile_bag", "OUT", "--map-file", "/nonexistent.png"], "no such image file"),
         (["replay_bag", "BAG", "--rate", "0"], "argument --rate: '0' is outside [0.001, 1000]"),
         (["render_bag", "/nonexistent", "OUT"], "render_bag: bag /nonexistent not found"),
-        (["record_bag", "OUT", "--topics", "/ugv/pathh"], "no known type for ['/ugv/pathh']"),
+        (
+            ["record_bag", "OUT", "--topics", "/ugv/pathh"],
+            "no publisher with an installed type for ['/ugv/pathh'] on ROS domain",
+        ),
         (["evaluate.py", "--workers", "99"], "argument --workers: '99' is outside [1, 64]"),
         (["evaluate.py", "--extensions", "path_sc_x"], "unknown extensions ['path_sc_x']"),
         (["evaluate.py", "--sampler-stream", "-1"], "--sampler-stream: '-1' is outside [0,"),
@@ -333,5 +335,23 @@ def test_a_bad_argument_is_one_line_with_exit_status_2(tmp_path, command, messag
         [str(ROOT / "scripts" / tool), *flags], capture_output=True, text=True, timeout=60
     )
     assert result.returncode == 2, result.stderr
-    assert result.stderr.count("\n") == 1 and message in result.stderr, result.stderr
+    # A tool that joined the domain to look for a topic's publishers first says which domain
+    said = [line for line in result.stderr.splitlines() if not DOMAIN_LINE.match(line)]
+    assert len(said) == 1 and message in said[0], result.stderr
     assert not (tmp_path / "OUT").exists()
+
+
+DOMAIN_LINE = re.compile(r"^\w+: ROS domain \d+ \((ROS_DOMAIN_ID|the default; .*)\)$")
+
+
+@pytest.mark.parametrize("tool", ["run_system", "record_bag", "foxglove_bridge"])
+def test_help_states_each_default_once_and_none_empty(tool):
+    shown = subprocess.run(
+        [str(ROOT / "scripts" / tool), "--help"], capture_output=True, text=True, timeout=60
+    )
+    assert shown.returncode == 0, shown.stderr
+    text = " ".join(shown.stdout.split())
+    assert "(default: )" not in text
+    # Every flag's help is one sentence with at most one default: never two in a row
+    assert not re.search(r"\(default: [^)]*\) \(default:", text)
+    assert "(default: the root)" in text or tool == "foxglove_bridge"

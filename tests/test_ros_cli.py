@@ -106,3 +106,38 @@ def test_a_node_started_by_hand_refuses_a_bad_p_value_in_one_line(value, reason)
     done = _run([sys.executable, "-m", "uav_encoder_node", "--ros-args", "-p", f"delta:={value}"])
     assert done.returncode == 2
     assert done.stderr.splitlines() == [f"[uav_encoder_node] {reason}"]
+
+
+def test_record_bag_records_any_topic_whose_type_is_installed(tmp_path, ros_context, executor):
+    import threading
+
+    import rclpy
+    from rosbags.highlevel import AnyReader
+
+    talker = rclpy.create_node("rosout_talker", context=ros_context)
+    executor.add_node(talker)
+    talker.create_timer(0.1, lambda: talker.get_logger().info("a line for /rosout"))
+    out = tmp_path / "bag"
+    command = [str(ROOT / "scripts" / "record_bag"), str(out), "--topics", "/rosout"]
+    done: dict[str, subprocess.CompletedProcess[str]] = {}
+    recorder = threading.Thread(target=lambda: done.update(r=_run([*command, "--seconds", "4"])))
+    recorder.start()
+    while recorder.is_alive():
+        executor.spin_once(timeout_sec=0.05)
+    assert done["r"].returncode == 0, done["r"].stderr
+    with AnyReader([out]) as reader:
+        (connection,) = reader.connections
+        assert (connection.topic, connection.msgtype) == ("/rosout", "rcl_interfaces/msg/Log")
+        texts = [reader.deserialize(raw, c.msgtype).msg for c, _, raw in reader.messages()]
+    assert "a line for /rosout" in texts
+
+
+def test_record_bag_warns_before_recording_full_size_images(tmp_path):
+    command = [str(ROOT / "scripts" / "record_bag"), str(tmp_path / "bag"), "--topics"]
+    done = _run([*command, "/ugv/map", "/ugv/path", "--seconds", "0.2"])
+    assert done.returncode == 0, done.stderr
+    warned = [line for line in done.stderr.splitlines() if "full-size images" in line]
+    assert warned == [
+        "record_bag: /ugv/map carries full-size images (a 1500 px map is 6.75 MB); the bag's "
+        "rate is said after the first 10 s"
+    ]

@@ -120,35 +120,33 @@ def test_the_bridge_serves_the_systems_topics_as_the_topics_carried_them(ros_con
         for topic in CHANNELS
     }
     # The passthrough channels: what the topics carried, field by field
-    by_epoch = {s.epoch: s for s in stats}
-    for sent in decoded["/ugv/plan_stats"]:
+    by_epoch = {s.epoch: s for s in stats}  # a latest-only reader may skip an epoch
+    both = [sent for sent in decoded["/ugv/plan_stats"] if sent.epoch in by_epoch]
+    assert both
+    for sent in both:
         assert sent.path_weight == by_epoch[sent.epoch].path_weight
         assert list(sent.delta) == list(by_epoch[sent.epoch].delta)
-    path = decoded["/ugv/path"][0]
-    (same,) = [
-        p
-        for p in paths
-        if p.header.stamp.sec == path.header.stamp.sec
-        and p.header.stamp.nanosec == path.header.stamp.nanosec
-    ]
-    assert [(q.pose.position.x, q.pose.position.y) for q in path.poses] == [
-        (q.pose.position.x, q.pose.position.y) for q in same.poses
-    ]
-    grid = decoded["/ugv/traversability"][0]
-    assert list(grid.data) == list(grids[0].data) and grid.info.width == grids[0].info.width
+
+    # Each passthrough message against the topic's message of the same stamp (both readers
+    # keep the latest only, so either may have skipped one)
+    def pairs(sent: list, carried: list) -> list[tuple]:
+        by_stamp = {_stamp(m): m for m in carried}
+        matched = [(m, by_stamp[_stamp(m)]) for m in sent if _stamp(m) in by_stamp]
+        assert matched, "no message in common"
+        return matched
+
+    for path, same in pairs(decoded["/ugv/path"], paths):
+        assert [(q.pose.position.x, q.pose.position.y) for q in path.poses] == [
+            (q.pose.position.x, q.pose.position.y) for q in same.poses
+        ]
+    for grid, same in pairs(decoded["/ugv/traversability"], grids):
+        assert list(grid.data) == list(same.data) and grid.info.width == same.info.width
     frames = {t.child_frame_id for m in decoded["/tf_static"] for t in m.transforms}
     assert {f"uav_{k}/camera_optical_frame" for k in range(4)} <= frames
     assert any(t.child_frame_id == "ugv/base_link" for m in decoded["/tf"] for t in m.transforms)
     # δ per tile on the map: 2 x 2 cells of a tile's side, 100 δ, the north-west tile last row
-    delta = decoded["/ugv/delta_map"][-1]
-    epoch_stats = [
-        s
-        for s in stats
-        if (s.header.stamp.sec, s.header.stamp.nanosec)
-        == (delta.header.stamp.sec, delta.header.stamp.nanosec)
-    ]
-    assert epoch_stats, "a δ map from an epoch the topic did not carry"
-    expected = np.clip(np.round(100 * np.asarray(epoch_stats[0].delta).reshape(2, 2)[::-1]), 0, 100)
+    delta, epoch_stats = pairs(decoded["/ugv/delta_map"], stats)[-1]
+    expected = np.clip(np.round(100 * np.asarray(epoch_stats.delta).reshape(2, 2)[::-1]), 0, 100)
     assert list(delta.data) == expected.astype(int).ravel().tolist()
     assert (delta.info.width, delta.info.height, delta.header.frame_id) == (2, 2, "map")
     assert delta.info.resolution == pytest.approx(
@@ -177,3 +175,7 @@ def test_the_shipped_layout_opens_only_what_the_bridge_serves():
         ["/ugv/plan_stats.path_weight", *(f"/ugv/plan_stats.delta[{k}]" for k in range(16))]
     )
     assert panels["Plot!pathsc"]["xAxisPath"]["value"] == "/ugv/plan_stats.epoch"
+
+
+def _stamp(msg) -> tuple[int, int]:
+    return msg.header.stamp.sec, msg.header.stamp.nanosec

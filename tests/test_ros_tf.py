@@ -41,10 +41,11 @@ def test_tf_message_has_the_upstream_type_hash():
 
 def test_a_late_listener_reads_the_tree_placed_on_the_tiles(ros_context, executor):
     from nav_msgs.msg import Path as PathMsg
+    from pathsc_msgs.msg import DeltaCommand, PlanStats
     from tf2_msgs.msg import TFMessage
 
     from pathsc.config import SystemConfig
-    from pathsc_ros.qos import LATEST, TF_QOS, TF_STATIC_LISTENER_QOS
+    from pathsc_ros.qos import LATCHED, LATEST, TF_QOS, TF_STATIC_LISTENER_QOS
 
     config = SystemConfig(
         codec="deit_sc", grid_n=2, map_size=750, metres_per_pixel=0.5, timeout_s=60.0
@@ -52,6 +53,8 @@ def test_a_late_listener_reads_the_tree_placed_on_the_tiles(ros_context, executo
     observer = observer_node(ros_context, executor)
     moving = collect(observer, TFMessage, "/tf", TF_QOS)
     paths = collect(observer, PathMsg, "/ugv/path", LATEST)
+    stats = collect(observer, PlanStats, "/ugv/plan_stats", LATEST)
+    commands = collect(observer, DeltaCommand, "/uav_0/delta", LATCHED)
     start_nodes(executor, ros_context, config)
     assert spin_until(executor, lambda: moving and paths, timeout_s=120)
     # Joined after every UAV published its transforms: latched, they reach it all the same
@@ -80,6 +83,9 @@ def test_a_late_listener_reads_the_tree_placed_on_the_tiles(ros_context, executo
         assert np.allclose(_rotate(q, (0, 0, 1)), (0, 0, -1))
         assert np.allclose(_rotate(q, (1, 0, 0)), (1, 0, 0))
         assert np.allclose(_rotate(q, (0, 1, 0)), (0, -1, 0))
+    # What has no place carries no frame: the statistics and the δ commands
+    assert stats and all(s.header.frame_id == "" for s in stats)
+    assert commands and all(c.header.frame_id == "" for c in commands)
     # The UGV where its route starts, on the ground, in the map frame
     base = [t for m in moving for t in m.transforms if t.child_frame_id == "ugv/base_link"]
     assert base and base[0].header.frame_id == "map"

@@ -170,7 +170,7 @@ def test_a_worker_killed_mid_sweep_costs_no_run(oracle, tmp_path):
     assert len(computed) == 2
 
 
-def test_a_run_that_fails_every_attempt_is_reported_and_the_rest_finish(oracle, tmp_path):
+def test_a_run_that_fails_every_attempt_is_reported_and_the_rest_finish(cluster, oracle, tmp_path):
     from distributed import Client
 
     from pathsc_apps.experiments.evaluation.sweep import run_sweep
@@ -197,7 +197,7 @@ def test_a_run_that_fails_every_attempt_is_reported_and_the_rest_finish(oracle, 
 
     config = _config(RURAL, URBAN)
     out = tmp_path / "out"
-    with dask_cluster(tmp_path / "dask") as cluster, Client(cluster.address) as client:
+    with Client(cluster.address) as client:
         client.run(inject_fault, "urban-2000", "deit_sc")
         rows = run_sweep(config, out, progress=False, scheduler=cluster.address)
         # The map with a failed run is left out; the other map is whole
@@ -209,7 +209,7 @@ def test_a_run_that_fails_every_attempt_is_reported_and_the_rest_finish(oracle, 
         assert (timing["runs_failed"], timing["maps_left_out"]) == (1, ["urban-2000"])
         # Every other run finished and is stored: three of four
         assert len(_computed(out)) == 3
-        client.run(remove_fault)
+        client.run(remove_fault)  # the module's cluster serves the other tests as it was
         # A rerun makes the failed run alone, and the sweep is whole
         rows = run_sweep(config, out, progress=False, scheduler=cluster.address)
     assert without_timings(rows) == oracle["rural-1000"] + oracle["urban-2000"]

@@ -22,6 +22,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from pathsc_msgs.msg import DeltaCommand, PlanStats, ReceivedMap
+from std_msgs.msg import Header
 from tf2_msgs.msg import TFMessage
 
 from pathsc.allocation import LinkState
@@ -136,7 +137,7 @@ class UgvPlannerNode(PathScNode):
         for uav_id, publisher in enumerate(self.commands):
             publisher.publish(
                 DeltaCommand(
-                    header=msg.header,
+                    header=Header(stamp=msg.header.stamp),  # no frame: a command has no place
                     uav_id=uav_id,
                     epoch=result.epoch,
                     delta=float(result.delta_next[uav_id]),
@@ -184,7 +185,7 @@ class UgvPlannerNode(PathScNode):
             airtime_s=float(msg.airtime_s),
             dropped_messages=self.drops.total,
         )
-        stats.header.stamp, stats.header.frame_id = stamp, MAP_FRAME
+        stats.header.stamp = stamp  # no frame: statistics have no place
         stats.delta = to_msg_array(result.delta_next, np.float32)
         stats.psi = to_msg_array(result.tile_importance, np.float32)
         self.stats.publish(stats)

@@ -1,8 +1,13 @@
 # Planner statistics of one epoch.
+# header.stamp: the capture time of the map planned on; header.frame_id: empty (statistics
+# have no place; the grid and the path are in map).
 std_msgs/Header header
 uint32 epoch
-# Weight of the planned path on the received graph.
+# Weight of the planned path on the received graph: the sum over its vertices of the cost
+# c = (kappa / tau)^2 (eq. 1; a blocked cell costs 100 (kappa / tau_min)^2), in the cost's own
+# unit, in which a cell of tau = 1 costs kappa^2. Not a length: path_length counts the cells.
 float64 path_weight
+# Cells on the path (one grid cell is cell_px * metres_per_pixel metres a side).
 uint32 path_length
 
 # Compute times of the epoch, milliseconds.

@@ -1,4 +1,6 @@
 # UGV decoder -> planner: the stitched map of one epoch and what it is made of.
+# header.stamp: the newest capture time of its tiles; header.frame_id: map (the image's rows
+# run north to south, its columns west to east; one pixel is metres_per_pixel metres).
 std_msgs/Header header
 uint32 epoch
 sensor_msgs/Image image

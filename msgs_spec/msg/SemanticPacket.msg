@@ -1,4 +1,6 @@
 # One UAV's encoded tile for one epoch, as sent on the uplink and as received by the UGV.
+# header.stamp: the tile's capture time; header.frame_id: uav_<k>/camera_optical_frame, the
+# camera that took it (pathsc_ros.frames).
 std_msgs/Header header
 
 uint16 uav_id

@@ -36,7 +36,15 @@ from pathsc_ros.bags import (
     write_tile_bag,
 )
 from pathsc_ros.environment import DomainError, apply_ros_environment, describe_domain, domain_from
-from pathsc_ros.names import UGV_PATH, UGV_PLAN_STATS, resolve, system_topic
+from pathsc_ros.names import (
+    UAV_IMAGE,
+    UGV_MAP,
+    UGV_PATH,
+    UGV_PLAN_STATS,
+    UGV_RECEIVED_MAP,
+    resolve,
+    system_topic,
+)
 
 
 def _refuse_existing(tool: str, out: Path) -> bool:
@@ -267,6 +275,38 @@ def _wait_for_subscribers(executor, delivery: Delivery, timeout_s: float) -> Non
         executor.spin_once(timeout_sec=0.05)
 
 
+# How long record_bag looks for a publisher of a topic that is not the system's own
+DISCOVERY_S = 3.0
+# When record_bag says how fast the bag grows
+RATE_AFTER_S = 10.0
+FULL_SIZE_IMAGES = (f"/{UGV_MAP}", f"/{UGV_RECEIVED_MAP}")
+
+
+def _discover_types(node, executor, topics: list[str], namespace: str) -> dict[str, str]:
+    """The type each of ``topics`` has on the graph (one type, installed here and known to
+    the bag's type store), waiting up to :data:`DISCOVERY_S` for its publishers."""
+    from rosbags.typesys import TypesysError
+
+    from pathsc_ros.bags import message_class, typestore
+
+    found: dict[str, str] = {}
+    deadline = time.monotonic() + DISCOVERY_S
+    while time.monotonic() < deadline and len(found) < len(topics):
+        executor.spin_once(timeout_sec=0.1)
+        graph = dict(node.get_topic_names_and_types())
+        for topic in topics:
+            kinds = graph.get(system_topic(namespace, topic), [])
+            if topic in found or len(kinds) != 1:
+                continue
+            try:
+                message_class(kinds[0])
+                typestore().generate_msgdef(kinds[0], ros_version=2)
+            except (ImportError, AttributeError, TypesysError):  # not installed here
+                continue
+            found[topic] = kinds[0]
+    return found
+
+
 def _join_domain(tool: str) -> bool:
     """Put the DDS environment in place and say which domain ``tool`` is on; a bad
     ROS_DOMAIN_ID is one line (False) before DDS starts."""
@@ -295,26 +335,51 @@ def record(args: argparse.Namespace) -> int:
     if _refuse_existing("record_bag", args.out):
         return 2
 
-    topics = {t: expected_type(t) or "" for t in args.topics}
-    unknown = [t for t, kind in topics.items() if not kind]
-    if unknown:
-        print(
-            f"record_bag: no known type for {unknown}; known: {sorted(SYSTEM_TOPICS)} and "
-            f"/uav_<k>/{{{','.join(UAV_TOPICS)}}}",
-            file=sys.stderr,
-        )
-        return 2
     if not _join_domain("record_bag"):
         return 2
     rclpy.init()
     node = rclpy.create_node("bag_record")
-    recorder = Recorder(node, args.out, topics, args.storage, args.namespace)
     executor = SingleThreadedExecutor()  # its own, for the reason replay() gives
     executor.add_node(node)
+    topics = {t: expected_type(t) or "" for t in args.topics}
+    unknown = [t for t, kind in topics.items() if not kind]
+    if unknown:  # another node's topic: its type from its publishers, if installed here
+        topics.update(_discover_types(node, executor, unknown, args.namespace))
+        missing = [t for t in unknown if not topics[t]]
+        if missing:
+            print(
+                f"record_bag: no publisher with an installed type for {missing} on "
+                f"{describe_domain()} within {DISCOVERY_S:g} s; the system's own topics need "
+                f"none: {sorted(SYSTEM_TOPICS)} and /uav_<k>/{{{','.join(UAV_TOPICS)}}}",
+                file=sys.stderr,
+            )
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown()
+            return 2
+    for topic in topics:
+        if topic in FULL_SIZE_IMAGES or topic.endswith("/" + UAV_IMAGE):
+            print(
+                f"record_bag: {topic} carries full-size images (a 1500 px map is 6.75 MB); "
+                "the bag's rate is said after the first 10 s",
+                file=sys.stderr,
+            )
+    recorder = Recorder(node, args.out, topics, args.storage, args.namespace)
     deadline = time.monotonic() + args.seconds if args.seconds else float("inf")
+    started, reported = time.monotonic(), False
     try:
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
+            if not reported and time.monotonic() - started >= RATE_AFTER_S:
+                reported = True
+                megabytes = recorder.bytes / 1e6
+                rate = megabytes * 60 / (time.monotonic() - started)
+                print(
+                    f"record_bag: {megabytes:.1f} MB in the first {RATE_AFTER_S:g} s: about "
+                    f"{rate:,.0f} MB a minute",
+                    file=sys.stderr,
+                    flush=True,
+                )
     except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C, SIGTERM: close the bag
         pass
     finally:
