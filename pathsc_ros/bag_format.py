@@ -46,7 +46,7 @@ from ruamel.yaml import YAML
 from pathsc_ros.names import (
     DIAGNOSTICS,
     UAV_DELTA,
-    UGV_MAP,
+    UGV_MAP_IMAGE,
     UGV_PATH,
     UGV_PLAN_STATS,
     UGV_RECEIVED_MAP,
@@ -60,7 +60,7 @@ _BY_TOPIC = {
     UGV_TRAVERSABILITY: MAP,
     UGV_PATH: LATEST,
     UGV_PLAN_STATS: LATEST,
-    UGV_MAP: LATEST,
+    UGV_MAP_IMAGE: LATEST,
     UGV_RECEIVED_MAP: LATEST,
     UGV_RX_PACKET: FLEET_STREAM,
     DIAGNOSTICS.lstrip("/"): DIAGNOSTICS_QOS,

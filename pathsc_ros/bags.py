@@ -42,7 +42,7 @@ from pathsc_ros.names import (
     UAV_DELTA,
     UAV_IMAGE,
     UAV_PACKET,
-    UGV_MAP,
+    UGV_MAP_IMAGE,
     UGV_PATH,
     UGV_PLAN_STATS,
     UGV_RECEIVED_MAP,
@@ -61,7 +61,7 @@ SYSTEM_TOPICS = {
     f"/{UGV_PLAN_STATS}": "pathsc_msgs/msg/PlanStats",
     f"/{UGV_PATH}": "nav_msgs/msg/Path",
     f"/{UGV_TRAVERSABILITY}": "nav_msgs/msg/OccupancyGrid",
-    f"/{UGV_MAP}": "sensor_msgs/msg/Image",
+    f"/{UGV_MAP_IMAGE}": "sensor_msgs/msg/Image",
     f"/{UGV_RECEIVED_MAP}": "pathsc_msgs/msg/ReceivedMap",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }

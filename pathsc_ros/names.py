@@ -18,7 +18,9 @@ from __future__ import annotations
 
 UGV_RX_PACKET = "ugv/rx_packet"
 UGV_RECEIVED_MAP = "ugv/received_map"
-UGV_MAP = "ugv/map"
+# The received map as an image (image_transport style): not a nav map; the grid is
+# ugv/traversability
+UGV_MAP_IMAGE = "ugv/map/image"
 UGV_TRAVERSABILITY = "ugv/traversability"
 UGV_PATH = "ugv/path"
 UGV_PLAN_STATS = "ugv/plan_stats"

@@ -134,10 +134,10 @@ def test_record_bag_records_any_topic_whose_type_is_installed(tmp_path, ros_cont
 
 def test_record_bag_warns_before_recording_full_size_images(tmp_path):
     command = [str(ROOT / "scripts" / "record_bag"), str(tmp_path / "bag"), "--topics"]
-    done = _run([*command, "/ugv/map", "/ugv/path", "--seconds", "0.2"])
+    done = _run([*command, "/ugv/map/image", "/ugv/path", "--seconds", "0.2"])
     assert done.returncode == 0, done.stderr
     warned = [line for line in done.stderr.splitlines() if "full-size images" in line]
     assert warned == [
-        "record_bag: /ugv/map carries full-size images (a 1500 px map is 6.75 MB); the bag's "
+        "record_bag: /ugv/map/image carries full-size images (a 1500 px map is 6.75 MB); the bag's "
         "rate is said after the first 10 s"
     ]

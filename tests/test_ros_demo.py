@@ -75,21 +75,21 @@ def _check_the_bag_layers_line_up(bag: Path) -> None:
 
     from pathsc.traversability import estimate_traversability
 
-    layers: dict[str, dict[int, object]] = {"/ugv/map": {}, "/ugv/traversability": {}}
+    layers: dict[str, dict[int, object]] = {"/ugv/map/image": {}, "/ugv/traversability": {}}
     paths: dict[int, object] = {}
     (file,) = bag.glob("*.mcap")
     with file.open("rb") as stream:
         reader = make_reader(stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
         for _, channel, _, msg in reader.iter_decoded_messages(
-            topics=["/ugv/map", "/ugv/traversability", "/ugv/path"]
+            topics=["/ugv/map/image", "/ugv/traversability", "/ugv/path"]
         ):
             stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
             (paths if channel.topic == "/ugv/path" else layers[channel.topic])[stamp] = msg
-    common = sorted(set(layers["/ugv/map"]) & set(layers["/ugv/traversability"]) & set(paths))
+    common = sorted(set(layers["/ugv/map/image"]) & set(layers["/ugv/traversability"]) & set(paths))
     assert len(common) == 2  # both epochs of the demo, each with its map, grid and path
     for stamp in common:
         image_msg, grid, path = (
-            layers["/ugv/map"][stamp],
+            layers["/ugv/map/image"][stamp],
             layers["/ugv/traversability"][stamp],
             paths[stamp],
         )

@@ -22,7 +22,7 @@ CHANNELS = {
     "/ugv/plan_stats",
     "/tf",
     "/tf_static",
-    "/ugv/map/compressed",
+    "/ugv/map/image/compressed",
     "/ugv/delta_map",
 }
 
@@ -153,7 +153,7 @@ def test_the_bridge_serves_the_systems_topics_as_the_topics_carried_them(ros_con
         grids[0].info.width * grids[0].info.resolution / 2
     )
     # The map as a JPEG of at most 500 px a side (750 px sent)
-    image = decoded["/ugv/map/compressed"][0]
+    image = decoded["/ugv/map/image/compressed"][0]
     assert image.format == "jpeg"
     pixels = cv2.imdecode(np.frombuffer(bytes(image.data), np.uint8), cv2.IMREAD_COLOR)
     assert pixels.shape == (500, 500, 3)

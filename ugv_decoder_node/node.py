@@ -23,7 +23,7 @@ from pathsc.codecs import DecodedTile, Packet, Transceiver, load_transceiver
 from pathsc.codecs.native_messages import NATIVE_MESSAGES
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_to_msg, to_msg_array
-from pathsc_ros.names import UGV_MAP, UGV_RECEIVED_MAP, UGV_RX_PACKET
+from pathsc_ros.names import UGV_MAP_IMAGE, UGV_RECEIVED_MAP, UGV_RX_PACKET
 from pathsc_ros.node_support import PathScNode, run
 from pathsc_ros.packets import packet_from_msg
 from pathsc_ros.qos import FLEET_STREAM, LATEST
@@ -46,7 +46,7 @@ class UgvDecoderNode(PathScNode):
         self.codec_name = ""
         self.maps_published = 0
         self.map_publisher = self.create_publisher(ReceivedMap, UGV_RECEIVED_MAP, LATEST)
-        self.image_publisher = self.create_publisher(Image, UGV_MAP, LATEST)
+        self.image_publisher = self.create_publisher(Image, UGV_MAP_IMAGE, LATEST)
         self.create_subscription(SemanticPacket, UGV_RX_PACKET, self.on_packet, FLEET_STREAM)
         self.create_timer(0.05, lambda: self._assemble(lambda now: self.assembler.poll(now)))
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from pathsc_ros.bags import read_bag
-from pathsc_ros.names import UGV_MAP, UGV_PATH, UGV_TRAVERSABILITY
+from pathsc_ros.names import UGV_MAP_IMAGE, UGV_PATH, UGV_TRAVERSABILITY
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ def _stamp_ns(header) -> int:
 
 def newest_layers(bag: Path) -> MapLayers:
     """The newest epoch for which the bag holds the map, the grid and the path. Raises
-    ``LookupError`` when no epoch has all three (record /ugv/map, /ugv/traversability and
+    ``LookupError`` when no epoch has all three (record /ugv/map/image, /ugv/traversability and
     /ugv/path)."""
     from nav_msgs.msg import OccupancyGrid
     from nav_msgs.msg import Path as PathMsg
@@ -48,8 +48,10 @@ def newest_layers(bag: Path) -> MapLayers:
     images: dict[int, np.ndarray] = {}
     grids: dict[int, OccupancyGrid] = {}
     paths: dict[int, np.ndarray] = {}
-    for message in read_bag(bag, topics=[f"/{UGV_MAP}", f"/{UGV_TRAVERSABILITY}", f"/{UGV_PATH}"]):
-        if message.topic == f"/{UGV_MAP}":
+    for message in read_bag(
+        bag, topics=[f"/{UGV_MAP_IMAGE}", f"/{UGV_TRAVERSABILITY}", f"/{UGV_PATH}"]
+    ):
+        if message.topic == f"/{UGV_MAP_IMAGE}":
             image = deserialize_message(message.data, Image)
             images[_stamp_ns(image.header)] = image_from_msg(image)
         elif message.topic == f"/{UGV_TRAVERSABILITY}":
@@ -62,7 +64,8 @@ def newest_layers(bag: Path) -> MapLayers:
     complete = sorted(set(images) & set(grids) & set(paths))
     if not complete:
         raise LookupError(
-            f"{bag}: no epoch with /{UGV_MAP}, /{UGV_TRAVERSABILITY} and /{UGV_PATH} all recorded"
+            f"{bag}: no epoch with /{UGV_MAP_IMAGE}, /{UGV_TRAVERSABILITY} and /{UGV_PATH} "
+            "all recorded"
         )
     stamp = complete[-1]
     grid = grids[stamp]

@@ -38,7 +38,7 @@ from pathsc_ros.bags import (
 from pathsc_ros.environment import DomainError, apply_ros_environment, describe_domain, domain_from
 from pathsc_ros.names import (
     UAV_IMAGE,
-    UGV_MAP,
+    UGV_MAP_IMAGE,
     UGV_PATH,
     UGV_PLAN_STATS,
     UGV_RECEIVED_MAP,
@@ -279,7 +279,7 @@ def _wait_for_subscribers(executor, delivery: Delivery, timeout_s: float) -> Non
 DISCOVERY_S = 3.0
 # When record_bag says how fast the bag grows
 RATE_AFTER_S = 10.0
-FULL_SIZE_IMAGES = (f"/{UGV_MAP}", f"/{UGV_RECEIVED_MAP}")
+FULL_SIZE_IMAGES = (f"/{UGV_MAP_IMAGE}", f"/{UGV_RECEIVED_MAP}")
 
 
 def _discover_types(node, executor, topics: list[str], namespace: str) -> dict[str, str]:
@@ -495,7 +495,7 @@ def render_picture(args: argparse.Namespace) -> int:
 
 def _render_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "bag", type=Path, help="bag folder with /ugv/map, /ugv/traversability, /ugv/path"
+        "bag", type=Path, help="bag folder with /ugv/map/image, /ugv/traversability, /ugv/path"
     )
     parser.add_argument("out", type=Path, help="PNG to write")
 

@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     from pathsc_ros.conversions import cell_of, from_msg_array, image_from_msg
     from pathsc_ros.names import (
         DIAGNOSTICS,
-        UGV_MAP,
+        UGV_MAP_IMAGE,
         UGV_PATH,
         UGV_PLAN_STATS,
         UGV_RX_PACKET,
@@ -156,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     system = InProcessSystem(config, "demo_observer")
     stats = system.collect(PlanStats, UGV_PLAN_STATS)
     paths = system.collect(PathMsg, UGV_PATH, transform=cells)
-    maps = system.collect(Image, UGV_MAP, transform=image_from_msg)
+    maps = system.collect(Image, UGV_MAP_IMAGE, transform=image_from_msg)
     bag_path = args.out / "demo_bag"
     if bag_path.exists():
         import shutil
@@ -171,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"/{UGV_PLAN_STATS}",
                 f"/{UGV_PATH}",
                 f"/{UGV_TRAVERSABILITY}",
-                f"/{UGV_MAP}",  # the received map: scripts/render_bag draws it under the grid
+                f"/{UGV_MAP_IMAGE}",  # the received map: scripts/render_bag draws it under the grid
                 f"/{UGV_RX_PACKET}",
                 DIAGNOSTICS,
             )

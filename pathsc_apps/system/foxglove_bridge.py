@@ -6,7 +6,7 @@ message as CDR with its ``ros2msg`` schema, as Foxglove reads a ROS 2 bag:
 
 - ``/ugv/traversability``, ``/ugv/path``, ``/ugv/plan_stats``, ``/tf`` and ``/tf_static``, as
   the topics carry them;
-- ``/ugv/map/compressed``: the received map as JPEG (``sensor_msgs/CompressedImage``),
+- ``/ugv/map/image/compressed``: the received map as JPEG (``sensor_msgs/CompressedImage``),
   downscaled to ``--image-side`` px: the full map is 6.75 MB a frame;
 - ``/ugv/delta_map``: δ per tile as an OccupancyGrid in ``map`` (one cell per tile, 100 δ),
   from each epoch's PlanStats, so the 3D panel shows where the UAVs send most.
@@ -46,7 +46,7 @@ from pathsc_ros.frames import MAP_FRAME
 from pathsc_ros.names import (
     TF,
     TF_STATIC,
-    UGV_MAP,
+    UGV_MAP_IMAGE,
     UGV_PATH,
     UGV_PLAN_STATS,
     UGV_TRAVERSABILITY,
@@ -59,7 +59,7 @@ DEFAULT_PORT = 8765  # Foxglove's own default
 IMAGE_SIDE = 500
 JPEG_QUALITY = 80
 RESEND_S = 2.0
-COMPRESSED_MAP = "ugv/map/compressed"
+COMPRESSED_MAP = "ugv/map/image/compressed"
 DELTA_MAP = "ugv/delta_map"
 
 
@@ -105,7 +105,7 @@ class FoxgloveBridge(Node):
             self.create_subscription(kind, topic, self._relay(resolve(ns, topic), then), qos)
         self._channel(resolve(ns, COMPRESSED_MAP), CompressedImage)
         self._channel(resolve(ns, DELTA_MAP), OccupancyGrid)
-        self.create_subscription(Image, UGV_MAP, self._on_map, LATEST)
+        self.create_subscription(Image, UGV_MAP_IMAGE, self._on_map, LATEST)
         self.create_timer(RESEND_S, self._resend)
 
     @property
@@ -151,7 +151,7 @@ class FoxgloveBridge(Node):
         try:
             image = image_from_msg(msg)
         except ValueError as error:  # not an image the system makes: said once, counted
-            self.get_logger().warning(f"{UGV_MAP}: not shown ({error})", once=True)
+            self.get_logger().warning(f"{UGV_MAP_IMAGE}: not shown ({error})", once=True)
             return
         scale = min(1.0, self.image_side / max(image.shape[:2]))
         if scale < 1.0:
