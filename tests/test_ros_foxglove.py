@@ -31,9 +31,9 @@ class WebSocketClient(threading.Thread):
     """Foxglove's WebSocket protocol from the client's side: read the advertisements,
     subscribe to every channel, keep each message's payload by topic."""
 
-    def __init__(self, port: int, seconds: float) -> None:
+    def __init__(self, port: int, seconds: float, wanted: set[str] = CHANNELS) -> None:
         super().__init__(daemon=True)
-        self.port, self.seconds = port, seconds
+        self.port, self.seconds, self.wanted = port, seconds, wanted
         self.channels: dict[int, dict] = {}
         self.messages: dict[str, list[bytes]] = {}
         self.subprotocol: str | None = None
@@ -72,6 +72,8 @@ class WebSocketClient(threading.Thread):
                     self.messages.setdefault(topic, []).append(bytes(frame[13:]))
 
     def done(self) -> bool:
+        if self.wanted != CHANNELS:
+            return set(self.messages) >= self.wanted
         return set(self.messages) >= CHANNELS and len(self.messages["/ugv/plan_stats"]) >= 2
 
 
@@ -163,18 +165,44 @@ def test_the_shipped_layout_opens_only_what_the_bridge_serves():
     import re
     from pathlib import Path
 
+    from pathsc_apps.system.demo import ROUTE_QUALITY
+
     layout = json.loads((Path(__file__).parents[1] / "docs" / "foxglove_layout.json").read_text())
     panels = layout["configById"]
     assert {name.split("!")[0] for name in panels} == {"3D", "Image", "Plot"}
     named = set(panels["3D!pathsc"]["topics"]) | {panels["Image!pathsc"]["imageMode"]["imageTopic"]}
-    plotted = [p["value"] for p in panels["Plot!pathsc"]["paths"]]
+    plotted = [p["value"] for name in ("Plot!delta", "Plot!route") for p in panels[name]["paths"]]
     named |= {re.match(r"(/[a-z_/]+?)\.", value).group(1) for value in plotted}
-    assert named <= CHANNELS, named - CHANNELS
-    # δ of every tile of the 4x4 grid and the path weight, against the epoch
+    assert named <= CHANNELS | {ROUTE_QUALITY}, named - CHANNELS
+    # δ of every tile of the 4x4 grid; the path weight and the demo's two weight errors
     assert sorted(plotted) == sorted(
-        ["/ugv/plan_stats.path_weight", *(f"/ugv/plan_stats.delta[{k}]" for k in range(16))]
+        [
+            *(f"/ugv/plan_stats.delta[{k}]" for k in range(16)),
+            "/ugv/plan_stats.path_weight",
+            f"{ROUTE_QUALITY}.weight_error_paper",
+            f"{ROUTE_QUALITY}.weight_error_truth",
+        ]
     )
-    assert panels["Plot!pathsc"]["xAxisPath"]["value"] == "/ugv/plan_stats.epoch"
+
+
+def test_a_json_channel_carries_what_the_topics_do_not(ros_context):
+    from pathsc_apps.system.foxglove_bridge import FoxgloveBridge
+
+    bridge = FoxgloveBridge(port=0, context=ros_context)
+    try:
+        client = WebSocketClient(bridge.port, seconds=10, wanted={"/demo/route_quality"})
+        client.start()
+        deadline = time.monotonic() + 10
+        sent = {"epoch": 3, "weight_error_paper": 12.5, "weight_error_truth": 480.0}
+        while client.is_alive() and time.monotonic() < deadline:
+            bridge.log_json("/demo/route_quality", sent)
+            time.sleep(0.1)
+        client.join(timeout=5)
+    finally:
+        bridge.destroy_node()
+    (channel,) = [c for c in client.channels.values() if c["topic"] == "/demo/route_quality"]
+    assert channel["encoding"] == "json"
+    assert json.loads(client.messages["/demo/route_quality"][0]) == sent
 
 
 def _stamp(msg) -> tuple[int, int]:

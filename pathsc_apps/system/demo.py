@@ -24,6 +24,9 @@ from pathsc.traversability import estimate_traversability, label_traversability
 from pathsc_apps.cli import add_system_arguments, in_range, make_parser, system_config
 from pathsc_ros.environment import APP_DOMAINS, apply_ros_environment, claim_domain_id
 
+# The demo's own Foxglove channel: each epoch's weight errors (JSON)
+ROUTE_QUALITY = "/demo/route_quality"
+
 
 def deit_bits(grid_n: int) -> int:
     """What DeiT-SC sends for a map: every token of every tile at 8 bits per real."""
@@ -112,6 +115,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--out", type=Path, default=Path("out/demo"), help="folder for the picture and the bag"
     )
+    parser.add_argument(
+        "--foxglove",
+        type=in_range(int, 0, 65535),
+        nargs="?",
+        const=8765,
+        metavar="PORT",
+        help="also serve the system live to Foxglove on 127.0.0.1:PORT (8765 if no port is "
+        "given), with each epoch's weight errors on /demo/route_quality",
+    )
     args = parser.parse_args(argv)
     config = system_config(parser, args)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -154,6 +166,16 @@ def main(argv: list[str] | None = None) -> int:
     started = time.monotonic()
     print("starting 19 nodes ...", flush=True)
     system = InProcessSystem(config, "demo_observer")
+    bridge = None
+    if args.foxglove is not None:
+        from pathsc_apps.system.foxglove_bridge import FoxgloveBridge
+
+        bridge = FoxgloveBridge(config.namespace, port=args.foxglove, context=system.context)
+        system.executor.add_node(bridge)
+        print(
+            f"Foxglove: open ws://127.0.0.1:{bridge.port} with docs/foxglove_layout.json",
+            flush=True,
+        )
     stats = system.collect(PlanStats, UGV_PLAN_STATS)
     paths = system.collect(PathMsg, UGV_PATH, transform=cells)
     maps = system.collect(Image, UGV_MAP_IMAGE, transform=image_from_msg)
@@ -205,6 +227,16 @@ def main(argv: list[str] | None = None) -> int:
             truth = compare_paths(costs_truth, obstacles, best[0], planned)
             delta = from_msg_array(s.delta, np.float32)
             rows.append((s, comparison, delta))
+            if bridge is not None:
+                bridge.log_json(
+                    ROUTE_QUALITY,
+                    {
+                        "epoch": int(s.epoch),
+                        "weight_error_paper": float(comparison.weight_error),
+                        "weight_error_truth": float(truth.weight_error),
+                        "crossings_truth": int(truth.non_traversable_traversals),
+                    },
+                )
             bar.update(1)
             bar.clear()
             print(
@@ -226,6 +258,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         bar.close()
         recorder.close()
+        if bridge is not None:
+            system.executor.remove_node(bridge)
+            bridge.destroy_node()
         system.close()
     if not rows:
         print("demo: no epoch was planned in time", file=sys.stderr)

@@ -13,8 +13,10 @@ message as CDR with its ``ros2msg`` schema, as Foxglove reads a ROS 2 bag:
 
 The latched topics (the grid, ``/tf_static``) are sent again every ``RESEND_S``: a WebSocket
 client that connects later gets them too, as a late ROS subscriber would.
-``docs/foxglove_layout.json`` opens them in a 3D panel, an image panel and a plot of δ per
-tile and the path weight per epoch.
+``docs/foxglove_layout.json`` opens them in a 3D panel, an image panel, a plot of δ per tile
+and one of the route's weight per epoch: the path weight, and with ``scripts/demo
+--foxglove`` the weight errors (the paper's metric and the truth) on ``/demo/route_quality``,
+which only the demo can compute (it holds the original map and its labels).
 """
 
 from __future__ import annotations
@@ -111,6 +113,18 @@ class FoxgloveBridge(Node):
     @property
     def port(self) -> int:
         return int(self.server.port)
+
+    def log_json(self, topic: str, message: dict[str, Any]) -> None:
+        """``message`` on a JSON channel ``topic`` of its own (made on first use): what a
+        program beside the system knows and the topics do not, such as the demo's weight
+        errors against the original map and the ground."""
+        import foxglove
+
+        if topic not in self.channels:
+            self.channels[topic] = foxglove.Channel(
+                topic, message_encoding="json", context=self.foxglove
+            )
+        self.channels[topic].log(message)
 
     def _channel(self, topic: str, kind: type) -> None:
         import foxglove
