@@ -48,13 +48,9 @@ MAP = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 # The TF tree, as tf2 publishes it: static transforms latched (a late listener gets each
-# broadcaster's last message), moving ones a reliable stream.
-TF_STATIC_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+# broadcaster's last message: tf2's static broadcaster profile is this latched one), moving
+# ones a reliable stream.
+TF_STATIC_QOS = LATCHED
 # A static listener's, as tf2's: its history holds every broadcaster's message (a keyless
 # topic is one instance, so a depth of 1 would keep one UAV's transforms of 16)
 TF_STATIC_LISTENER_QOS = QoSProfile(

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -63,6 +64,8 @@ JPEG_QUALITY = 80
 RESEND_S = 2.0
 COMPRESSED_MAP = "ugv/map/image/compressed"
 DELTA_MAP = "ugv/delta_map"
+# Each UAV's static transforms are kept to send again; more than a 4x4 grid's, to spare
+MAX_UAVS = 64
 
 
 def _schema(msgtype: str) -> Any:
@@ -92,21 +95,27 @@ class FoxgloveBridge(Node):
             name="Path-SC ROS", host=host, port=port, context=self.foxglove
         )
         self.channels: dict[str, Any] = {}
-        self.latched: dict[str, list[bytes]] = {}
+        # What is sent again for late clients: the last grid, each UAV's static transforms
+        self.latched: dict[str, deque[bytes]] = {}
         self.grid_info: Any = None  # the traversability grid's geometry, for the δ map
-        ns = namespace
-        passthrough: list[tuple[str, type, QoSProfile, Callable[[Any], None] | None]] = [
-            (UGV_TRAVERSABILITY, OccupancyGrid, MAP, self._on_grid),
-            (UGV_PATH, Path, LATEST, None),
-            (UGV_PLAN_STATS, PlanStats, LATEST, self._on_stats),
-            (TF, TFMessage, TF_QOS, None),
-            (TF_STATIC, TFMessage, TF_STATIC_LISTENER_QOS, None),
+        # topic, type, QoS, what else to do with a message, how many to send again
+        passthrough: list[tuple[str, type, QoSProfile, Callable[[Any], None] | None, int]] = [
+            (UGV_TRAVERSABILITY, OccupancyGrid, MAP, self._on_grid, 1),
+            (UGV_PATH, Path, LATEST, None, 0),
+            (UGV_PLAN_STATS, PlanStats, LATEST, self._on_stats, 0),
+            (TF, TFMessage, TF_QOS, None, 0),
+            (TF_STATIC, TFMessage, TF_STATIC_LISTENER_QOS, None, MAX_UAVS),
         ]
-        for topic, kind, qos, then in passthrough:
-            self._channel(resolve(ns, topic), kind)
-            self.create_subscription(kind, topic, self._relay(resolve(ns, topic), then), qos)
-        self._channel(resolve(ns, COMPRESSED_MAP), CompressedImage)
-        self._channel(resolve(ns, DELTA_MAP), OccupancyGrid)
+        for topic, kind, qos, then, resent in passthrough:
+            full = resolve(namespace, topic)
+            self._channel(full, kind)
+            if resent:
+                self.latched[full] = deque(maxlen=resent)
+            self.create_subscription(kind, topic, self._relay(full, then), qos)
+        self.compressed_topic = resolve(namespace, COMPRESSED_MAP)
+        self.delta_topic = resolve(namespace, DELTA_MAP)
+        self._channel(self.compressed_topic, CompressedImage)
+        self._channel(self.delta_topic, OccupancyGrid)
         self.create_subscription(Image, UGV_MAP_IMAGE, self._on_map, LATEST)
         self.create_timer(RESEND_S, self._resend)
 
@@ -137,13 +146,8 @@ class FoxgloveBridge(Node):
     def _log(self, topic: str, msg: Any) -> None:
         data = serialize_message(msg)
         self.channels[topic].log(data)
-        if topic.endswith(("/" + TF_STATIC, "/" + UGV_TRAVERSABILITY)):
-            kept = self.latched.setdefault(topic, [])
-            if topic.endswith(TF_STATIC):  # one message per UAV, each kept
-                kept.append(data)
-                del kept[:-64]
-            else:
-                kept[:] = [data]
+        if topic in self.latched:
+            self.latched[topic].append(data)
 
     def _relay(self, topic: str, then: Callable[[Any], None] | None) -> Callable[[Any], None]:
         def relay(msg: Any) -> None:
@@ -177,7 +181,7 @@ class FoxgloveBridge(Node):
             return
         compressed = CompressedImage(header=msg.header, format="jpeg")
         compressed.data = jpeg.tobytes()
-        self._log(resolve(self._ns(), COMPRESSED_MAP), compressed)
+        self._log(self.compressed_topic, compressed)
 
     def _on_stats(self, msg: PlanStats) -> None:
         delta = np.asarray(msg.delta, np.float32)
@@ -192,10 +196,7 @@ class FoxgloveBridge(Node):
         # Row 0 of the grid is the south edge (REP 103); tile 0 is the north-west one
         values = np.clip(np.round(100 * delta.reshape(n, n)[::-1]), 0, 100).astype(np.int8)
         grid.data = to_msg_array(values.ravel(), np.int8)
-        self._log(resolve(self._ns(), DELTA_MAP), grid)
-
-    def _ns(self) -> str:
-        return self.get_namespace()
+        self._log(self.delta_topic, grid)
 
     def destroy_node(self) -> None:
         self.server.stop()

@@ -156,7 +156,7 @@ def run_jobs(
             on_done(job, future.exception())
         else:
             outcome = future.result()
-            if isinstance(outcome, Finished) and store.get(job.key) is None:
+            if isinstance(outcome, Finished) and not store.path(job.key).exists():
                 # A worker whose store folder the client cannot see (not a shared one)
                 store.put(job.key, job.run.as_dict(), outcome.rows)
             on_done(job, outcome)
