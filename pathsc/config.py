@@ -24,6 +24,7 @@ from pathsc.allocation.frontier import FRONTIER_RULES
 from pathsc.allocation.mclbc import AllocationParams
 from pathsc.channels import MODELS, ChannelConfig
 from pathsc.codecs.base import CODECS, JPEG_QUALITY
+from pathsc.codecs.precision import PRECISIONS
 from pathsc.digital.mcs import LinkAdaptation
 from pathsc.epochs import EpochWindow
 from pathsc.link import DIGITAL_LINKS, Uplink
@@ -32,7 +33,7 @@ from pathsc.maps.synthetic import PRESETS
 from pathsc.planner import PlannerConfig
 from pathsc.planning import CostModel
 from pathsc.scene_change import RefreshPolicy
-from pathsc.traversability import SENSORS
+from pathsc.traversability import DEFAULT_ESTIMATOR, ESTIMATORS, SENSORS
 from pathsc.traversability.hints import HintReading
 
 NODE_KINDS = ("uav", "channel", "decoder", "planner")
@@ -147,6 +148,14 @@ class SystemConfig:
         "land-cover cues instead of colour)",
         nodes=("uav", "planner"),
         choices=SENSORS,
+    )
+    estimator: str = setting(
+        DEFAULT_ESTIMATOR,
+        "how τ is read from an image, by the planner and by the UAVs' hints: 'learned' (the "
+        "land-cover model's classes through the ground truth's class table) or 'handmade' "
+        "(the paper's texture estimator with colour or grey-level cues)",
+        nodes=("uav", "planner"),
+        choices=ESTIMATORS,
     )
     obstacle_hints: bool = setting(
         False,
@@ -263,6 +272,13 @@ class SystemConfig:
         high=5.0,
     )
     # -- UGV decoder -------------------------------------------------------------------
+    decoder_precision: str = setting(
+        "auto",
+        "the semantic decoder's arithmetic: 'auto' (bfloat16 where the CPU has AVX-512 BF16 "
+        "or AMX, else float32), 'float32' or 'bfloat16'",
+        nodes=("decoder",),
+        choices=PRECISIONS,
+    )
     timeout_s: float = setting(
         2.0,
         "decoder: publish an incomplete map this long after its first tile",
@@ -411,7 +427,9 @@ class SystemConfig:
         """How the UAVs read their obstacle hints; None when they send none."""
         if not self.obstacle_hints:
             return None
-        return HintReading(self.sensor, self.tau_min, self.cell_px, self.hint_margin_px)
+        return HintReading(
+            self.sensor, self.tau_min, self.cell_px, self.hint_margin_px, self.estimator
+        )
 
     def planner_config(self, adaptive: bool = True) -> PlannerConfig:
         return PlannerConfig(
@@ -434,6 +452,7 @@ class SystemConfig:
             obstacle_risk=self.obstacle_risk,
             fuse_epochs=self.fuse_epochs,
             sensor=self.sensor,
+            estimator=self.estimator,
         )
 
 

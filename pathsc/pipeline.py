@@ -55,7 +55,10 @@ class DirectPipeline:
         self.config = config = config or SystemConfig()
         self.grid = TileGrid(map_shape[0], map_shape[1], config.grid_n)
         self.codec = transceiver or load_transceiver(
-            config.codec, jpeg_quality=config.jpeg_quality, seed=config.seed
+            config.codec,
+            jpeg_quality=config.jpeg_quality,
+            seed=config.seed,
+            precision=config.decoder_precision,
         )
         self.channel = config.channel_config()
         self.uplink = config.uplink()

@@ -18,7 +18,8 @@ from pathlib import Path
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
 from pathsc.allocation.frontier import SHIPPED_NOISE_TABLE
-from pathsc.allocation.perturbation import SHIPPED_TABLE
+from pathsc.allocation.perturbation import SHIPPED_TABLE, calibrated_file
+from pathsc.traversability import DEFAULT_ESTIMATOR, ESTIMATORS
 from pathsc_apps.cli import in_range, make_parser
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,18 +37,32 @@ def main() -> int:
         default=2,
         help="calibration maps to measure on (seeds 300-399, reserved: never evaluated on)",
     )
-    parser.add_argument("--table", type=Path, default=SHIPPED_TABLE, help="σ² table to write")
+    parser.add_argument(
+        "--estimator",
+        choices=ESTIMATORS,
+        default=DEFAULT_ESTIMATOR,
+        help="whose τ̂ the tables describe; another than the default writes its tables beside "
+        "the default's (NAME.<estimator>.json) and no model card",
+    )
+    parser.add_argument(
+        "--table", type=Path, help="σ² table to write (default: the estimator's shipped one)"
+    )
     parser.add_argument(
         "--card", type=Path, default=ROOT / "docs" / "model_card.md", help="model card to write"
     )
     parser.add_argument(
-        "--noise-table", type=Path, default=SHIPPED_NOISE_TABLE, help="noise levels to write"
+        "--noise-table",
+        type=Path,
+        help="noise levels to write (default: the estimator's shipped ones)",
     )
     parser.add_argument("--skip-card", action="store_true", help="do not write the model card")
     parser.add_argument(
         "--frontier-only", action="store_true", help="measure only the frontier's noise levels"
     )
     args = parser.parse_args()
+    args.table = args.table or calibrated_file(SHIPPED_TABLE, args.estimator)
+    args.noise_table = args.noise_table or calibrated_file(SHIPPED_NOISE_TABLE, args.estimator)
+    args.skip_card = args.skip_card or args.estimator != DEFAULT_ESTIMATOR
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
 
     import torch
@@ -63,7 +78,9 @@ def main() -> int:
     bar = tqdm(
         total=len(SNRS) * len(CHANNELS) * (len(DELTAS) + 2), desc="frontier noise", disable=None
     )
-    noise = frontier_noise(codecs, images, DELTAS, SNRS, CHANNELS, progress=bar.update)
+    noise = frontier_noise(
+        codecs, images, DELTAS, SNRS, CHANNELS, progress=bar.update, estimator=args.estimator
+    )
     bar.close()
     noise.save(args.noise_table)
     print(f"frontier noise levels: {args.noise_table}")
@@ -72,7 +89,9 @@ def main() -> int:
     bar = tqdm(
         total=len(SNRS) * len(CHANNELS) * (len(DELTAS) + 2), desc="calibration", disable=None
     )
-    table, measured = calibrate(codecs, images, DELTAS, SNRS, CHANNELS, progress=bar.update)
+    table, measured = calibrate(
+        codecs, images, DELTAS, SNRS, CHANNELS, progress=bar.update, estimator=args.estimator
+    )
     bar.close()
     table.save(args.table)
     args.table.with_suffix(".measurements.json").write_text(json.dumps(measured, indent=1))

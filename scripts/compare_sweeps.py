@@ -45,6 +45,17 @@ def main() -> int:
         help="a codec the change must leave alone, checked unit by unit (default: deit_sc)",
     )
     parser.add_argument(
+        "--every-codec-changes",
+        action="store_true",
+        help="the change reaches every codec (another estimator): check none as unchanged",
+    )
+    parser.add_argument(
+        "--metric",
+        choices=("paper", "truth"),
+        default="paper",
+        help="score routes on the paper's metric or on the truth (land-cover labels)",
+    )
+    parser.add_argument(
         "--group",
         action="append",
         metavar="GROUP",
@@ -64,11 +75,12 @@ def main() -> int:
         result = compare_sweeps(
             args.base,
             args.candidate,
-            tuple(args.same or ("deit_sc",)),
+            () if args.every_codec_changes else tuple(args.same or ("deit_sc",)),
             args.channel,
             args.snr_db,
             dict(args.source),
             args.group,
+            args.metric,
         )
     except SweepComparisonError as error:
         print(f"scripts/compare_sweeps.py: {error}", file=sys.stderr)

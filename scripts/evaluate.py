@@ -24,6 +24,7 @@ from pathlib import Path
 
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
+from pathsc.traversability import DEFAULT_ESTIMATOR, ESTIMATORS
 from pathsc_apps.cli import in_range, make_parser
 from pathsc_apps.experiments.evaluation import variants as registry
 
@@ -74,6 +75,13 @@ def main() -> int:
         default=0,
         help="draw every MC-LBC sampler from stream K (0: the default seeds): the same maps, "
         "pairs and channel draws under other Monte Carlo walks",
+    )
+    parser.add_argument(
+        "--estimator",
+        choices=ESTIMATORS,
+        default=DEFAULT_ESTIMATOR,
+        help="how τ is read, by the UGV, for the paper's reference p* and by the UAVs' hints: "
+        "the learned land-cover model or the paper's hand-made estimator",
     )
     parser.add_argument(
         "--out", type=Path, help="output folder (default: out/eval, or out/test/PART)"
@@ -171,7 +179,9 @@ def main() -> int:
     maps = base + tuple(spec.in_grey() for spec in base) if args.grey else base
     rate_task = args.rate_task or args.test_set == "rate-task"
     if rate_task:
-        config = rate_task_config(maps, workers=args.workers, sampler_stream=args.sampler_stream)
+        config = rate_task_config(
+            maps, workers=args.workers, sampler_stream=args.sampler_stream, estimator=args.estimator
+        )
     elif args.quick:
         config = SweepConfig(
             maps=maps,
@@ -188,6 +198,7 @@ def main() -> int:
             workers=args.workers,
             ablations=not args.no_ablations,
             sampler_stream=args.sampler_stream,
+            estimator=args.estimator,
         )
     elif args.goal_condition:
         config = SweepConfig(
@@ -200,6 +211,7 @@ def main() -> int:
             ablations=False,
             workers=args.workers,
             sampler_stream=args.sampler_stream,
+            estimator=args.estimator,
         )
     else:
         config = SweepConfig(
@@ -208,6 +220,7 @@ def main() -> int:
             workers=args.workers,
             ablations=not args.no_ablations,
             sampler_stream=args.sampler_stream,
+            estimator=args.estimator,
         )
     from pathsc_apps.experiments.evaluation.engine import SchedulerError
 

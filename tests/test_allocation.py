@@ -18,6 +18,7 @@ from pathsc.allocation import (
     priority,
     uniform_delta,
 )
+from pathsc.allocation.frontier import NoiseLevels
 from pathsc.allocation.mclbc import delta_from_importance, route_first_delta
 from pathsc.allocation.sampler import Region, sample_paths
 from pathsc.config import SystemConfig
@@ -33,15 +34,20 @@ LINK = LinkState("path_sc", 12.0, "awgn")
 
 @pytest.fixture(scope="module")
 def scene():
+    # The hand-made estimator, as the frontier's noise tests (tests/test_closed_loop.py)
     aerial = generate_map(1500, seed=21)
-    tau = estimate_traversability(aerial.image)
+    tau = estimate_traversability(aerial.image, estimator="handmade")
     start, goal = choose_endpoints(MODEL.traversable(tau), seed=1)
     return tau, start, goal
 
 
 def _allocate(tau, start, goal, params=None, seed=0, kappa=1.0, delta=0.5):
     allocator = MCLBCAllocator(
-        TILES, CostModel(kappa=kappa), params=params or AllocationParams(), seed=seed
+        TILES,
+        CostModel(kappa=kappa),
+        params=params or AllocationParams(),
+        seed=seed,
+        noise_levels=NoiseLevels.shipped("handmade"),
     )
     return allocator, allocator.offline(EpochInputs(tau, start, goal, np.full(16, delta), LINK))
 

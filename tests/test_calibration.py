@@ -94,11 +94,13 @@ def test_measure_takes_its_figures_over_the_tiles_that_arrived(path_sc_and_map, 
 def test_the_noise_level_leaves_out_tiles_lost_in_either_epoch(path_sc_and_map):
     codec, image = path_sc_and_map
     first, second = (_send(codec, image, "rayleigh_block", 0.0, epoch) for epoch in (0, 1))
-    a, b = (estimate_traversability(m.image) for m in (first, second))
+    # The hand-made estimator: the learned one's τ̂ flips between obstacle and open ground,
+    # and its noise level is about a flip, which a lost tile's stand-in hardly exceeds
+    a, b = (estimate_traversability(m.image, estimator="handmade") for m in (first, second))
     both = _arrived_cells(first.received & second.received, a.shape, image.shape[0])
     assert not both.all()
 
-    level = noise_quantile(codec, [image], 0.5, "rayleigh_block", 0.0, 0.999)
+    level = noise_quantile(codec, [image], 0.5, "rayleigh_block", 0.0, 0.999, estimator="handmade")
 
     assert level == pytest.approx(np.quantile(np.abs(a - b)[both], 0.999), rel=1e-9)
     assert np.quantile(np.abs(a - b), 0.999) > level + 0.2  # lost tiles would set it

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from pathsc.allocation import AllocationParams, EpochInputs, LinkState, MCLBCAllocator
+from pathsc.allocation.frontier import NoiseLevels
 from pathsc.assembly import EpochAssembler
 from pathsc.channels import ChannelConfig
 from pathsc.codecs import load_transceiver
@@ -24,6 +25,11 @@ pytestmark = pytest.mark.skipif(
     not (CHECKPOINT_DIR / "path_sc.pt").exists(), reason="no shipped Path-SC checkpoint"
 )
 GRID = TileGrid(1500, 1500)
+# The noise rule's tests read the hand-made estimator, whose τ̂ moves continuously under
+# channel noise. The learned estimator's τ̂ flips between obstacle (0.02) and open (0.6-1.0),
+# so its noise level (frontier_noise.json) is about the size of a flip, and the cell test
+# tells few changes from noise (the research log, 2026-12-24).
+ESTIMATOR = "handmade"
 LINK = LinkState("path_sc", 12.0, "awgn")
 
 
@@ -36,13 +42,19 @@ def noisy_pair():
     uplink = Uplink(ChannelConfig("awgn", 12.0), seed=3)
     delta = np.full(16, 0.5)
     first, second = (send_map(codec, GRID, image, delta, uplink, epoch) for epoch in (0, 1))
-    taus = [estimate_traversability(s.assembled.image) for s in (first, second)]
+    taus = [
+        estimate_traversability(s.assembled.image, estimator=ESTIMATOR) for s in (first, second)
+    ]
     start, goal = choose_endpoints(CostModel().traversable(taus[0]), seed=0)
     return taus, start, goal, delta
 
 
 def _frontier(rule: str, before: EpochInputs, after: EpochInputs) -> np.ndarray:
-    allocator = MCLBCAllocator(GRID, params=AllocationParams(frontier_rule=rule))
+    allocator = MCLBCAllocator(
+        GRID,
+        params=AllocationParams(frontier_rule=rule),
+        noise_levels=NoiseLevels.shipped(ESTIMATOR),
+    )
     allocator.remember(before)
     return allocator.frontier(after)
 
@@ -89,7 +101,8 @@ def test_the_loop_window_shrinks_once_delta_settles_and_the_paper_rule_does_not(
     image = generate_map(1500, seed=62).image
     shares = {}
     for rule in ("noise", "paper"):
-        pipeline = DirectPipeline(image.shape[:2], SystemConfig(seed=1))
+        config = SystemConfig(seed=1, estimator=ESTIMATOR)
+        pipeline = DirectPipeline(image.shape[:2], config)
         pipeline.planner.allocator.params = AllocationParams(frontier_rule=rule)
         results = [pipeline.run_epoch(image) for _ in range(3)]
         allocation = results[-1].plan.allocation

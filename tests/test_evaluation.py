@@ -417,6 +417,7 @@ def test_a_runs_key_follows_what_shapes_the_run_not_the_rest_of_the_sweep():
     assert dataclasses.replace(config, epochs=2).run_key(spec, run) != key
     assert dataclasses.replace(config, seed=1).run_key(spec, run) != key
     assert dataclasses.replace(config, sampler_stream=1).run_key(spec, run) != key
+    assert dataclasses.replace(config, estimator="handmade").run_key(spec, run) != key
     assert config.run_key(spec, dataclasses.replace(run, pair=1)) != key
     assert config.run_key(spec.in_grey(), run) != key
     # Whether the plain loop replays its ablations here is part of it

@@ -60,7 +60,7 @@ def test_panchromatic_is_one_band_in_three_channels(grey_rural):
 
 def test_grey_cues_order_the_land_cover_like_the_labels(grey_rural):
     aerial, grey, classes = grey_rural
-    tau = estimate_traversability(grey, sensor="grey")
+    tau = estimate_traversability(grey, sensor="grey", estimator="handmade")
     assert np.median(tau[classes == OPEN]) > 0.8
     assert 0.15 < np.median(tau[classes == WOODLAND]) < 0.45
     assert np.mean(tau[classes == WATER] < TAU_MIN) > 0.6
@@ -71,7 +71,7 @@ def test_grey_cues_order_the_land_cover_like_the_labels(grey_rural):
     agreement = np.mean((tau < TAU_MIN)[seen] == truth)
     assert agreement > 0.95
     # The control: the colour estimator on the same grey map has no forest or water cue.
-    colour = estimate_traversability(grey)
+    colour = estimate_traversability(grey, estimator="handmade")
     assert np.median(colour[classes == WOODLAND]) > 0.45
     assert np.mean(colour[classes == WATER] < TAU_MIN) < 0.2
     assert agreement > np.mean((colour < TAU_MIN)[seen] == truth) + 0.02
@@ -86,8 +86,8 @@ def test_grey_cues_order_the_land_cover_like_the_labels(grey_rural):
 def test_grey_cues_tell_a_blurred_forest_from_a_field(grey_rural, received, variant, least_auc):
     _, _, classes = grey_rural
     image = received[variant]
-    tau = estimate_traversability(image, sensor="grey")
-    colour = estimate_traversability(image)
+    tau = estimate_traversability(image, sensor="grey", estimator="handmade")
+    colour = estimate_traversability(image, estimator="handmade")
     is_open, is_wood = classes == OPEN, classes == WOODLAND
     grey_auc = roc_auc(tau[is_open], tau[is_wood])
     colour_auc = roc_auc(colour[is_open], colour[is_wood])
@@ -100,9 +100,12 @@ def test_grey_cues_tell_a_blurred_forest_from_a_field(grey_rural, received, vari
 
 def test_grey_cues_keep_the_blocked_class_of_the_grey_original(grey_rural, received):
     _, grey, _ = grey_rural
-    original = estimate_traversability(grey, sensor="grey") < TAU_MIN
+    original = estimate_traversability(grey, sensor="grey", estimator="handmade") < TAU_MIN
     for variant in ("blur_8px", "jpeg_10"):
-        sent = estimate_traversability(received[variant], sensor="grey") < TAU_MIN
+        sent = (
+            estimate_traversability(received[variant], sensor="grey", estimator="handmade")
+            < TAU_MIN
+        )
         assert np.mean(sent == original) > 0.96, variant
 
 
@@ -177,7 +180,8 @@ def test_a_grey_fleet_photographs_one_band_and_plans_on_grey_cues(grey_rural):
     aerial, grey, _ = grey_rural
 
     def epoch(image: np.ndarray, sensor: str):
-        pipeline = DirectPipeline(image.shape[:2], SystemConfig(seed=3, sensor=sensor))
+        config = SystemConfig(seed=3, sensor=sensor, estimator="handmade")
+        pipeline = DirectPipeline(image.shape[:2], config)
         return pipeline.run_epoch(image)
 
     colour_seen_grey = epoch(aerial.image, "grey")
@@ -192,6 +196,6 @@ def test_a_grey_fleet_photographs_one_band_and_plans_on_grey_cues(grey_rural):
     assert kept(colour_seen_grey) != kept(colour_seen_rgb)
     # ... and the planner reads the grey cues on the map it received.
     received = colour_seen_grey.assembled.image
-    grey_tau = estimate_traversability(received, sensor="grey")
+    grey_tau = estimate_traversability(received, sensor="grey", estimator="handmade")
     assert np.array_equal(colour_seen_grey.plan.tau, grey_tau)
-    assert not np.array_equal(grey_tau, estimate_traversability(received))
+    assert not np.array_equal(grey_tau, estimate_traversability(received, estimator="handmade"))

@@ -44,6 +44,10 @@ COST = CostModel()
 LINK = LinkState("path_sc", 12.0, "awgn")
 GREY_FIELD = np.full((300, 400, 3), 128, np.uint8)  # a received image of 30 x 40 cells
 
+# The shipped hidden-obstacle model was fitted on the hand-made estimator's τ̂ and σ² table
+# (scripts/fit_hidden_obstacles.py); with the learned default it awaits a refit.
+ESTIMATOR = "handmade"
+
 
 def column(name: str) -> int:
     return FEATURES.index(name)
@@ -133,9 +137,9 @@ def receive(delta_value: float | np.ndarray):
     delta = np.broadcast_to(np.asarray(delta_value, float), (grid.count,)).copy()
     uplink = Uplink(ChannelConfig("awgn", 12.0), "ldpc", 7)
     sent = send_map(load_transceiver("path_sc"), grid, aerial.image, delta, uplink, key=(7,))
-    tau = estimate_traversability(sent.assembled.image, 10)
-    reference = estimate_traversability(aerial.image, 10)
-    planner = UgvPlanner(grid, PlannerConfig(adaptive=False))
+    tau = estimate_traversability(sent.assembled.image, 10, estimator=ESTIMATOR)
+    reference = estimate_traversability(aerial.image, 10, estimator=ESTIMATOR)
+    planner = UgvPlanner(grid, PlannerConfig(estimator=ESTIMATOR, adaptive=False))
     sigma = planner.cell_sigma(delta, LINK, tau.shape)
     return grid, tau, reference, sigma, delta, sent.assembled.image
 
@@ -176,9 +180,11 @@ def test_expected_cost_routes_cross_fewer_hidden_obstacle_cells_than_plain_ones(
         delta = np.random.default_rng(seed).choice((0.1, 0.17, 0.3, 0.5, 0.75, 1.0), grid.count)
         uplink = Uplink(ChannelConfig("awgn", 12.0), "ldpc", seed)
         image = send_map(codec, grid, aerial.image, delta, uplink, key=(seed,)).assembled.image
-        tau = estimate_traversability(image, 10)
-        reference = estimate_traversability(aerial.image, 10)
-        sigma = UgvPlanner(grid, PlannerConfig(adaptive=False)).cell_sigma(delta, LINK, tau.shape)
+        tau = estimate_traversability(image, 10, estimator=ESTIMATOR)
+        reference = estimate_traversability(aerial.image, 10, estimator=ESTIMATOR)
+        sigma = UgvPlanner(grid, PlannerConfig(estimator=ESTIMATOR, adaptive=False)).cell_sigma(
+            delta, LINK, tau.shape
+        )
         p = model.probability(tau, sigma, image, COST.tau_min)
         original, blocked = COST.vertex_costs(reference), ~COST.traversable(reference)
         plain = COST.vertex_costs(tau)
@@ -221,7 +227,9 @@ def test_the_planner_and_mclbc_plan_on_the_same_expected_costs(received_low_delt
     assert expected_route.vertices.tolist() != plain_route.vertices.tolist()  # the control
 
     def plan(obstacle_risk: bool):
-        config = PlannerConfig(obstacle_risk=obstacle_risk, start=start, goal=goal, seed=1)
+        config = PlannerConfig(
+            estimator=ESTIMATOR, obstacle_risk=obstacle_risk, start=start, goal=goal, seed=1
+        )
         return planned(grid, config, image, np.ones(grid.count, bool), delta)
 
     result, inputs = plan(True)
@@ -239,7 +247,9 @@ def test_fused_expected_cost_pools_each_receptions_own_probability(received_low_
     probabilities are pooled with the fusion's weights and restarts; the control is asking
     the model of the fused τ̂, which prices the map otherwise."""
     grid, tau_low, _, sigma_low, delta_low, image_low = received_low_delta
-    config = PlannerConfig(obstacle_risk=True, fuse_epochs=True, start=(5, 5), goal=(145, 145))
+    config = PlannerConfig(
+        estimator=ESTIMATOR, obstacle_risk=True, fuse_epochs=True, start=(5, 5), goal=(145, 145)
+    )
     planner = UgvPlanner(grid, config)
     seen = capture_mclbc_inputs(planner)
     everything = np.ones(grid.count, bool)
@@ -293,7 +303,9 @@ def test_a_lost_tile_is_priced_at_the_maps_expected_obstacle_share(received_low_
     unseen = grid.cell_owners(*tau.shape) == lost
 
     def costs(obstacle_risk: bool) -> np.ndarray:
-        config = PlannerConfig(obstacle_risk=obstacle_risk, start=start, goal=goal, seed=1)
+        config = PlannerConfig(
+            estimator=ESTIMATOR, obstacle_risk=obstacle_risk, start=start, goal=goal, seed=1
+        )
         return planned(grid, config, image, received, sent)[1].costs
 
     unknown_cost = COST.vertex_costs(np.array([[PlannerConfig.unknown_tau]]))[0, 0]

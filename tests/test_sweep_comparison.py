@@ -36,6 +36,9 @@ def _sweep(folder: Path, codecs: dict[str, list[float]], crossed: dict[str, set[
                     budget="",
                     weight_error=value,
                     non_traversable_traversals=int(i in crossed.get(codec, set())),
+                    # The truth's columns: another scale, and crossings on other units
+                    truth_weight_error=3 * value,
+                    truth_crossings=int(i in crossed.get(codec, set()) or i == 11),
                     channel_uses=100 + i,
                     data_kb=1.0,
                     mean_delta=0.5 if codec != "deit_sc" else 1.0,
@@ -132,3 +135,25 @@ def test_the_script_writes_the_comparison_and_exits_2_with_the_reason(tmp_path):
     )
     assert refused.returncode == 2 and not (tmp_path / "d.json").exists()
     assert "path_sc differs between the sweeps in 12 units" in refused.stderr
+
+
+def test_sweeps_whose_every_codec_changed_compare_on_the_truth(tmp_path):
+    # Another estimator moves every codec, and the paper's reference with it: the truth is
+    # the metric both sides share.
+    lowered = [v - 5.0 for v in SHIPPED]
+    base = _sweep(tmp_path / "base", {"path_sc": SHIPPED, "deit_sc": DEIT}, {"path_sc": {0}})
+    cand = _sweep(tmp_path / "cand", {"path_sc": lowered, "deit_sc": [v + 1 for v in DEIT]}, {})
+    with pytest.raises(
+        SweepComparisonError, match="deit_sc differs between the sweeps in 12 units"
+    ):
+        compare_sweeps(base, cand)
+    result = compare_sweeps(base, cand, same=(), metric="truth")
+    assert result["metric"] == "truth" and sorted(result["changed"]) == ["deit_sc", "path_sc"]
+    synthetic = result["changed"]["path_sc"]["synthetic"]
+    assert synthetic["weight_error"]["base"]["mean"] == pytest.approx(3 * sum(SHIPPED[:8]) / 8)
+    assert synthetic["weight_error"]["candidate"]["mean"] == pytest.approx(3 * sum(lowered[:8]) / 8)
+    # truth crossings: unit 0 (crossed) in the base only; unit 11 is a real map
+    assert synthetic["crossing_runs"] == {"base": 1, "candidate": 0, "both": 0}
+    assert result["changed"]["path_sc"]["real"]["crossing_runs"]["both"] == 1
+    with pytest.raises(SweepComparisonError, match=r"unknown metric 'paperish': expected one of"):
+        compare_sweeps(base, cand, same=(), metric="paperish")

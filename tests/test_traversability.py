@@ -1,4 +1,6 @@
-"""The default estimator is meaningful on original and on degraded (received) maps."""
+"""The ground truth from labels, and the hand-made estimator (the paper's, kept for its
+reproduction) on original and degraded (received) maps; the learned default estimator is
+tested in test_landcover.py."""
 
 from __future__ import annotations
 
@@ -75,17 +77,17 @@ def test_the_ground_truth_grades_open_ground_and_blocks_what_a_vehicle_cannot_cr
     ]
 
 
-def test_estimator_grid_has_one_value_per_cell_and_handles_ragged_sizes():
+def test_handmade_estimator_grid_has_one_value_per_cell_and_handles_ragged_sizes():
     image = generate_map(400, seed=0).image[:397, :391]
-    tau = estimate_traversability(image, cell_px=10)
+    tau = estimate_traversability(image, cell_px=10, estimator="handmade")
     assert tau.shape == grid_shape(image.shape, 10) == (40, 40)
     assert np.all((tau > 0) & (tau <= 1))
     with pytest.raises(ValueError):
-        estimate_traversability(image[:, :, 0])
+        estimate_traversability(image[:, :, 0], estimator="handmade")
 
 
-def test_estimator_orders_the_land_cover_like_the_labels(rural):
-    tau = estimate_traversability(rural.image)
+def test_handmade_estimator_orders_the_land_cover_like_the_labels(rural):
+    tau = estimate_traversability(rural.image, estimator="handmade")
     majority = _majority_class(rural.labels)
     median = {c: np.median(tau[majority == c]) for c in LandCover}
     assert median[LandCover.BACKGROUND] > 0.8
@@ -102,11 +104,11 @@ def test_estimator_orders_the_land_cover_like_the_labels(rural):
 
 
 @pytest.mark.parametrize("kind", ["blurred", "jpeg_q10", "noisy"])
-def test_estimator_is_stable_on_degraded_maps(rural, kind):
+def test_handmade_estimator_is_stable_on_degraded_maps(rural, kind):
     # A codec that blurs a forest must not turn it into open ground (colour cues), and the
     # traversable/non-traversable class must survive what the channel and codec do.
-    original = estimate_traversability(rural.image)
-    received = estimate_traversability(_degraded(rural.image)[kind])
+    original = estimate_traversability(rural.image, estimator="handmade")
+    received = estimate_traversability(_degraded(rural.image)[kind], estimator="handmade")
     assert np.mean((received < TAU_MIN) == (original < TAU_MIN)) > 0.99
     woodland = _majority_class(rural.labels) == LandCover.WOODLAND
     assert np.median(received[woodland]) < 0.45
@@ -119,8 +121,13 @@ def test_texture_alone_would_fail_on_a_blurred_forest(rural):
     no_colour = EstimatorParams(vegetation_tau=1.0, water_tau=1.0, shadow_tau=1.0)
     blurred = _degraded(rural.image)["blurred"]
     woodland = _majority_class(rural.labels) == LandCover.WOODLAND
-    assert np.median(estimate_traversability(blurred, params=no_colour)[woodland]) > 0.6
-    assert np.median(estimate_traversability(blurred)[woodland]) < 0.45
+    assert (
+        np.median(
+            estimate_traversability(blurred, params=no_colour, estimator="handmade")[woodland]
+        )
+        > 0.6
+    )
+    assert np.median(estimate_traversability(blurred, estimator="handmade")[woodland]) < 0.45
 
 
 def test_blocking_cover_names_the_obstacle_each_cell_holds_most_of():

@@ -21,6 +21,7 @@ from sensor_msgs.msg import Image
 from pathsc.assembly import AssembledMap, EpochAssembler
 from pathsc.codecs import DecodedTile, Packet, Transceiver, load_transceiver
 from pathsc.codecs.native_messages import NATIVE_MESSAGES
+from pathsc.codecs.semantic import SemanticTransceiver
 from pathsc.tiling import TileGrid
 from pathsc_ros.conversions import image_to_msg, to_msg_array
 from pathsc_ros.names import UGV_MAP_IMAGE, UGV_RECEIVED_MAP, UGV_RX_PACKET
@@ -52,7 +53,14 @@ class UgvDecoderNode(PathScNode):
 
     def _codec(self, name: str) -> Transceiver:
         if name not in self.codecs:
-            self.codecs[name] = load_transceiver(name, seed=self.config.seed)
+            codec = load_transceiver(
+                name, seed=self.config.seed, precision=self.config.decoder_precision
+            )
+            if isinstance(codec, SemanticTransceiver):
+                self.get_logger().info(
+                    f"{name} decodes in {codec.precision} ({codec.precision_reason})"
+                )
+            self.codecs[name] = codec
         return self.codecs[name]
 
     def _decode_batch(self, packets: Sequence[Packet]) -> list[DecodedTile]:

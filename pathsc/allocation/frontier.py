@@ -37,7 +37,13 @@ from pathlib import Path
 
 import numpy as np
 
-from pathsc.allocation.perturbation import CalibrationTable, LinkState, PerturbationModel
+from pathsc.allocation.perturbation import (
+    CalibrationTable,
+    LinkState,
+    PerturbationModel,
+    calibrated_file,
+)
+from pathsc.traversability.estimator import DEFAULT_ESTIMATOR
 
 FRONTIER_RULES = ("noise", "paper")
 SHIPPED_NOISE_TABLE = Path(__file__).with_name("frontier_noise.json")
@@ -50,8 +56,9 @@ class NoiseLevels:
         self.table = table
 
     @classmethod
-    def shipped(cls) -> NoiseLevels:
-        path = SHIPPED_NOISE_TABLE
+    def shipped(cls, estimator: str = DEFAULT_ESTIMATOR) -> NoiseLevels:
+        """The levels calibrated for ``estimator``'s τ̂ (``calibrated_file``)."""
+        path = calibrated_file(SHIPPED_NOISE_TABLE, estimator)
         return cls(CalibrationTable.load(path) if path.exists() else None)
 
     def level(self, codec: str, delta: np.ndarray, snr_db: float, channel: str) -> np.ndarray:

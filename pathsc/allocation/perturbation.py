@@ -18,6 +18,8 @@ from typing import Protocol
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
+from pathsc.traversability.estimator import DEFAULT_ESTIMATOR, ESTIMATORS
+
 
 @dataclass(frozen=True)
 class LinkState:
@@ -123,10 +125,23 @@ def vertex_cost_variance(
 SHIPPED_TABLE = Path(__file__).with_name("sigma2_table.json")
 
 
-def default_perturbation() -> PerturbationModel:
-    """The shipped calibration table when there is one, the analytic model otherwise."""
-    if SHIPPED_TABLE.exists():
-        return _TableWithFallback(CalibrationTable.load(SHIPPED_TABLE), AnalyticPerturbation())
+def calibrated_file(default: Path, estimator: str) -> Path:
+    """The shipped calibration file for ``estimator``: σ_τ² and the frontier's noise levels
+    are statistics of τ̂, so each estimator has its own (``NAME.json`` for the default,
+    ``NAME.<estimator>.json`` for another; ``scripts/calibrate.py --estimator``)."""
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {estimator!r}: expected one of {ESTIMATORS}")
+    if estimator == DEFAULT_ESTIMATOR:
+        return default
+    return default.with_name(f"{default.stem}.{estimator}{default.suffix}")
+
+
+def default_perturbation(estimator: str = DEFAULT_ESTIMATOR) -> PerturbationModel:
+    """The shipped calibration table of ``estimator`` when there is one, the analytic model
+    otherwise."""
+    path = calibrated_file(SHIPPED_TABLE, estimator)
+    if path.exists():
+        return _TableWithFallback(CalibrationTable.load(path), AnalyticPerturbation())
     return AnalyticPerturbation()
 
 

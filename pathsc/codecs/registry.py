@@ -8,9 +8,14 @@ from pathsc.codecs.base import CODECS, IMAGE_CODECS, JPEG_QUALITY, Transceiver
 
 
 def load_transceiver(
-    name: str, checkpoint: str | Path | None = None, jpeg_quality: int = JPEG_QUALITY, seed: int = 0
+    name: str,
+    checkpoint: str | Path | None = None,
+    jpeg_quality: int = JPEG_QUALITY,
+    seed: int = 0,
+    precision: str = "auto",
 ) -> Transceiver:
-    """``path_sc``, ``deit_sc`` and ``mae_sc`` load their shipped checkpoint by default;
+    """``path_sc``, ``deit_sc`` and ``mae_sc`` load their shipped checkpoint by default and
+    decode at ``precision`` (:mod:`pathsc.codecs.precision`);
     ``jpeg`` and ``avif`` encode at ``jpeg_quality``; ``hints`` sends no image (the UAVs'
     obstacle hints alone)."""
     if name in IMAGE_CODECS:
@@ -25,4 +30,4 @@ def load_transceiver(
         raise ValueError(f"unknown codec {name!r}; choose from {CODECS}")
     from pathsc.codecs.semantic import SemanticTransceiver
 
-    return SemanticTransceiver.load(name, checkpoint, seed=seed)
+    return SemanticTransceiver.load(name, checkpoint, seed=seed, precision=precision)

@@ -28,6 +28,7 @@ from pathsc.codecs.base import (
     index_side_bits,
 )
 from pathsc.codecs.checkpoints import load_modules
+from pathsc.codecs.precision import decoding_at, resolve_precision
 from pathsc.codecs.symbols import DEFAULT_BITS, normalise_and_quantise
 from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder, patches_to_pixels
 from pathsc.seeds import Identity, derive_seed
@@ -51,9 +52,12 @@ class SemanticTransceiver:
         decoder: SemanticDecoder,
         bits: int = DEFAULT_BITS,
         seed: int = 0,
+        precision: str = "auto",
     ) -> None:
         if name not in SEMANTIC_CODECS:
             raise ValueError(f"unknown semantic codec {name!r}")
+        # The decoder's arithmetic (pathsc.codecs.precision), resolved for this machine once
+        self.precision, self.precision_reason = resolve_precision(precision)
         self.name = name
         self.encoder = encoder.eval()
         self.decoder = decoder.eval()
@@ -74,6 +78,12 @@ class SemanticTransceiver:
         transceiver = cls(name, encoder, decoder, **kwargs)
         transceiver.metadata = dict(metadata)
         return transceiver
+
+    def with_precision(self, precision: str) -> SemanticTransceiver:
+        """This transceiver decoding at another precision, sharing its modules."""
+        other = copy.copy(self)
+        other.precision, other.precision_reason = resolve_precision(precision)
+        return other
 
     def with_mae_keep(self, keep: float) -> SemanticTransceiver:
         """MAE-SC at another keep ratio, sharing this one's modules."""
@@ -188,8 +198,10 @@ class SemanticTransceiver:
             symbols = torch.from_numpy(np.asarray(packet.symbols, np.float32))
             full[row, index] = symbols.view(len(index), channels)
             keep[row, index] = 1.0
+        with torch.inference_mode(), decoding_at(self.precision):
+            patches = self.decoder.patches(full, keep)
         with torch.inference_mode():
-            pixels = patches_to_pixels(self.decoder.patches(full, keep), self.config)
+            pixels = patches_to_pixels(patches.float(), self.config)
         return pixels.numpy()  # (B, H, W, 3) uint8, C-contiguous
 
 

@@ -23,6 +23,7 @@ from pathsc.allocation import (
     LinkState,
     MCLBCAllocator,
 )
+from pathsc.allocation.frontier import NoiseLevels
 from pathsc.allocation.perturbation import PerturbationModel, default_perturbation
 from pathsc.allocation.sampler import load_kernels
 from pathsc.planner.hidden_obstacles import load_hidden_obstacles
@@ -46,7 +47,7 @@ from pathsc.planning import (
     shortest_path,
 )
 from pathsc.tiling import TileGrid
-from pathsc.traversability import estimate_traversability
+from pathsc.traversability import DEFAULT_ESTIMATOR, estimate_traversability
 
 Cell = tuple[int, int]
 
@@ -65,6 +66,7 @@ class PlannerConfig:
     obstacle_risk: bool = False  # plan on the expected cost given hidden obstacles
     fuse_epochs: bool = False  # plan on τ̂ fused over the epochs received so far
     sensor: str = "rgb"  # the UAVs' camera: which land-cover cues the estimator reads
+    estimator: str = DEFAULT_ESTIMATOR  # how τ is read from the received map
 
 
 @dataclass
@@ -114,7 +116,7 @@ class UgvPlanner:
         self.config = config or PlannerConfig()
         if not 0 < self.config.unknown_tau <= 1:
             raise ValueError("unknown_tau must be in (0, 1]")
-        self.perturbation = perturbation or default_perturbation()
+        self.perturbation = perturbation or default_perturbation(self.config.estimator)
         self.tau_stages, self.cost_stages = planner_stages(grid, self.config, self.perturbation)
         self.allocator = MCLBCAllocator(
             grid,
@@ -122,6 +124,7 @@ class UgvPlanner:
             self.perturbation,
             self.config.allocation,
             seed=self.config.seed,
+            noise_levels=NoiseLevels.shipped(self.config.estimator),
         )
         self.start, self.goal = self.config.start, self.config.goal
         self._commanded: np.ndarray | None = None  # the δ_k the last epoch asked for
@@ -191,7 +194,7 @@ class UgvPlanner:
     ) -> PlanningState:
         """τ̂ of the received map, then the τ stages."""
         c = self.config
-        tau = estimate_traversability(image, c.cell_px, sensor=c.sensor)
+        tau = estimate_traversability(image, c.cell_px, sensor=c.sensor, estimator=c.estimator)
         owners = self.grid.cell_owners(*tau.shape)
         arrived = np.asarray(received, bool)
         state = PlanningState(

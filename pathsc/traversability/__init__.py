@@ -3,6 +3,8 @@ cues for panchromatic sensors, and the ground truth τ* from land-cover labels."
 
 from pathsc.traversability.cells import cell_means, grid_shape, pad_to_cells
 from pathsc.traversability.estimator import (
+    DEFAULT_ESTIMATOR,
+    ESTIMATORS,
     SENSORS,
     EstimatorParams,
     colour_factor,
@@ -17,6 +19,8 @@ from pathsc.traversability.labels import (
 
 __all__ = [
     "CLASS_TRAVERSABILITY",
+    "DEFAULT_ESTIMATOR",
+    "ESTIMATORS",
     "SENSORS",
     "EstimatorParams",
     "GreyCuesError",

@@ -1,7 +1,14 @@
 """Traversability τ ∈ (0, 1] per grid cell of an aerial image (paper Section III-A, [trav]).
 
-:func:`estimate_traversability` works on any image, original or received. It is the paper's
-region-dispersion estimator with land-cover cues added:
+:func:`estimate_traversability` works on any image, original or received, with one of two
+estimators (:data:`ESTIMATORS`):
+
+- ``"learned"`` (the default): the land-cover model of :mod:`pathsc.traversability.landcover`
+  predicts each cell's class shares, and τ follows from them through the ground truth's class
+  table (:func:`~pathsc.traversability.labels.traversability_from_shares`), the same rule
+  that makes τ* from the labels. A one-band camera's image is made grey first.
+- ``"handmade"``: the paper's region-dispersion estimator with land-cover cues added, kept
+  for the paper's reproduction and as the control:
 
   1. the image is analysed at ``analysis_scale`` (default 1/2: a cell of r = 10 px is 5x5
      analysis pixels, which keeps a 1500 px map within a few milliseconds);
@@ -39,10 +46,14 @@ from typing import Any
 import cv2
 import numpy as np
 
+from pathsc.maps.base import panchromatic
 from pathsc.traversability.cells import cell_means, grid_shape, pad_to_cells
 from pathsc.traversability.grey_cues import BLOCKED_CLASSES, CLASSES, load_grey_cues
+from pathsc.traversability.labels import traversability_from_shares
 
 SENSORS = ("rgb", "grey")
+ESTIMATORS = ("learned", "handmade")
+DEFAULT_ESTIMATOR = "learned"
 # A numpy array or a torch tensor: the colour cues use only the methods both share.
 CueArray = Any
 
@@ -80,14 +91,20 @@ def estimate_traversability(
     cell_px: int = 10,
     params: EstimatorParams | None = None,
     sensor: str = "rgb",
+    estimator: str = DEFAULT_ESTIMATOR,
 ) -> np.ndarray:
-    """τ per cell for an RGB uint8 image: texture dispersion bounded by land-cover cues, read
-    from colour (``sensor="rgb"``) or from grey-level context (``sensor="grey"``)."""
+    """τ per cell for an RGB uint8 image, from the learned land-cover model's classes
+    (``estimator="learned"``) or from texture dispersion bounded by land-cover cues read from
+    colour (``sensor="rgb"``) or grey-level context (``sensor="grey"``) (``"handmade"``)."""
     params = params or EstimatorParams()
     if sensor not in SENSORS:
         raise ValueError(f"unknown sensor {sensor!r}: expected one of {SENSORS}")
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {estimator!r}: expected one of {ESTIMATORS}")
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {image.dtype} {image.shape}")
+    if estimator == "learned":
+        return learned_traversability(image, cell_px, params, sensor)
     analysis, cell = analysis_image(image, cell_px, params)
     raw_grey = cv2.cvtColor(analysis, cv2.COLOR_RGB2GRAY)
     grey = cv2.bilateralFilter(
@@ -112,13 +129,29 @@ def estimate_traversability(
     return np.maximum(np.minimum(tau_texture, tau_cue), params.tau_floor).astype(np.float32)
 
 
+def learned_traversability(
+    image: np.ndarray, cell_px: int, params: EstimatorParams, sensor: str
+) -> np.ndarray:
+    """τ from the land-cover model's class shares (see the module docstring)."""
+    # Imported here: torch is heavy, and the configuration (and --help) reads this module
+    from pathsc.traversability.landcover import load_landcover
+
+    model = load_landcover()
+    if sensor == "grey":
+        image = panchromatic(image)
+    analysis, _ = analysis_image(image, cell_px, params, cell=model.network.config.cell)
+    tau = traversability_from_shares(model.shares(analysis))
+    return np.maximum(tau, params.tau_floor).astype(np.float32)
+
+
 def analysis_image(
-    image: np.ndarray, cell_px: int, params: EstimatorParams
+    image: np.ndarray, cell_px: int, params: EstimatorParams, cell: int | None = None
 ) -> tuple[np.ndarray, int]:
     """The image at ``analysis_scale``, padded to whole cells and resized to a whole number
-    of analysis pixels per cell, and that number."""
+    of analysis pixels per cell (``cell`` where given: the learned model's), and that
+    number."""
     rows, cols = grid_shape(image.shape, cell_px)
-    cell = max(1, round(cell_px * params.analysis_scale))
+    cell = cell or max(1, round(cell_px * params.analysis_scale))
     padded = pad_to_cells(image, cell_px)
     return cv2.resize(padded, (cols * cell, rows * cell), interpolation=cv2.INTER_AREA), cell
 

@@ -38,7 +38,11 @@ import numpy as np
 
 from pathsc.tiling import TileGrid, extent
 from pathsc.traversability.cells import grid_shape
-from pathsc.traversability.estimator import EstimatorParams, estimate_traversability
+from pathsc.traversability.estimator import (
+    DEFAULT_ESTIMATOR,
+    EstimatorParams,
+    estimate_traversability,
+)
 
 # Per cell of a hint map (int8)
 HINT_UNKNOWN, HINT_OPEN, HINT_BLOCKED = -1, 0, 1
@@ -79,6 +83,7 @@ class HintReading:
     tau_min: float
     cell_px: int
     margin_px: int = 40
+    estimator: str = DEFAULT_ESTIMATOR
 
 
 def cell_aligned_capture(
@@ -127,7 +132,9 @@ def tile_obstacles(
     UGV's are on the whole map (:func:`tile_params`)."""
     region, inner = cell_aligned_capture(capture, grid, uav_id, reading.cell_px, reading.margin_px)
     params = tile_params(params or EstimatorParams(), grid, region.shape)
-    tau = estimate_traversability(region, reading.cell_px, params, reading.sensor)
+    tau = estimate_traversability(
+        region, reading.cell_px, params, reading.sensor, reading.estimator
+    )
     return tau[inner] < reading.tau_min
 
 

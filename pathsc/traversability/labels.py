@@ -40,22 +40,39 @@ def _shares(labels: np.ndarray, cell_px: int, cover: LandCover) -> np.ndarray:
     return cell_means(pad_to_cells((labels == cover).astype(np.float32), cell_px), cell_px)
 
 
+def cell_shares(labels: np.ndarray, cell_px: int = 10) -> np.ndarray:
+    """(H, W) LandCover labels -> (R, C, len(LandCover)) share of each class in each cell."""
+    return np.stack([_shares(labels, cell_px, cover) for cover in LandCover], axis=-1)
+
+
+def obstacles_from_shares(shares: np.ndarray) -> np.ndarray:
+    """Per cell of (..., len(LandCover)) class shares: more than :data:`BLOCKED_SHARE`
+    building or water, or at least :data:`DENSE_WOODLAND_SHARE` woodland. The learned
+    land-cover model's predicted shares go through the same rule as the labels' shares."""
+    solid = shares[..., LandCover.BUILDING] + shares[..., LandCover.WATER]
+    return np.asarray(
+        (solid > BLOCKED_SHARE) | (shares[..., LandCover.WOODLAND] >= DENSE_WOODLAND_SHARE)
+    )
+
+
+def traversability_from_shares(shares: np.ndarray) -> np.ndarray:
+    """τ per cell of (..., len(LandCover)) class shares: the share-weighted τ* of the classes,
+    :data:`BLOCKED_TAU` where :func:`obstacles_from_shares` finds an obstacle."""
+    class_tau = np.array([CLASS_TRAVERSABILITY[cover] for cover in LandCover], np.float32)
+    tau = shares.astype(np.float32) @ class_tau
+    return np.asarray(np.where(obstacles_from_shares(shares), BLOCKED_TAU, tau), np.float32)
+
+
 def true_obstacles(labels: np.ndarray, cell_px: int = 10) -> np.ndarray:
-    """Per cell, whether it is an obstacle on the ground: more than :data:`BLOCKED_SHARE`
-    building or water, or at least :data:`DENSE_WOODLAND_SHARE` woodland."""
-    solid = _shares(labels, cell_px, LandCover.BUILDING) + _shares(labels, cell_px, LandCover.WATER)
-    dense = _shares(labels, cell_px, LandCover.WOODLAND) >= DENSE_WOODLAND_SHARE
-    return np.asarray((solid > BLOCKED_SHARE) | dense)
+    """Per cell, whether it is an obstacle on the ground (:func:`obstacles_from_shares` of
+    the labels' shares)."""
+    return obstacles_from_shares(cell_shares(labels, cell_px))
 
 
 def label_traversability(labels: np.ndarray, cell_px: int = 10) -> np.ndarray:
     """τ* per cell: the mean τ* of its pixels' classes, :data:`BLOCKED_TAU` on the cells
     :func:`true_obstacles` finds."""
-    lookup = np.zeros(256, dtype=np.float32)
-    for cls, class_tau in CLASS_TRAVERSABILITY.items():
-        lookup[int(cls)] = class_tau
-    tau = cell_means(pad_to_cells(lookup[labels], cell_px), cell_px)
-    return np.asarray(np.where(true_obstacles(labels, cell_px), BLOCKED_TAU, tau), np.float32)
+    return traversability_from_shares(cell_shares(labels, cell_px))
 
 
 # Codes of :func:`blocking_cover`.

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pathsc.codecs.precision import native_bf16
 from pathsc.maps import generate_map
 from pathsc.planning import CostModel, choose_endpoints, grid_graph, shortest_path
 from pathsc.traversability import estimate_traversability
@@ -282,6 +283,10 @@ def ugv(map_size: int = 1500, epochs: int = 8, threads: int = 2, seed: int = 0) 
     result: dict = {
         "loop": "DirectPipeline, Path-SC, awgn 12 dB, static map, 16 UAVs",
         "threads": threads,
+        # The path this machine took (pathsc.codecs.precision) and the τ estimator it ran
+        "decoder_precision": pipeline.codec.precision,
+        "decoder_precision_reason": pipeline.codec.precision_reason,
+        "estimator": pipeline.config.estimator,
         "per_epoch": rows,
         "ugv_epoch_ms": _median([r["ugv_epoch_ms"] for r in rows]),
         "ugv_epoch_ms_online_epochs": _median([r["ugv_epoch_ms"] for r in later]),
@@ -305,8 +310,10 @@ def ugv(map_size: int = 1500, epochs: int = 8, threads: int = 2, seed: int = 0) 
     reference = _planning_at(image, 10, CostModel(), 15, seed)["total_ms"]
     result["reference_planning_total_ms_r10"] = reference
     result["ugv_epoch_over_reference"] = result["ugv_epoch_ms"] / reference
-    result["goal_ugv_epoch_ms"] = 60.0
-    result["goal_met"] = result["ugv_epoch_ms"] <= 60.0
+    # The goals (#48): 60 ms on a 2-core AVX-512 BF16 machine, 150 ms on an AVX2-only one
+    goal = 60.0 if native_bf16() else 150.0
+    result["goal_ugv_epoch_ms"] = goal
+    result["goal_met"] = result["ugv_epoch_ms"] <= goal
     return result
 
 

@@ -31,7 +31,7 @@ from pathsc.link import Uplink
 from pathsc.pipeline import send_map
 from pathsc.planning import CostModel
 from pathsc.tiling import TileGrid
-from pathsc.traversability import estimate_traversability
+from pathsc.traversability import DEFAULT_ESTIMATOR, estimate_traversability
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,7 @@ def measure(
     snr_db: float,
     seed: int = 0,
     digital: str = "ldpc",
+    estimator: str = DEFAULT_ESTIMATOR,
 ) -> Quality:
     """Send every image at a uniform δ and compare what arrives with the original, over the
     tiles that arrived (see the module's docstring)."""
@@ -71,8 +72,8 @@ def measure(
         bits.append(sent.assembled.data_bits)
         if not arrived.any():
             continue
-        tau = estimate_traversability(image)
-        tau_hat = estimate_traversability(sent.assembled.image)
+        tau = estimate_traversability(image, estimator=estimator)
+        tau_hat = estimate_traversability(sent.assembled.image, estimator=estimator)
         cells = arrived[grid.cell_owners(*tau.shape)]
         errors.append(tau_hat[cells] - tau[cells])
         agreement.append(
@@ -127,12 +128,14 @@ def calibrate(
     snrs: tuple[float, ...],
     channels: tuple[str, ...],
     progress: Callable[[], None] | None = None,
+    estimator: str = DEFAULT_ESTIMATOR,
 ) -> tuple[CalibrationTable, dict]:
-    """The σ_τ² table on a δ x SNR grid per codec/channel, and every measurement made."""
+    """The σ_τ² table of ``estimator``'s τ̂ on a δ x SNR grid per codec/channel, and every
+    measurement made."""
     measured: dict[str, dict] = {}
 
     def variance(name: str, codec: Transceiver, delta: float, channel: str, snr: float) -> float:
-        quality = measure(codec, images, delta, channel, snr)
+        quality = measure(codec, images, delta, channel, snr, estimator=estimator)
         measured[f"{name}/{channel}/{delta:g}/{snr:g}"] = asdict(quality)
         return quality.tau_variance
 
@@ -147,6 +150,7 @@ def noise_quantile(
     snr_db: float,
     quantile: float,
     seed: int = 0,
+    estimator: str = DEFAULT_ESTIMATOR,
 ) -> float:
     """The ``quantile`` of |τ̂_a − τ̂_b| over cells, for each image sent twice at the same δ
     through independent channel draws (epochs 0 and 1): what noise alone moves τ̂ by. Cells
@@ -158,8 +162,8 @@ def noise_quantile(
         uplink = Uplink(ChannelConfig(channel, snr_db), seed=seed + index)
         delta_k = np.full(grid.count, delta)
         first, second = (send_map(codec, grid, image, delta_k, uplink, epoch) for epoch in (0, 1))
-        a = estimate_traversability(first.assembled.image)
-        b = estimate_traversability(second.assembled.image)
+        a = estimate_traversability(first.assembled.image, estimator=estimator)
+        b = estimate_traversability(second.assembled.image, estimator=estimator)
         both = (first.assembled.received & second.assembled.received)[grid.cell_owners(*a.shape)]
         changes.append(np.abs(a - b)[both])
     change = np.concatenate(changes)
@@ -176,11 +180,12 @@ def frontier_noise(
     channels: tuple[str, ...],
     quantile: float = 0.999,
     progress: Callable[[], None] | None = None,
+    estimator: str = DEFAULT_ESTIMATOR,
 ) -> CalibrationTable:
     """The frontier's noise levels (:mod:`pathsc.allocation.frontier`) on a δ x SNR grid per
     codec/channel: the |Δτ̂| that channel noise alone exceeds in 1 − ``quantile`` of cells."""
 
     def level(_: str, codec: Transceiver, delta: float, channel: str, snr: float) -> float:
-        return noise_quantile(codec, images, delta, channel, snr, quantile)
+        return noise_quantile(codec, images, delta, channel, snr, quantile, estimator=estimator)
 
     return _grid(codecs, deltas, snrs, channels, level, progress)

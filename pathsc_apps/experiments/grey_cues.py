@@ -108,7 +108,9 @@ class Samples:
         self.features.append(cell_features(level, cell).reshape(-1, len(FEATURES)))
         self.classes.append(classes.ravel())
         self.variants.append(variant)
-        self.colour_tau.append(estimate_traversability(image, CELL_PX).ravel())
+        self.colour_tau.append(
+            estimate_traversability(image, CELL_PX, estimator="handmade").ravel()
+        )
 
 
 def collect(seeds: Iterable[tuple[str, int]], progress: Callable[[str], None] = print) -> Samples:

@@ -28,6 +28,13 @@ Unit = tuple[str, int]  # (map, pair)
 # What a run's outcome is (its timings differ from run to run and are not compared)
 OUTCOMES = ("weight_error", "non_traversable_traversals", "channel_uses", "data_kb", "mean_delta")
 SIDES = ("base", "candidate")
+# The columns each metric scores a route by: (weight error, crossings). The paper's is against
+# the UGV's estimator on the original; the truth's against τ* from the land-cover labels, the
+# one that compares sweeps whose estimators differ (their paper's references differ too).
+METRICS = {
+    "paper": ("weight_error", "non_traversable_traversals"),
+    "truth": ("truth_weight_error", "truth_crossings"),
+}
 
 
 class SweepComparisonError(ValueError):
@@ -71,9 +78,10 @@ def read_summary(folder: Path) -> dict:
         raise SweepComparisonError(f"{path}: unreadable ({error})") from error
 
 
-def crossed(row: dict) -> bool:
-    """The run's route crossed a cell that is blocked on the original."""
-    return int(float(row["non_traversable_traversals"] or 0)) > 0
+def crossed(row: dict, metric: str = "paper") -> bool:
+    """The run's route crossed a cell that is blocked on the original (the paper's metric)
+    or on the ground (the truth)."""
+    return int(float(row[METRICS[metric][1]] or 0)) > 0
 
 
 def differing_units(a: Mapping[Unit, dict], b: Mapping[Unit, dict]) -> list[Unit]:
@@ -94,12 +102,16 @@ def compare_sweeps(
     snr_db: float = TABLE_I_CONDITION[1],
     sources: Mapping[str, str] | None = None,
     groups: Sequence[str] | None = None,
+    metric: str = "paper",
 ) -> dict:
     """The comparison of the sweeps in ``base`` and ``candidate`` (each with runs.csv and
     summary.json) over the map ``groups`` (default: all); ``same`` names the codecs the change
     must not touch there, ``sources`` says how each side was made (keys ``base``,
     ``candidate``). A change that reaches every codec of some groups (a refitted grey-camera
-    cue moves every codec's grey maps) is compared on the other groups."""
+    cue moves every codec's grey maps) is compared on the other groups. ``metric`` names the
+    columns routes are scored by (:data:`METRICS`)."""
+    if metric not in METRICS:
+        raise SweepComparisonError(f"unknown metric {metric!r}: expected one of {sorted(METRICS)}")
     folders = dict(zip(SIDES, (base, candidate), strict=True))
     chosen = set(groups) if groups else None
     runs = {
@@ -124,8 +136,10 @@ def compare_sweeps(
     return {
         "what": (
             f"two sweeps at {channel} {snr_db:g} dB paired by (map, pair): the codecs whose "
-            f"runs changed, per map group; {', '.join(same)} identical in both (checked)"
+            f"runs changed, per map group, on the {metric} metric; "
+            + (f"{', '.join(same)} identical in both (checked)" if same else "no codec checked")
         ),
+        "metric": metric,
         "sources": {side: (sources or {}).get(side, str(folders[side])) for side in SIDES},
         "groups": sorted(chosen) if chosen else "all",
         "wall_s": {side: summaries[side].get("timing", {}).get("wall_s") for side in SIDES},
@@ -135,7 +149,7 @@ def compare_sweeps(
             for side, other in zip(SIDES, reversed(SIDES), strict=True)
         },
         "changed": {
-            codec: _by_group(runs["base"][codec], runs["candidate"][codec], codec)
+            codec: _by_group(runs["base"][codec], runs["candidate"][codec], codec, metric)
             for codec in changed
         },
         "goals": (
@@ -146,7 +160,10 @@ def compare_sweeps(
     }
 
 
-def _by_group(base: Mapping[Unit, dict], candidate: Mapping[Unit, dict], codec: str) -> dict:
+def _by_group(
+    base: Mapping[Unit, dict], candidate: Mapping[Unit, dict], codec: str, metric: str
+) -> dict:
+    error_column = METRICS[metric][0]
     groups: dict[str, list[Unit]] = {}
     for unit, row in base.items():
         groups.setdefault(str(row.get("group") or ""), []).append(unit)
@@ -155,7 +172,7 @@ def _by_group(base: Mapping[Unit, dict], candidate: Mapping[Unit, dict], codec: 
         units.sort()
         maps = [u[0] for u in units]
         weight = {
-            side: {u: float(rows[u]["weight_error"]) for u in units}
+            side: {u: float(rows[u][error_column]) for u in units}
             for side, rows in zip(SIDES, (base, candidate), strict=True)
         }
         per_map: dict[str, list[float]] = {}
@@ -177,9 +194,11 @@ def _by_group(base: Mapping[Unit, dict], candidate: Mapping[Unit, dict], codec: 
                 for side, rows in zip(SIDES, (base, candidate), strict=True)
             },
             "crossing_runs": {
-                "base": sum(crossed(base[u]) for u in units),
-                "candidate": sum(crossed(candidate[u]) for u in units),
-                "both": sum(crossed(base[u]) and crossed(candidate[u]) for u in units),
+                "base": sum(crossed(base[u], metric) for u in units),
+                "candidate": sum(crossed(candidate[u], metric) for u in units),
+                "both": sum(
+                    crossed(base[u], metric) and crossed(candidate[u], metric) for u in units
+                ),
             },
             "maps_lower": int((differences < 0).sum()),
             "maps_higher": int((differences > 0).sum()),

@@ -80,3 +80,25 @@ class TrainConfig:
     @property
     def total_steps(self) -> int:
         return self.steps + self.topk_steps
+
+
+@dataclass(frozen=True)
+class LandCoverTrainConfig:
+    """The land-cover model's training (``scripts/train_landcover.py``; the shipped model's
+    run used these defaults)."""
+
+    maps: int = setting(150, "training maps (seeds 10000+, presets in turn)", low=1, high=10**4)
+    held_out: int = setting(
+        12, "held-out maps the figures are measured on (calibration seeds)", low=1, high=100
+    )
+    steps: int = setting(8000, "optimiser steps", low=1, high=10**7)
+    batch: int = setting(16, "crops per step", low=1, high=4096)
+    crop_cells: int = setting(48, "crop side, in planning cells", low=8, high=150)
+    learning_rate: float = setting(3e-3, "peak learning rate (one-cycle)", low=1e-7, high=1.0)
+    obstacle_weight: float = setting(
+        2.0, "loss weight of a cell that is an obstacle on the ground", low=1.0, high=100.0
+    )
+    grey_share: float = setting(
+        0.3, "share of crops made one-band (panchromatic cameras)", low=0.0, high=1.0
+    )
+    seed: int = setting(0, "seed of the initialisation and the crop sampler", low=0, high=2**31 - 1)

@@ -117,7 +117,9 @@ class MapEvaluation:
         self.image, labels = spec.load_with_labels()
         self.grid = TileGrid(self.image.shape[0], self.image.shape[1], 4)
         self.cost_model = model = CostModel()
-        self.tau = estimate_traversability(self.image, 10, sensor=spec.sensor)
+        self.tau = estimate_traversability(
+            self.image, 10, sensor=spec.sensor, estimator=config.estimator
+        )
         traversable = model.traversable(self.tau)
         self.costs, self.blocked = model.vertex_costs(self.tau), ~traversable
         # What blocks each cell on the ground, where labels exist (crossing anatomy)
@@ -137,7 +139,9 @@ class MapEvaluation:
             for (s, g), p in zip(self.pairs, self.references, strict=True)
         ]
         # How a hinted variant's UAVs read their obstacle hints (the default footprint margin)
-        self.hint_reading = HintReading(spec.sensor, model.tau_min, PlannerConfig.cell_px)
+        self.hint_reading = HintReading(
+            spec.sensor, model.tau_min, PlannerConfig.cell_px, estimator=config.estimator
+        )
         self.codecs = _Codecs(config.jpeg_quality, config.seed)
         self.adaptation = LinkAdaptation()
         # Path-SC's epoch 0 (a uniform δ, before any route is known) is the same
@@ -214,6 +218,7 @@ class MapEvaluation:
             seed=seed,
             allocation=allocation,
             sensor=self.spec.sensor,
+            estimator=self.config.estimator,
             **declared.planner,
         )
         return UgvPlanner(self.grid, config)

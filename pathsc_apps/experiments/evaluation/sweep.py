@@ -20,6 +20,7 @@ from pathlib import Path
 
 from pathsc.channels import ChannelConfig
 from pathsc.codecs.base import JPEG_QUALITY
+from pathsc.traversability import DEFAULT_ESTIMATOR, ESTIMATORS
 from pathsc_apps.experiments.evaluation import variants as registry
 from pathsc_apps.experiments.evaluation.engine import (
     ATTEMPTS,
@@ -91,6 +92,8 @@ class SweepConfig:
     # K replicates every Path-SC loop under other Monte Carlo walks, with the same maps,
     # pairs and channel draws, to tell the allocator's own randomness from the maps'.
     sampler_stream: int = 0
+    # How τ is read (the UGV's planning, the paper's reference p*, the UAVs' hints)
+    estimator: str = DEFAULT_ESTIMATOR
     workers: int = 2
 
     def runs_at(self, variant: str, link: ChannelConfig) -> bool:
@@ -116,6 +119,8 @@ class SweepConfig:
             extra = set(getattr(self, name) or ()) - set(self.conditions)
             if extra:
                 raise ValueError(f"{name} {sorted(extra)} are not among the conditions")
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"unknown estimator {self.estimator!r}: expected one of {ESTIMATORS}")
 
     def describe(self) -> dict:
         """The sweep's design, as the results page states it."""
@@ -142,6 +147,7 @@ class SweepConfig:
             "ablations": self.ablations,
             "jpeg_quality": self.jpeg_quality,
             "sampler_stream": self.sampler_stream,
+            "estimator": self.estimator,
         }
 
     def run_key(self, spec: MapSpec, run: RunId) -> str:
@@ -163,6 +169,7 @@ class SweepConfig:
                 "epochs": self.epochs,
                 "jpeg_quality": self.jpeg_quality,
                 "sampler_stream": self.sampler_stream,
+                "estimator": self.estimator,
                 "ablations": ablations,
                 "models": model_fingerprint(),
                 "code": code_fingerprint(),
