@@ -85,6 +85,10 @@ def _one_loop(sampler_stream: int):
         pairs=1,
         epochs=2,
         sampler_stream=sampler_stream,
+        # On this map the learned estimator's epoch-0 reception leaves MC-LBC no route
+        # importance (δ uniform at epoch 1 whatever the walks): the hand-made estimator's
+        # loop is where a stream's walks show (the research log, 2026-12-24)
+        estimator="handmade",
     )
 
 

@@ -31,9 +31,13 @@ def _copy(tmp_path: Path) -> Path:
     for folder in ("docs/results", "docs/bench"):
         shutil.copytree(ROOT / folder, root / folder)
     (root / "scripts").mkdir()
-    for script in ("evaluate.py", "bench.py", "compare_sweeps.py", "compare_streams.py"):
+    # Every script a manifest command names
+    named = {
+        e["command"].split(" ")[0]
+        for e in json.loads((ROOT / "docs/results/MANIFEST.json").read_text())["files"]
+    }
+    for script in sorted(Path(n).name for n in named):
         shutil.copy(ROOT / "scripts" / script, root / "scripts" / script)
-    shutil.copy(ROOT / "scripts" / "fit_hidden_obstacles.py", root / "scripts")
     return root
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ros_util import HAVE_PATH_SC
+from scipy import ndimage
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,6 +114,11 @@ def _check_the_bag_layers_line_up(bag: Path) -> None:
             )
             for p in path.poses
         ]  # (row from the south, column)
-        assert len(cells) > 10 and all(values[r, c] < 100 for r, c in cells)
+        assert len(cells) > 10
+        # The path keeps to free cells wherever free cells join its ends (8-connected); where
+        # the received map reads its ends apart, Dijkstra crosses the fewest blocked cells.
+        components, _ = ndimage.label(values < 100, structure=np.ones((3, 3)))
+        joined = components[cells[0]] != 0 and components[cells[0]] == components[cells[-1]]
+        assert not joined or all(values[r, c] < 100 for r, c in cells)
         steps = np.abs(np.diff(np.array(cells), axis=0))
         assert steps.max() == 1

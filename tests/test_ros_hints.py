@@ -155,7 +155,8 @@ def test_hints_cross_the_whole_system_and_decide_the_planners_obstacles(ros_cont
     )[0]
     # The planner's obstacles are the UAVs' hints, whatever the reconstruction shows...
     assert np.array_equal(lethal, hints == HINT_BLOCKED)
-    # ...and the hints are the original's obstacles but for a cell or two
+    # ...and the hints are the original's obstacles but for the cells near the tiles' edges,
+    # where the learned estimator's context reaches beyond the UAVs' margins (tests/test_hints.py)
     original = estimate_traversability(generate_map(750, seed=0).image, 10) < config.tau_min
     assert original.sum() > 100
-    assert np.sum(lethal != original) <= 0.02 * original.sum()  # measured: 1 of 117 (5 alone)
+    assert np.sum(lethal != original) <= 0.03 * original.sum()  # measured: 42 of 1,808

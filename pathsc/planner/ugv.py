@@ -48,6 +48,7 @@ from pathsc.planning import (
 )
 from pathsc.tiling import TileGrid
 from pathsc.traversability import DEFAULT_ESTIMATOR, estimate_traversability
+from pathsc.traversability.landcover import load_landcover
 
 Cell = tuple[int, int]
 
@@ -130,6 +131,8 @@ class UgvPlanner:
         self._commanded: np.ndarray | None = None  # the δ_k the last epoch asked for
         if self.config.adaptive:
             load_kernels()  # the sampler's compiled walks: loaded now, not in the first epoch
+        if self.config.estimator == "learned":
+            load_landcover()  # torch and the model: now, not in the first epoch's deadline
 
     def plan(
         self,
