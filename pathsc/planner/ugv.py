@@ -48,7 +48,6 @@ from pathsc.planning import (
 )
 from pathsc.tiling import TileGrid
 from pathsc.traversability import DEFAULT_ESTIMATOR, estimate_traversability
-from pathsc.traversability.landcover import load_landcover
 
 Cell = tuple[int, int]
 
@@ -132,7 +131,11 @@ class UgvPlanner:
         if self.config.adaptive:
             load_kernels()  # the sampler's compiled walks: loaded now, not in the first epoch
         if self.config.estimator == "learned":
-            load_landcover()  # torch and the model: now, not in the first epoch's deadline
+            # torch and the model: now, not in the first epoch's deadline (imported here, as
+            # the configuration, which --help reads, imports this module)
+            from pathsc.traversability.landcover import load_landcover
+
+            load_landcover()
 
     def plan(
         self,
