@@ -270,10 +270,8 @@ def test_one_run_recomputed_directly():
     labels = generate_map(1500, seed=2000, preset="urban").labels
     truth_tau = label_traversability(labels)
     truly_open = model.traversable(truth_tau)
-    # The endpoints stand on ground open to the estimate of the original and to the truth
-    start, goal = choose_endpoints(
-        model.traversable(tau) & truly_open, seed=derive_seed(0, spec.label, "pair", 0)
-    )
+    # The endpoints stand on ground open on the truth, whatever the estimator reads
+    start, goal = choose_endpoints(truly_open, seed=derive_seed(0, spec.label, "pair", 0))
     reference = shortest_path(costs, start, goal).vertices
     sent = send_map(
         load_transceiver("mae_sc"),

@@ -517,15 +517,11 @@ class GroundTruth:
 def _endpoints(
     traversable: np.ndarray, truth: GroundTruth | None, seed: int
 ) -> tuple[tuple[int, int], tuple[int, int]]:
-    """A start and goal on cells open both to the UGV's estimate of the original and, where
-    labels exist, on the ground: a vehicle starts and stops where it can stand. A map whose
-    corners no such ground connects keeps the estimate's endpoints."""
-    if truth is not None:
-        try:
-            return choose_endpoints(traversable & ~truth.obstacles, seed=seed)
-        except ValueError:
-            pass
-    return choose_endpoints(traversable, seed=seed)
+    """A start and goal on cells open on the ground where labels exist (a vehicle starts and
+    stops where it can stand), on the UGV's estimate of the original where they do not.
+    The ground, not the estimate, decides where labels exist, so sweeps that differ in
+    their estimator share their (map, pair) units and compare paired."""
+    return choose_endpoints(traversable if truth is None else ~truth.obstacles, seed=seed)
 
 
 def _charge(sends: list[SentMap]) -> dict:
