@@ -7,9 +7,10 @@
 - ``auto`` (the default): ``bfloat16`` where the CPU has AVX-512 BF16 or AMX, else
   ``float32``.
 
-int8 is not offered: torch's dynamic int8 linear layers (fbgemm) decode an epoch slower
-than float32 on the AVX2-only development machine (``docs/results/precision.json``,
-``int8_dynamic_over_float32``), so they cannot be the faster path there.
+int8 is not offered yet: ``scripts/check_precision.py`` times torch's dynamic int8 linear
+layers (fbgemm) beside the others (``docs/results/precision.json``,
+``int8_dynamic_over_float32``), but does not judge them by the task, and a path is offered
+only once it is judged.
 
 Reduced precision is judged by the task, not by pixels: ``scripts/check_precision.py``
 decodes the same received packets of development maps in each precision and compares the
