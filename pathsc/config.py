@@ -275,7 +275,7 @@ class SystemConfig:
     decoder_precision: str = setting(
         "auto",
         "the semantic decoder's arithmetic: 'auto' (bfloat16 where the CPU has AVX-512 BF16 "
-        "or AMX, else float32), 'float32' or 'bfloat16'",
+        "or AMX, else float32), 'float32', 'bfloat16' or 'int8' (dynamic int8 linear layers)",
         nodes=("decoder",),
         choices=PRECISIONS,
     )

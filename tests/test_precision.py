@@ -18,6 +18,8 @@ def test_auto_picks_bfloat16_only_where_the_cpu_multiplies_it_natively():
     chosen, reason = resolve_precision("auto", frozenset({"avx2", "avx512f"}))
     assert (chosen, reason) == ("float32", "auto: the CPU has neither AVX-512 BF16 nor AMX")
     assert resolve_precision("bfloat16", frozenset()) == ("bfloat16", "asked for")
+    # int8 runs where it is asked for, never by auto (it is judged by check_precision.py)
+    assert resolve_precision("int8", frozenset({"avx2"})) == ("int8", "asked for")
 
 
 def test_an_unknown_precision_is_refused_with_the_choices():
@@ -39,16 +41,20 @@ def test_cpu_flags_are_read_from_the_flags_line(tmp_path):
     assert cpu_flags.__wrapped__(tmp_path / "absent") == frozenset()
 
 
-def test_bfloat16_decodes_close_to_float32_but_not_identically():
+@pytest.mark.parametrize("precision", ["bfloat16", "int8"])
+def test_a_reduced_precision_decodes_close_to_float32_but_not_identically(precision):
     image = generate_map(752, seed=4).image
     grid = TileGrid(752, 752, 4)
     codec = load_transceiver("path_sc").with_precision("float32")
     packets = [codec.encode(tile, 0.5, (k,)) for k, tile in enumerate(grid.split(image)[:2])]
     exact = np.stack([t.image for t in codec.decode_batch(packets)]).astype(np.float64)
-    reduced = codec.with_precision("bfloat16")
-    assert reduced.precision == "bfloat16" and codec.precision == "float32"
+    reduced = codec.with_precision(precision)
+    assert reduced.precision == precision and codec.precision == "float32"
     rounded = np.stack([t.image for t in reduced.decode_batch(packets)]).astype(np.float64)
     psnr = 10 * np.log10(255**2 / np.mean((rounded - exact) ** 2))
-    # Some pixels move (autocast ran), the image stays the same picture
+    # Some pixels move (the reduced arithmetic ran), the image stays the same picture
     assert np.any(rounded != exact)
     assert psnr > 35.0
+    # ... and the shared float32 decoder is untouched by it
+    again = np.stack([t.image for t in codec.decode_batch(packets)]).astype(np.float64)
+    np.testing.assert_array_equal(again, exact)

@@ -280,11 +280,15 @@ def _parameters(executor, node, names: tuple[str, ...]) -> dict[str, dict[str, o
         full = f"{namespace.rstrip('/')}/{name}"
         client = AsyncParameterClient(node, full)
         assert client.wait_for_services(timeout_sec=20.0), full
+        # Bounded waits on a loaded machine: 19 processes share 2 cores with the other tests'
+        # worker (a 20 s wait timed out twice in full runs, never alone)
         listed = client.list_parameters(list(names), 1)
-        executor.spin_until_future_complete(listed, timeout_sec=20.0)
+        executor.spin_until_future_complete(listed, timeout_sec=60.0)
+        assert listed.done(), f"{full} did not list its parameters within 60 s"
         declared = [n for n in listed.result().result.names if n in names]
         got = client.get_parameters(declared)
-        executor.spin_until_future_complete(got, timeout_sec=20.0)
+        executor.spin_until_future_complete(got, timeout_sec=60.0)
+        assert got.done(), f"{full} did not give its parameters within 60 s"
         found[full] = {
             n: parameter_value_to_python(v)
             for n, v in zip(declared, got.result().values, strict=True)

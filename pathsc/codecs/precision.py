@@ -4,13 +4,11 @@
 - ``bfloat16``: torch's CPU autocast (matrix products in bfloat16, reductions and the
   softmax in float32). It is only fast where the CPU multiplies bfloat16 natively (AVX-512
   BF16 or AMX); elsewhere oneDNN emulates it, several times slower than float32.
+- ``int8``: torch's dynamic int8 linear layers (weights int8, activations quantised per
+  batch; fbgemm, x86 with AVX2) in a copy of the decoder, made once per process.
 - ``auto`` (the default): ``bfloat16`` where the CPU has AVX-512 BF16 or AMX, else
-  ``float32``.
-
-int8 is not offered yet: ``scripts/check_precision.py`` times torch's dynamic int8 linear
-layers (fbgemm) beside the others (``docs/results/precision.json``,
-``int8_dynamic_over_float32``), but does not judge them by the task, and a path is offered
-only once it is judged.
+  ``float32``. int8 is selectable, not automatic: it is picked by ``auto`` only once
+  ``scripts/check_precision.py`` accepts it by the task and times it faster.
 
 Reduced precision is judged by the task, not by pixels: ``scripts/check_precision.py``
 decodes the same received packets of development maps in each precision and compares the
@@ -24,8 +22,9 @@ import contextlib
 import functools
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
-PRECISIONS = ("auto", "float32", "bfloat16")
+PRECISIONS = ("auto", "float32", "bfloat16", "int8")
 # A reduced precision is accepted when, on the development maps, the truth weight error and
 # the obstacle recall stay within 1 % of float32's and the PSNR within 0.2 dB.
 ACCEPTANCE = {"truth_error_ratio": 0.01, "obstacle_recall_ratio": 0.01, "psnr_db": 0.2}
@@ -69,7 +68,23 @@ def decoding_at(precision: str) -> Iterator[None]:
 
         with torch.autocast("cpu", dtype=torch.bfloat16):
             yield
-    elif precision == "float32":
+    elif precision in ("float32", "int8"):  # int8 is a module of its own (int8_decoder)
         yield
     else:
         raise ValueError(f"not a resolved decoder precision: {precision!r}")
+
+
+@functools.cache
+def int8_decoder(decoder: Any) -> Any:
+    """A copy of ``decoder`` whose linear layers run in dynamic int8, made once per decoder
+    (the shared modules of :mod:`pathsc.codecs.semantic` live as long as the process)."""
+    import copy
+    import warnings
+
+    import torch
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # torch.ao.quantization's deprecation notice
+        return torch.ao.quantization.quantize_dynamic(
+            copy.deepcopy(decoder), {torch.nn.Linear}, dtype=torch.qint8
+        ).eval()

@@ -28,7 +28,7 @@ from pathsc.codecs.base import (
     index_side_bits,
 )
 from pathsc.codecs.checkpoints import load_modules
-from pathsc.codecs.precision import decoding_at, resolve_precision
+from pathsc.codecs.precision import decoding_at, int8_decoder, resolve_precision
 from pathsc.codecs.symbols import DEFAULT_BITS, normalise_and_quantise
 from pathsc.codecs.vit import ModelConfig, SemanticDecoder, SemanticEncoder, patches_to_pixels
 from pathsc.seeds import Identity, derive_seed
@@ -198,8 +198,9 @@ class SemanticTransceiver:
             symbols = torch.from_numpy(np.asarray(packet.symbols, np.float32))
             full[row, index] = symbols.view(len(index), channels)
             keep[row, index] = 1.0
+        decoder = int8_decoder(self.decoder) if self.precision == "int8" else self.decoder
         with torch.inference_mode(), decoding_at(self.precision):
-            patches = self.decoder.patches(full, keep)
+            patches = decoder.patches(full, keep)
         with torch.inference_mode():
             pixels = patches_to_pixels(patches.float(), self.config)
         return pixels.numpy()  # (B, H, W, 3) uint8, C-contiguous

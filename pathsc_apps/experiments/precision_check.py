@@ -12,13 +12,10 @@ and of torch's dynamic int8 linear layers (the int8 candidate), is measured in t
 
 from __future__ import annotations
 
-import copy
 import time
-import warnings
 from collections.abc import Callable
 
 import numpy as np
-import torch
 
 from pathsc.channels import ChannelConfig
 from pathsc.codecs import load_transceiver
@@ -51,19 +48,8 @@ def _psnr(a: np.ndarray, b: np.ndarray) -> float:
     return 10.0 * np.log10(255.0**2 / max(mse, 1e-12))
 
 
-def _int8(codec: SemanticTransceiver) -> SemanticTransceiver:
-    """``codec`` with torch's dynamic int8 linear layers in its decoder (a copy)."""
-    other = copy.copy(codec)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # torch.ao.quantization's deprecation notice
-        other.decoder = torch.ao.quantization.quantize_dynamic(
-            copy.deepcopy(codec.decoder), {torch.nn.Linear}, dtype=torch.qint8
-        )
-    return other
-
-
 def check(
-    candidates: tuple[str, ...] = ("bfloat16",),
+    candidates: tuple[str, ...] = ("bfloat16", "int8"),
     maps: int = 12,
     progress: Callable[[str], None] = print,
 ) -> dict:
@@ -73,7 +59,7 @@ def check(
         p: {"truth_error": [], "hits": [], "obstacles": [], "psnr": []}
         for p in ("float32", *candidates)
     }
-    decode_ms: dict[str, list[float]] = {p: [] for p in ("float32", *candidates, "int8_dynamic")}
+    decode_ms: dict[str, list[float]] = {p: [] for p in ("float32", *candidates)}
     for index, spec in enumerate(development_maps(maps)):
         image, labels = spec.load_with_labels()
         assert labels is not None
@@ -99,13 +85,10 @@ def check(
                 captured.append(packet.with_channel(uav_id=k, epoch=0, tile_row=row, tile_col=col))
             packets = uplink.send_many(captured)
             codecs = {p: base.with_precision(p) for p in ("float32", *candidates)}
-            codecs_timed = {**codecs, "int8_dynamic": _int8(base)}
-            for precision, codec in codecs_timed.items():
+            for precision, codec in codecs.items():
                 t0 = time.perf_counter()
                 tiles = codec.decode_batch(packets)
                 decode_ms[precision].append((time.perf_counter() - t0) * 1e3)
-                if precision not in codecs:
-                    continue
                 received = grid.stitch([t.image if t.ok else None for t in tiles])
                 tau = estimate_traversability(received, 10)
                 seen = ~model.traversable(tau)
@@ -154,6 +137,5 @@ def check(
         "figures": figures,
         "verdicts": verdicts,
         "decode_ms_median": median_ms,
-        "int8_dynamic_over_float32": median_ms["int8_dynamic"] / median_ms["float32"],
         **{f"{p}_over_float32": median_ms[p] / median_ms["float32"] for p in candidates},
     }
