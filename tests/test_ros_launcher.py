@@ -4,6 +4,7 @@ restarts."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import re
 import signal
@@ -267,6 +268,17 @@ def test_run_system_restarts_a_killed_uav_and_it_rejoins_the_loop(exclusive_laun
     assert running.process.returncode == 0, "".join(lines[-30:])
 
 
+def _call(executor, send, node_name: str, attempts: int = 3, timeout_s: float = 20.0):
+    """The response to ``send()``'s request, sent up to ``attempts`` times, each answer
+    awaited ``timeout_s``; fails naming the node that never answered."""
+    for _ in range(attempts):
+        future = send()
+        executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        if future.done():
+            return future.result()
+    raise AssertionError(f"{node_name} did not answer {attempts} requests of {timeout_s:g} s")
+
+
 def _parameters(executor, node, names: tuple[str, ...]) -> dict[str, dict[str, object]]:
     """Each Path-SC node's values of ``names`` (those it declares), read through its
     parameter services as any ROS tool would."""
@@ -280,18 +292,15 @@ def _parameters(executor, node, names: tuple[str, ...]) -> dict[str, dict[str, o
         full = f"{namespace.rstrip('/')}/{name}"
         client = AsyncParameterClient(node, full)
         assert client.wait_for_services(timeout_sec=20.0), full
-        # Bounded waits on a loaded machine: 19 processes share 2 cores with the other tests'
-        # worker (a 20 s wait timed out twice in full runs, never alone)
-        listed = client.list_parameters(list(names), 1)
-        executor.spin_until_future_complete(listed, timeout_sec=60.0)
-        assert listed.done(), f"{full} did not list its parameters within 60 s"
-        declared = [n for n in listed.result().result.names if n in names]
-        got = client.get_parameters(declared)
-        executor.spin_until_future_complete(got, timeout_sec=60.0)
-        assert got.done(), f"{full} did not give its parameters within 60 s"
+        # A request sent as soon as the service is discovered can lose its response while
+        # the server has not yet matched this client's response reader (a DDS discovery
+        # race, likelier on a loaded machine): each call is sent again, a bounded number
+        # of times.
+        listed = _call(executor, functools.partial(client.list_parameters, list(names), 1), full)
+        declared = [n for n in listed.result.names if n in names]
+        got = _call(executor, functools.partial(client.get_parameters, declared), full)
         found[full] = {
-            n: parameter_value_to_python(v)
-            for n, v in zip(declared, got.result().values, strict=True)
+            n: parameter_value_to_python(v) for n, v in zip(declared, got.values, strict=True)
         }
     return found
 
