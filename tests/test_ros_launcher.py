@@ -309,8 +309,10 @@ def _parameters(executor, node, names: tuple[str, ...]) -> dict[str, dict[str, o
 def test_ros_args_after_the_launchers_own_reach_every_node(
     exclusive_launcher, ros_context, executor, tmp_path, layout
 ):
-    """-p, --params-file, -r and --log-level after --ros-args, as on a node started by
-    hand; a -p wins over the launcher's flag of the same setting."""
+    """-p, --params-file and -r after --ros-args, as on a node started by hand; a -p wins
+    over the launcher's flag of the same setting. (--log-level has its own test: rcl's debug
+    flood from every process kept a UAV from answering its parameter services on a loaded
+    machine.)"""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -319,7 +321,7 @@ def test_ros_args_after_the_launchers_own_reach_every_node(
     params = tmp_path / "params.yaml"
     params.write_text("/**:\n  ros__parameters:\n    kappa: 3.5\n")
     flags = ["--tau-min", "0.3", "--ros-args", "-p", "tau_min:=0.2", "--params-file"]
-    flags += [str(params), "-r", "/diagnostics:=/fleet_diagnostics", "--log-level", "rcl:=debug"]
+    flags += [str(params), "-r", "/diagnostics:=/fleet_diagnostics"]
     node = rclpy.create_node("ros_args_probe", context=ros_context)
     executor.add_node(node)
     heard: dict[str, list] = {"/fleet_diagnostics": [], "/diagnostics": []}
@@ -343,10 +345,21 @@ def test_ros_args_after_the_launchers_own_reach_every_node(
     assert values[planners[0]] == {"tau_min": 0.2, "kappa": 3.5}
     # The remap moved every node's diagnostics; nothing is left on the old topic
     assert heard["/fleet_diagnostics"] and not heard["/diagnostics"]
-    # rcl's debug log, off by default, from every node (each process's lines carry its label)
+
+    # Nothing at debug level unless asked for (the control of the test below)
+    assert not any("[DEBUG]" in line and "[rcl]" in line for line in running.lines)
+
+
+def test_a_log_level_after_ros_args_reaches_every_node(exclusive_launcher):
+    """rcl's debug log, off by default, from every node process (each process's lines
+    carry its label)."""
+    running = _Launcher(*SMALL_FLEET, "--ros-args", "--log-level", "rcl:=debug")
+    try:
+        running.wait_for_a_plan()
+    finally:
+        running.stop(signal.SIGINT)
+    assert running.process.returncode == 0, "".join(running.lines[-20:])
     debug = [line for line in running.lines if "[DEBUG]" in line and "[rcl]" in line]
-    assert debug
-    if not layout:
-        labels = {line.split("]")[0].lstrip("[") for line in debug}
-        assert {"uav_0", "uav_1", "uav_2", "uav_3", "channel_sim", "ugv_decoder"} <= labels
-        assert "ugv_planner" in labels
+    labels = {line.split("]")[0].lstrip("[") for line in debug}
+    assert {"uav_0", "uav_1", "uav_2", "uav_3", "channel_sim", "ugv_decoder"} <= labels
+    assert "ugv_planner" in labels
