@@ -283,14 +283,14 @@ def held_out_figures(model: LandCoverModel, dataset: Dataset) -> dict:
     for i, name in enumerate(dataset.names):
         by_variant.setdefault(name.split("/", 1)[1], []).append(i)
     by_variant["all"] = list(range(len(dataset.names)))
+    # Each image is read once; the variants and "all" pool the same predictions
+    predictions = [model.shares(image).reshape(-1, len(CLASSES)) for image in dataset.images]
     figures: dict = {}
     for variant, rows in by_variant.items():
         truth_shares = np.concatenate(
             [dataset.shares[i].astype(np.float32).reshape(-1, len(CLASSES)) for i in rows]
         )
-        predicted = np.concatenate(
-            [model.shares(dataset.images[i]).reshape(-1, len(CLASSES)) for i in rows]
-        )
+        predicted = np.concatenate([predictions[i] for i in rows])
         handmade = np.concatenate([dataset.handmade_tau[i].ravel() for i in rows])
         truth_obstacles = obstacles_from_shares(truth_shares)
         truth_class, predicted_class = truth_shares.argmax(1), predicted.argmax(1)
