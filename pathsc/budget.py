@@ -25,19 +25,25 @@ def header_scheme(adaptation: LinkAdaptation, snr_db: float, model: str, tokens:
     return adaptation.choose(snr_db, model, 8 * side_information_bytes(tokens // 2, tokens))
 
 
-def semantic_channel_uses(kept: int, tokens: int, symbol_dim: int, header: Mcs) -> int:
+def semantic_channel_uses(
+    kept: int, tokens: int, symbol_dim: int, header: Mcs, extra_side_bits: int = 0
+) -> int:
     """Complex uses of one semantic packet: its analog symbols and its coded side
-    information (sent as whole bytes, as :func:`pathsc.codecs.base.side_information`)."""
-    side = 8 * side_information_bytes(kept, tokens)
+    information (sent as whole bytes, as :func:`pathsc.codecs.base.side_information`),
+    with ``extra_side_bits`` riding in it (a UAV's obstacle hint)."""
+    side = 8 * side_information_bytes(kept, tokens) + extra_side_bits
     return analog_channel_uses(kept * symbol_dim) + coded_channel_uses(side, header)
 
 
-def kept_for_budget(tile_uses: int, tokens: int, symbol_dim: int, header: Mcs) -> int:
-    """The most tokens (>= 1) whose packet fits ``tile_uses``; 0 when not even one does."""
+def kept_for_budget(
+    tile_uses: int, tokens: int, symbol_dim: int, header: Mcs, extra_side_bits: int = 0
+) -> int:
+    """The most tokens (>= 1) whose packet, ``extra_side_bits`` in its side information,
+    fits ``tile_uses``; 0 when not even one does."""
     fitting = [
         k
         for k in range(1, tokens + 1)
-        if semantic_channel_uses(k, tokens, symbol_dim, header) <= tile_uses
+        if semantic_channel_uses(k, tokens, symbol_dim, header, extra_side_bits) <= tile_uses
     ]
     return max(fitting, default=0)
 

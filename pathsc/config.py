@@ -34,7 +34,7 @@ from pathsc.planner import PlannerConfig
 from pathsc.planning import CostModel
 from pathsc.scene_change import RefreshPolicy
 from pathsc.traversability import DEFAULT_ESTIMATOR, ESTIMATORS, SENSORS
-from pathsc.traversability.hints import HintReading
+from pathsc.traversability.hints import HINT_KINDS, HintReading
 
 NODE_KINDS = ("uav", "channel", "decoder", "planner")
 ALL_NODES = NODE_KINDS
@@ -163,6 +163,14 @@ class SystemConfig:
         "of its tile are obstacles (τ < tau_min), run-length coded in the side information; "
         "the planner plans with them wherever they arrive",
         nodes=("uav",),
+    )
+    hint_kind: str = setting(
+        HintReading.kind,
+        "obstacle hints: what each cell's hint says, 'obstacles' (one bit: τ < tau_min or "
+        "not) or 'traversability' (τ-direct: blocked or the UAV's τ in 8 levels, which the "
+        "planner plans on in place of its own reading)",
+        nodes=("uav", "planner"),
+        choices=HINT_KINDS,
     )
     hint_margin_px: int = setting(
         HintReading.margin_px,
@@ -428,7 +436,12 @@ class SystemConfig:
         if not self.obstacle_hints:
             return None
         return HintReading(
-            self.sensor, self.tau_min, self.cell_px, self.hint_margin_px, self.estimator
+            self.sensor,
+            self.tau_min,
+            self.cell_px,
+            self.hint_margin_px,
+            self.estimator,
+            self.hint_kind,
         )
 
     def planner_config(self, adaptive: bool = True) -> PlannerConfig:

@@ -23,7 +23,7 @@ from pathsc.scene_change import ChangeWatch
 from pathsc.seeds import Identity
 from pathsc.tiling import TileGrid
 from pathsc.traversability.cells import grid_shape
-from pathsc.traversability.hints import HintReading, encode_hint, hint_map, tile_obstacles
+from pathsc.traversability.hints import HintReading, hint_map, tile_hint
 
 
 @dataclass
@@ -157,7 +157,7 @@ def send_map(
         hint = b""
         if hints is not None:
             footprint = image[grid.footprint(uav_id, hints.margin_px)]
-            hint = encode_hint(tile_obstacles(footprint, grid, uav_id, hints))
+            hint = tile_hint(footprint, grid, uav_id, hints)
         # A budgeted image leaves room for the hint that follows it in the same payload
         sender = codec.reserving(len(hint)) if isinstance(codec, ImageTransceiver) else codec
         packet = sender.encode(tile, float(delta[uav_id]), (*key, epoch, uav_id))
@@ -194,7 +194,7 @@ def send_map(
         return SentMap(packets, assembled, encode, decode_ms, assemble_ms, captured=sent)
     # The decoded tiles' hints, as the assembler kept them (the decoder node's too)
     cells = grid_shape(image.shape, hints.cell_px)
-    hinted, dropped = hint_map(assembled.hints, grid, cells)
+    hinted, dropped = hint_map(assembled.hints, grid, cells, hints.kind)
     return SentMap(
         packets, assembled, encode, decode_ms, assemble_ms, hinted, len(dropped), captured=sent
     )

@@ -236,7 +236,7 @@ def test_a_semantic_codec_fitted_to_a_budget_never_exceeds_it(tile_uses, index):
         assert semantic_channel_uses(kept + 1, 225, 32, header) > tile_uses
 
 
-@pytest.mark.parametrize("codec", ["jpeg", "avif"])
+@pytest.mark.parametrize("codec", ["jpeg", "avif", "jxl"])
 @pytest.mark.parametrize("snr", [0.0, 12.0])
 def test_an_image_codec_fitted_to_a_budget_never_exceeds_it(tile, codec, snr):
     link = ChannelConfig("awgn", snr)
@@ -251,6 +251,28 @@ def test_an_image_codec_fitted_to_a_budget_never_exceeds_it(tile, codec, snr):
             assert point == best_fit(codec, tile, len(point.payload))
             decoded = transmitter.decode(sent)
             assert decoded.ok and decoded.image.shape == tile.shape
+
+
+def test_a_jpeg_xl_is_decoded_only_at_a_size_it_may_have_been_sent_at(tile):
+    import imagecodecs
+
+    from pathsc.codecs.image import sent_shapes
+
+    codec = ImageTransceiver("jxl", quality=30)
+    packet = codec.encode(tile)
+    decoded = codec.decode(packet)
+    assert decoded.ok  # the control: the tile at full size
+    np.testing.assert_array_equal(decoded.image, imagecodecs.jpegxl_decode(packet.payload))
+    half = sent_shapes(*tile.shape[:2])[1]
+    small = imagecodecs.jpegxl_encode(np.zeros((*half, 3), np.uint8), level=30)
+    assert codec.decode(packet.with_channel(payload=small)).ok  # a budget's half size
+    # A size no transmitter sends, and a forged header of 4000 x 4000 px (a 48 MB image in
+    # 2 kB): refused from the header, the tile lost
+    for shape in ((200, 200), (4000, 4000)):
+        forged = imagecodecs.jpegxl_encode(np.zeros((*shape, 3), np.uint8), level=10, effort=1)
+        refused = codec.decode(packet.with_channel(payload=bytes(forged)))
+        assert not refused.ok and refused.image.shape == tile.shape
+    assert not codec.decode(packet.with_channel(payload=b"not a jpeg xl")).ok
 
 
 def test_a_larger_budget_buys_a_better_reconstruction(tile):

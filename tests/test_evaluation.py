@@ -22,6 +22,20 @@ pytestmark = pytest.mark.skipif(
 )
 
 
+# Every budget scheme but DeiT-SC (57.6 k uses, which does not fit) at 30 k uses per route
+BUDGETED_AT_30K = (
+    "path_sc",
+    "path_sc_hints",
+    "mae_sc",
+    "jpeg",
+    "avif",
+    "jxl",
+    "avif_hints",
+    "hints_only",
+    "tau_direct",
+)
+
+
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory, worker_id):
     # One sweep per test session: under xdist the first worker to need it runs it into the
@@ -113,7 +127,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
         assert where(codec) == {("awgn", "0.0"), ("awgn", "12.0"), ("rayleigh_block", "12.0")}
     # At 30 k uses per map DeiT-SC (57.6 k) does not fit: it is absent, not shrunk.
     budgeted = {r["codec"] for r in rows if r["budget"]}
-    assert budgeted == {"path_sc", "mae_sc", "jpeg", "avif", "avif_hints", "hints_only"}
+    assert budgeted == set(BUDGETED_AT_30K)
     # AVIF with hints: the hints ride in the same budget, so it spends no more than AVIF's
     # budget, and its images leave them room
     for row in rows:
@@ -122,6 +136,19 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     for row in rows:
         if row["budget"]:
             assert int(row["channel_uses"]) <= int(row["budget"]), row
+    # Path-SC with hints pays for them inside the budget: fewer tokens than Path-SC's loop
+    # on the same map, pair and budget, its hints charged in every epoch
+    loops = {
+        (r["codec"], r["map"], r["pair"]): r
+        for r in rows
+        if r["budget"] and r["codec"] in ("path_sc", "path_sc_hints")
+    }
+    assert len(loops) == 2 * 2 * 2  # two loops, two maps, two pairs
+    for (codec, name, pair), hinted in loops.items():
+        if codec == "path_sc_hints":
+            plain = loops["path_sc", name, pair]
+            assert int(hinted["hint_bits"]) > 0 and int(plain["hint_bits"]) == 0
+            assert float(hinted["mean_delta"]) < float(plain["mean_delta"])
     conditions = {(r["channel"], float(r["snr_db"])) for r in rows}
     assert conditions == {("awgn", 0.0), ("awgn", 12.0), ("rayleigh_block", 12.0)}
     assert (summary["maps"], summary["independent_units"], summary["pair_units"]) == (2, 2, 4)
@@ -156,10 +183,7 @@ def test_quick_sweep_writes_every_output_with_the_expected_schema(quick):
     assert groups["synthetic"]["floor"]["truth_weight_error_mean"] >= 0.0
     assert all(b["crossings"]["blocked_read_open"] is not None for b in blocks.values())
     # The quick sweep's budgets run at 12 dB AWGN only (the full sweep's at 0 dB too).
-    assert set(summary["budget_sweep"]) == {
-        f"{codec}/awgn/12/30000"
-        for codec in ("path_sc", "mae_sc", "jpeg", "avif", "avif_hints", "hints_only")
-    }
+    assert set(summary["budget_sweep"]) == {f"{codec}/awgn/12/30000" for codec in BUDGETED_AT_30K}
     tested = {(c["key"], c["channel"], c["snr_db"], c["budget"]) for c in summary["claims"]}
     assert ("mclbc_vs_uniform", "awgn", 12.0, None) in tested
     assert ("path_sc_vs_avif_at_budget", "awgn", 12.0, 30000) in tested

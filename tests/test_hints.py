@@ -21,17 +21,24 @@ from pathsc.traversability.cells import grid_shape
 from pathsc.traversability.hints import (
     HINT_BLOCKED,
     HINT_OPEN,
+    HINT_TAU0,
     HINT_UNKNOWN,
+    TAU_LEVELS,
     HintError,
     HintReading,
     apply_hints,
     cell_aligned_capture,
     decode_hint,
+    decode_levels,
     encode_hint,
+    encode_levels,
     hint_map,
+    level_tau,
     owned_cells,
+    quantise_tau,
     split_hints,
     tile_obstacles,
+    tile_traversability,
 )
 
 
@@ -396,3 +403,103 @@ def test_the_hints_alone_need_hints_and_carry_no_image():
     forged = codec.encode(np.zeros((375, 375, 3), np.uint8)).with_channel(payload=b"\x01\x02")
     with pytest.raises(ValueError, match="a hints-only packet carries no image, got 2 bytes"):
         codec.check(forged)
+
+
+SYMBOLS = 1 + TAU_LEVELS  # a traversability hint's: blocked and the levels
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (3, 7), (38, 38), (37, 38)])
+def test_traversability_hints_decode_to_the_symbols_they_encode(shape):
+    rng = np.random.default_rng(shape)
+    fields = [
+        np.zeros(shape, np.int8),
+        np.full(shape, SYMBOLS - 1, np.int8),
+        rng.integers(0, SYMBOLS, shape).astype(np.int8),  # the worst case: short runs
+        np.repeat(rng.integers(0, SYMBOLS, (shape[0], 1)), shape[1], axis=1).astype(np.int8),
+    ]
+    for symbols in fields:
+        data = encode_levels(symbols)
+        assert np.array_equal(decode_levels(data, shape, SYMBOLS), symbols)
+    # A run costs its 4-bit symbol and its Elias gamma length: a uniform 38 x 38 tile is
+    # 4 + 21 bits, 4 bytes
+    assert len(encode_levels(np.zeros((38, 38), np.int8))) == 4
+
+
+def test_a_malformed_traversability_hint_is_refused_with_the_reason():
+    symbols = np.zeros((10, 10), np.int8)
+    symbols[4, :] = 3
+    data = encode_levels(symbols)
+    with pytest.raises(HintError, match="empty hint"):
+        decode_levels(b"", (10, 10), SYMBOLS)
+    with pytest.raises(HintError, match=r"runs over its 64 cells \(50 \+ 50\)"):
+        decode_levels(data, (8, 8), SYMBOLS)
+    with pytest.raises(HintError, match="ends inside a run length after 0 of 100 cells"):
+        decode_levels(data[:1], (10, 10), SYMBOLS)
+    with pytest.raises(HintError, match="bits after its 100 cells"):
+        decode_levels(data + b"\x00", (10, 10), SYMBOLS)
+    with pytest.raises(HintError, match="ends inside a run length after 100 of 144 cells"):
+        decode_levels(data, (12, 12), SYMBOLS)  # its padding read as a symbol
+    one = encode_levels(np.zeros(1, np.int8))  # 0000 1, then 3 bits of padding
+    assert one == b"\x08"
+    with pytest.raises(HintError, match="ends inside a symbol after 1 of 2 cells"):
+        decode_levels(one, (1, 2), SYMBOLS)
+    # 0xF0: symbol 15, which no level is
+    with pytest.raises(HintError, match="hint symbol 15 at cell 0, expected below 9"):
+        decode_levels(b"\xf0\x80", (1, 1), SYMBOLS)
+    with pytest.raises(HintError, match=r"symbols -1\.\.0 outside 0\.\.15"):
+        encode_levels(np.array([-1, 0]))
+    with pytest.raises(HintError, match="unknown hint kind 'colour'"):
+        HintReading("rgb", 0.1, 10, kind="colour")
+    with pytest.raises(HintError, match="unknown hint kind 'colour'"):
+        hint_map({}, TileGrid(100, 100, 2), (10, 10), "colour")
+
+
+def test_tau_levels_keep_the_verdict_and_stay_within_half_a_step():
+    tau_min = 0.1
+    tau = np.array([0.0, 0.0999, 0.1, 0.31, 0.8, 0.9999, 1.0])
+    codes = quantise_tau(tau, tau_min)
+    assert codes[:2].tolist() == [HINT_BLOCKED, HINT_BLOCKED]
+    assert codes[2] == HINT_TAU0 and codes[-1] == codes[-2] == HINT_TAU0 + TAU_LEVELS - 1
+    step = (1 - tau_min) / TAU_LEVELS
+    open_ = codes >= HINT_TAU0
+    assert np.all(np.abs(level_tau(codes[open_], tau_min) - tau[open_]) <= step / 2 + 1e-6)
+    # The UGV plans on the level's τ wherever one arrived, the verdicts and unknowns as before
+    hints = np.array([[HINT_UNKNOWN, HINT_BLOCKED, HINT_OPEN, HINT_TAU0 + 3]], np.int8)
+    read = np.array([[0.5, 0.5, 0.05, 0.9]], np.float32)
+    out = apply_hints(read, hints, tau_min, blocked_tau=0.02)
+    np.testing.assert_allclose(out, [[0.5, 0.02, 0.1, tau_min + 3.5 * step]], rtol=1e-6)
+
+
+def test_tau_direct_plans_on_the_uavs_own_reading_of_their_footprints():
+    from pathsc.codecs import load_transceiver
+    from pathsc.pipeline import send_map
+
+    image = generate_map(750, 4, "rural").image
+    grid = TileGrid(750, 750, 4)
+    obstacles = HintReading("rgb", 0.1, 10, 40)
+    reading = replace(obstacles, kind="traversability")
+    uplink = Uplink(ChannelConfig("awgn", 30.0), seed=3)  # no tile lost
+    sent = send_map(load_transceiver("hints"), grid, image, np.ones(16), uplink, hints=reading)
+    assert sent.assembled.received.all() and sent.hint_drops == 0
+    # The oracle: each UAV's own estimate on its footprint, quantised
+    cells = grid_shape(image.shape, 10)
+    expected = np.full(cells, HINT_UNKNOWN, np.int8)
+    for uav_id in range(grid.count):
+        footprint = image[grid.footprint(uav_id, 40)]
+        tau = tile_traversability(footprint, grid, uav_id, reading)
+        expected[owned_cells(grid, uav_id, cells)] = quantise_tau(tau, 0.1)
+    assert np.array_equal(sent.hints, expected)
+    planner = UgvPlanner(grid, PlannerConfig(start=(1, 1), goal=(70, 70)))
+    link = LinkState("hints", 30.0, "awgn")
+    assembled = sent.assembled
+    plan = planner.plan(0, assembled.image, assembled.received, assembled.delta, link, sent.hints)
+    open_ = expected >= HINT_TAU0
+    np.testing.assert_allclose(plan.tau[open_], level_tau(expected[open_], 0.1), rtol=1e-6)
+    assert np.array_equal(~CostModel().traversable(plan.tau), expected == HINT_BLOCKED)
+    # Control: the one-bit hints of the same UAVs leave the open cells' costs to the flat
+    # tile, one value for all of them, where τ-direct grades them
+    bits = send_map(load_transceiver("hints"), grid, image, np.ones(16), uplink, hints=obstacles)
+    assert np.array_equal(bits.hints == HINT_BLOCKED, expected == HINT_BLOCKED)
+    assert len(np.unique(plan.tau[open_])) >= 4
+    # The levels cost more than the bits, and the packets pay for them
+    assert sent.assembled.channel_uses > bits.assembled.channel_uses

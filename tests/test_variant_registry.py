@@ -40,7 +40,7 @@ def test_the_registry_declares_the_shipped_variants_in_their_order():
     assert registry.ablations() == ("path_sc_uniform", "path_sc_path_only", "path_sc_oracle")
     assert registry.closed_loops() == ("path_sc", *registry.extensions())
     # The main variants leave out the ablations and the budget-only schemes
-    budget_only = {"avif", "avif_hints", "hints_only"}
+    budget_only = {"avif", "avif_hints", "hints_only", "tau_direct"}
     assert not budget_only & set(registry.main()) and "path_sc_oracle" not in registry.main()
     assert budget_only <= set(registry.BUDGET_CODECS)
     hinted = {v.name for v in registry.REGISTRY if v.hints}
@@ -50,7 +50,10 @@ def test_the_registry_declares_the_shipped_variants_in_their_order():
         "deit_sc_hints",
         "avif_hints",
         "hints_only",
+        "tau_direct",
     }
+    kinds = {v.name: v.hint_kind for v in registry.REGISTRY if v.hints}
+    assert {n for n, k in kinds.items() if k == "traversability"} == {"tau_direct"}
     assert registry.variant("jpeg_capacity_bound").link == "capacity_bound"
     assert registry.variant("deit_sc_fused").run is Run.EVERY_EPOCH
 

@@ -46,7 +46,7 @@ from pathsc.epochs import Admission, EpochWindow
 from pathsc.maps import AerialMap, generate_map, load_image_map, panchromatic
 from pathsc.scene_change import ChangeWatch
 from pathsc.tiling import TileGrid
-from pathsc.traversability.hints import encode_hint, tile_obstacles
+from pathsc.traversability.hints import tile_hint
 from pathsc_ros.conversions import image_from_msg
 from pathsc_ros.frames import system_of, tf_message, uav_transforms
 from pathsc_ros.names import TF_STATIC, UAV_DELTA, UAV_IMAGE, UAV_PACKET, resolve
@@ -228,10 +228,10 @@ class UavEncoderNode(PathScNode):
             self.delta, self.pending_delta = self.pending_delta, None
         delta = self.change_watch.delta_for(tile, self.delta)  # a changed scene: refreshed
         packet = self.codec.encode(tile, delta, (epoch, self.uav_id))
-        if self.hint_reading is not None:  # what this UAV reads as obstacles on its footprint
+        if self.hint_reading is not None:  # what this UAV reads on its footprint
             seen = panchromatic(footprint) if grey else footprint
-            obstacles = tile_obstacles(seen, self.grid, self.uav_id, self.hint_reading)
-            packet = packet.with_obstacle_hint(encode_hint(obstacles))
+            hint = tile_hint(seen, self.grid, self.uav_id, self.hint_reading)
+            packet = packet.with_obstacle_hint(hint)
         row, col = divmod(self.uav_id, self.grid_n)
         packet = packet.with_channel(uav_id=self.uav_id, epoch=epoch, tile_row=row, tile_col=col)
         stamp = self.get_clock().now().to_msg() if stamp is None else stamp

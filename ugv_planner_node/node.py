@@ -122,7 +122,10 @@ class UgvPlannerNode(PathScNode):
             if len(lengths) != self.grid.count:
                 raise HintError(f"{len(lengths)} hint lengths for {self.grid.count} tiles")
             hints, dropped = hint_map(
-                split_hints(bytes(msg.obstacle_hints), lengths), self.grid, cells
+                split_hints(bytes(msg.obstacle_hints), lengths),
+                self.grid,
+                cells,
+                self.config.hint_kind,
             )
         except HintError as error:
             self.drops.drop("bad_obstacle_hints", str(error))

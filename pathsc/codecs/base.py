@@ -17,7 +17,8 @@ from pathsc.seeds import Identity
 MCS_COUNT = len(MCS_TABLE)
 
 SEMANTIC_CODECS = ("path_sc", "deit_sc", "mae_sc")
-IMAGE_CODECS = ("jpeg", "avif")  # image codecs: their bytes cross the coded digital link
+# Image codecs: their bytes cross the coded digital link
+IMAGE_CODECS = ("jpeg", "avif", "jxl")
 # Everything sent on the coded digital link: the image codecs, and the UAVs' obstacle hints
 # alone (no image: pathsc.codecs.hints_only)
 DIGITAL_CODECS = (*IMAGE_CODECS, "hints")

@@ -1,5 +1,6 @@
-"""Digital image codecs, the separation baseline: OpenCV JPEG and AVIF (AV1 intra, through
-imagecodecs), whose bytes cross the coded link (:mod:`pathsc.digital`).
+"""Digital image codecs, the separation baseline: OpenCV JPEG, AVIF (AV1 intra) and JPEG XL
+(libjxl), the latter two through imagecodecs, whose bytes cross the coded link
+(:mod:`pathsc.digital`).
 
 Two ways to encode a tile:
 
@@ -13,6 +14,9 @@ Two ways to encode a tile:
 The decoder never raises on bad bytes: an undecodable payload, or one whose header declares a
 size larger than the tile (a forged packet that would decode to hundreds of MB), becomes a
 mid-grey tile flagged as lost. A reduced-resolution payload is resized back to the tile.
+Pillow reads JPEG's and AVIF's headers; a JPEG XL payload is decoded into a buffer of each
+size a transmitter may send (the tile at each of :data:`SCALES`), which libjxl refuses from
+the header, before it decodes a pixel, when the size differs.
 """
 
 from __future__ import annotations
@@ -41,6 +45,10 @@ from pathsc.digital.mcs import Mcs
 SCALES = (1.0, 0.5, 0.25, 0.125)  # resolutions a budgeted transmitter may fall back to
 QUALITIES = tuple(range(5, 100, 5))
 AVIF_SPEED = 8  # libavif's encoder speed (0 slowest/best .. 10): a UAV's real-time setting
+# libjxl's encoder effort (1 fastest .. 9; cjxl's default 7): on a 375 px development tile,
+# effort 5 encodes in 34 ms, about AVIF's time at speed 8, and 1 dB above effort 3 at the
+# same quality
+JPEGXL_EFFORT = 5
 
 
 @dataclass(frozen=True)
@@ -84,6 +92,14 @@ def encode_image(codec: str, image: np.ndarray, quality: int) -> bytes:
                 np.ascontiguousarray(image), level=quality, speed=AVIF_SPEED, numthreads=1
             )
         )
+    if codec == "jxl":
+        import imagecodecs
+
+        return bytes(
+            imagecodecs.jpegxl_encode(
+                np.ascontiguousarray(image), level=quality, effort=JPEGXL_EFFORT, numthreads=1
+            )
+        )
     raise ValueError(f"unknown image codec {codec!r}; choose from {IMAGE_CODECS}")
 
 
@@ -106,9 +122,34 @@ def image_dimensions(codec: str, data: bytes) -> tuple[int, int] | None:
     return int(height), int(width)
 
 
+def sent_shapes(height: int, width: int) -> list[tuple[int, int]]:
+    """The sizes a transmitter sends a ``height`` x ``width`` tile at, one per scale."""
+    return [(max(1, round(height * s)), max(1, round(width * s))) for s in SCALES]
+
+
+def _decode_jpegxl(data: bytes, tile_shape: tuple[int, int]) -> np.ndarray | None:
+    """A JPEG XL payload decoded into a buffer of a size it may have been sent at, or None."""
+    import imagecodecs
+
+    for height, width in sent_shapes(*tile_shape):
+        try:
+            return np.asarray(
+                imagecodecs.jpegxl_decode(
+                    data, numthreads=1, out=np.empty((height, width, 3), np.uint8)
+                )
+            )
+        except ValueError:  # another size (refused from the header): try the next
+            continue
+        except (RuntimeError, imagecodecs.JpegxlError):
+            return None
+    return None
+
+
 def decode_image(codec: str, data: bytes, max_shape: tuple[int, int]) -> np.ndarray | None:
     """The RGB image of a payload, or None when it is undecodable or larger than
     ``max_shape``."""
+    if codec == "jxl":
+        return _decode_jpegxl(data, max_shape)
     shape = image_dimensions(codec, data)
     if shape is None or not (0 < shape[0] <= max_shape[0] and 0 < shape[1] <= max_shape[1]):
         return None
@@ -200,7 +241,7 @@ def best_fit(codec: str, tile: np.ndarray, payload_bytes: int) -> OperatingPoint
 
 
 class ImageTransceiver:
-    """JPEG or AVIF, at a fixed quality or fitted to a :class:`TileBudget`."""
+    """JPEG, AVIF or JPEG XL, at a fixed quality or fitted to a :class:`TileBudget`."""
 
     def __init__(
         self, name: str = "jpeg", quality: int = JPEG_QUALITY, budget: TileBudget | None = None

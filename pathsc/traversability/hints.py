@@ -27,6 +27,13 @@ replicated where a cell reaches beyond what it saw. Its tokens still cover its t
 The estimator's contrast normalisation and context then see less than on the whole map,
 so a hint may differ from the original map's reading at a few cells (measured in
 ``tests/test_hints.py`` and :class:`HintReading`).
+
+A hint of the kind ``traversability`` (τ-direct, :data:`HINT_KINDS`) carries more than the
+verdict: per owned cell, blocked or the UAV's τ on open ground quantised to
+:data:`TAU_LEVELS` levels over [τ_min, 1] (:func:`quantise_tau`), run-length coded with each
+run's symbol (:func:`encode_levels`). The UGV then plans on the UAVs' τ where it arrived
+(:func:`apply_hints`: the level's centre), not on its reading of the reconstruction: the
+on-board estimate from uncompressed pixels, sent instead of (or beside) the image.
 """
 
 from __future__ import annotations
@@ -44,8 +51,20 @@ from pathsc.traversability.estimator import (
     estimate_traversability,
 )
 
-# Per cell of a hint map (int8)
-HINT_UNKNOWN, HINT_OPEN, HINT_BLOCKED = -1, 0, 1
+# Per cell of a hint map (int8): a verdict, or (a traversability hint) the τ level
+# HINT_TAU0 + k of open ground
+HINT_UNKNOWN, HINT_OPEN, HINT_BLOCKED, HINT_TAU0 = -1, 0, 1, 2
+# What a UAV's hint says per cell: "obstacles", one bit (τ < τ_min or not); "traversability"
+# (τ-direct), blocked or its τ level
+HINT_KINDS = ("obstacles", "traversability")
+# Open ground's τ in [τ_min, 1] as this many levels: a step of (1 - τ_min) / 8, 0.11 at the
+# default τ_min 0.1, finer than the truth's class table grades ground (0.3, 0.8, 1.0). On
+# three development maps (rural, urban, mixed 1001/2001/3001) 16 levels cost 1.19-1.27x the
+# bits of 8. The runs are coded by hand rather than by JPEG XL lossless (imagecodecs), which
+# took 17-33 % fewer bits there: its decoder has no bound on the size a forged header
+# declares, and the UGV decodes what any UAV sends.
+TAU_LEVELS = 8
+_SYMBOL_BITS = 4  # a traversability hint's symbols: blocked, and the 8 levels
 
 
 class HintError(ValueError):
@@ -84,6 +103,11 @@ class HintReading:
     cell_px: int
     margin_px: int = 40
     estimator: str = DEFAULT_ESTIMATOR
+    kind: str = "obstacles"  # HINT_KINDS
+
+    def __post_init__(self) -> None:
+        if self.kind not in HINT_KINDS:
+            raise HintError(f"unknown hint kind {self.kind!r}: expected one of {HINT_KINDS}")
 
 
 def cell_aligned_capture(
@@ -120,6 +144,24 @@ def cell_aligned_capture(
     return region, (inner[0], inner[1])
 
 
+def tile_traversability(
+    capture: np.ndarray,
+    grid: TileGrid,
+    uav_id: int,
+    reading: HintReading,
+    params: EstimatorParams | None = None,
+) -> np.ndarray:
+    """(rows, cols) τ over the cells UAV ``uav_id`` owns, read by the estimator on its capture
+    (its footprint), its contrast normalised over regions of the ground size the UGV's are on
+    the whole map (:func:`tile_params`)."""
+    region, inner = cell_aligned_capture(capture, grid, uav_id, reading.cell_px, reading.margin_px)
+    params = tile_params(params or EstimatorParams(), grid, region.shape)
+    tau = estimate_traversability(
+        region, reading.cell_px, params, reading.sensor, reading.estimator
+    )
+    return tau[inner]
+
+
 def tile_obstacles(
     capture: np.ndarray,
     grid: TileGrid,
@@ -127,15 +169,31 @@ def tile_obstacles(
     reading: HintReading,
     params: EstimatorParams | None = None,
 ) -> np.ndarray:
-    """(rows, cols) bool over the cells UAV ``uav_id`` owns: the estimator reads τ < τ_min on
-    its capture (its footprint), its contrast normalised over regions of the ground size the
-    UGV's are on the whole map (:func:`tile_params`)."""
-    region, inner = cell_aligned_capture(capture, grid, uav_id, reading.cell_px, reading.margin_px)
-    params = tile_params(params or EstimatorParams(), grid, region.shape)
-    tau = estimate_traversability(
-        region, reading.cell_px, params, reading.sensor, reading.estimator
-    )
-    return tau[inner] < reading.tau_min
+    """(rows, cols) bool over the cells UAV ``uav_id`` owns: τ < τ_min on its capture
+    (:func:`tile_traversability`)."""
+    return tile_traversability(capture, grid, uav_id, reading, params) < reading.tau_min
+
+
+def tile_hint(capture: np.ndarray, grid: TileGrid, uav_id: int, reading: HintReading) -> bytes:
+    """The bytes of UAV ``uav_id``'s hint of ``reading.kind`` on its capture."""
+    tau = tile_traversability(capture, grid, uav_id, reading)
+    if reading.kind == "obstacles":
+        return encode_hint(tau < reading.tau_min)
+    return encode_levels(quantise_tau(tau, reading.tau_min) - HINT_BLOCKED)
+
+
+def quantise_tau(tau: np.ndarray, tau_min: float) -> np.ndarray:
+    """int8 hint codes of τ: HINT_BLOCKED below τ_min, else HINT_TAU0 + its level among
+    :data:`TAU_LEVELS` equal steps of [τ_min, 1]."""
+    tau = np.asarray(tau, np.float64)
+    level = np.clip(np.floor((tau - tau_min) / (1.0 - tau_min) * TAU_LEVELS), 0, TAU_LEVELS - 1)
+    return np.where(tau < tau_min, HINT_BLOCKED, HINT_TAU0 + level).astype(np.int8)
+
+
+def level_tau(codes: np.ndarray, tau_min: float) -> np.ndarray:
+    """The τ a level code stands for: the centre of its step (:func:`quantise_tau`)."""
+    step = (1.0 - tau_min) / TAU_LEVELS
+    return (tau_min + (np.asarray(codes, np.float64) - HINT_TAU0 + 0.5) * step).astype(np.float32)
 
 
 def tile_params(
@@ -196,6 +254,61 @@ def decode_hint(data: bytes, shape: tuple[int, int]) -> np.ndarray:
     return out.reshape(shape)
 
 
+def encode_levels(symbols: np.ndarray) -> bytes:
+    """Symbols 0..2^5-1 (row-major) as bytes: per run of equal symbols, the symbol in 5 bits
+    and the run's length in Elias gamma, zero-padded to whole bytes. A traversability hint's
+    symbols are its codes less HINT_BLOCKED (0: blocked, 1 + k: level k)."""
+    flat = np.asarray(symbols).ravel()
+    if not flat.size:
+        raise HintError("an empty mask has no hint")
+    if flat.min() < 0 or flat.max() >= 1 << _SYMBOL_BITS:
+        raise HintError(f"symbols {flat.min()}..{flat.max()} outside 0..{(1 << _SYMBOL_BITS) - 1}")
+    edges = np.flatnonzero(np.diff(flat.astype(np.int16))) + 1
+    starts = np.concatenate([[0], edges])
+    runs = np.diff(np.concatenate([starts, [flat.size]]))
+    bits = "".join(
+        format(int(flat[at]), f"0{_SYMBOL_BITS}b") + _gamma(int(run))
+        for at, run in zip(starts, runs, strict=True)
+    )
+    return np.packbits(np.frombuffer(bits.encode(), np.uint8) - ord("0")).tobytes()
+
+
+def decode_levels(data: bytes, shape: tuple[int, int], symbols: int) -> np.ndarray:
+    """:func:`encode_levels` inverted for ``shape`` cells of symbols below ``symbols``;
+    :class:`HintError` when the bits run out, overrun the cells, name a symbol out of range
+    or leave non-zero padding."""
+    size = int(shape[0]) * int(shape[1])
+    if size <= 0:
+        raise HintError(f"no cells in a {shape} hint")
+    if not data:
+        raise HintError("empty hint")
+    bits = np.unpackbits(np.frombuffer(data, np.uint8))
+    out = np.zeros(size, np.int8)
+    at = filled = 0
+    weights = 1 << np.arange(_SYMBOL_BITS - 1, -1, -1)
+    while filled < size:
+        if at + _SYMBOL_BITS > len(bits):
+            raise HintError(f"hint ends inside a symbol after {filled} of {size} cells")
+        symbol = int(bits[at : at + _SYMBOL_BITS] @ weights)
+        at += _SYMBOL_BITS
+        if symbol >= symbols:
+            raise HintError(f"hint symbol {symbol} at cell {filled}, expected below {symbols}")
+        zeros = 0
+        while at < len(bits) and bits[at] == 0:
+            zeros, at = zeros + 1, at + 1
+        if at + zeros >= len(bits):
+            raise HintError(f"hint ends inside a run length after {filled} of {size} cells")
+        run = int("".join(map(str, bits[at : at + zeros + 1])), 2)
+        at += zeros + 1
+        if filled + run > size:
+            raise HintError(f"hint runs over its {size} cells ({filled} + {run})")
+        out[filled : filled + run] = symbol
+        filled += run
+    if bits[at:].any() or len(bits) - at >= 8:
+        raise HintError(f"hint carries {len(bits) - at} bits after its {size} cells")
+    return out.reshape(shape)
+
+
 def split_hints(data: bytes, lengths: list[int]) -> dict[int, bytes]:
     """UAV -> hint from hints concatenated in UAV order with their lengths (0: none), as a
     received map carries them; :class:`HintError` when the lengths do not add up."""
@@ -210,16 +323,23 @@ def split_hints(data: bytes, lengths: list[int]) -> dict[int, bytes]:
 
 
 def hint_map(
-    hints: dict[int, bytes], grid: TileGrid, cell_shape: tuple[int, int]
+    hints: dict[int, bytes], grid: TileGrid, cell_shape: tuple[int, int], kind: str = "obstacles"
 ) -> tuple[np.ndarray, list[tuple[int, str]]]:
-    """The (rows, cols) int8 hint map of the UAVs' decoded hints (HINT_UNKNOWN where none
-    arrived) and the (UAV, reason) of each hint that did not decode, left unknown."""
+    """The (rows, cols) int8 hint map of the UAVs' decoded hints of ``kind`` (HINT_UNKNOWN
+    where none arrived) and the (UAV, reason) of each hint that did not decode, left
+    unknown."""
+    if kind not in HINT_KINDS:
+        raise HintError(f"unknown hint kind {kind!r}: expected one of {HINT_KINDS}")
     out = np.full(cell_shape, HINT_UNKNOWN, np.int8)
     dropped: list[tuple[int, str]] = []
     for uav_id, data in sorted(hints.items()):
         try:
             cells = owned_cells(grid, uav_id, cell_shape)
-            out[cells] = np.where(decode_hint(data, extent(cells)), HINT_BLOCKED, HINT_OPEN)
+            if kind == "obstacles":
+                out[cells] = np.where(decode_hint(data, extent(cells)), HINT_BLOCKED, HINT_OPEN)
+            else:
+                symbols = decode_levels(data, extent(cells), 1 + TAU_LEVELS)
+                out[cells] = symbols + HINT_BLOCKED
         except HintError as error:
             dropped.append((uav_id, str(error)))
     return out, dropped
@@ -229,13 +349,15 @@ def apply_hints(
     tau: np.ndarray, hints: np.ndarray, tau_min: float, blocked_tau: float | None = None
 ) -> np.ndarray:
     """τ̂ with the hints' verdicts: cells hinted blocked at ``blocked_tau`` (default the
-    estimator's floor) unless read lower, cells hinted open at least τ_min, the rest as read."""
+    estimator's floor) unless read lower, cells hinted open at least τ_min, cells given a τ
+    level at that level's τ (:func:`level_tau`), the rest as read."""
     if np.shape(hints) != np.shape(tau):
         raise HintError(f"hint map {np.shape(hints)} for a τ̂ of {np.shape(tau)}")
     floor = EstimatorParams().tau_floor if blocked_tau is None else blocked_tau
     tau = np.asarray(tau)
-    return np.where(
+    verdicts = np.where(
         hints == HINT_BLOCKED,
         np.minimum(tau, floor),
         np.where(hints == HINT_OPEN, np.maximum(tau, tau_min), tau),
-    ).astype(tau.dtype)
+    )
+    return np.where(hints >= HINT_TAU0, level_tau(hints, tau_min), verdicts).astype(tau.dtype)

@@ -93,7 +93,8 @@ def map_slots(config: SweepConfig, spec: MapSpec) -> list[Slot]:
 
 
 def _budget_slots(config: SweepConfig, at: dict, condition: tuple[str, float]) -> list[Slot]:
-    """The budget slots of one condition. Path-SC's loop is one run per pair and regime; a
+    """The budget slots of one condition. A closed loop (Path-SC's, with or without hints) is
+    one run per pair and regime; a
     codec sent once runs once per budget, its one-shot run serving the steady state too
     where both regimes run."""
 
@@ -101,7 +102,7 @@ def _budget_slots(config: SweepConfig, at: dict, condition: tuple[str, float]) -
         slots = []
         for variant in codecs:
             each = dict(at, variant=variant, budget=budget, regime=regime)
-            if variant == "path_sc":
+            if registry.variant(variant).run is Run.CLOSED_LOOP:
                 slots += [Slot(RunId(**each, pair=pair)) for pair in range(config.pairs)]
             else:
                 slots.append(Slot(RunId(**each)))
@@ -117,12 +118,14 @@ def _budget_slots(config: SweepConfig, at: dict, condition: tuple[str, float]) -
             if not one_shot:
                 slots += runs(budget, STEADY_STATE, config.budget_codecs)
                 continue
-            sent_once = tuple(v for v in config.budget_codecs if v != "path_sc")
+            loops = tuple(
+                v for v in config.budget_codecs if registry.variant(v).run is Run.CLOSED_LOOP
+            )
+            sent_once = tuple(v for v in config.budget_codecs if v not in loops)
             slots += [
                 Slot(slot.run, relabel=STEADY_STATE) for slot in runs(budget, ONE_SHOT, sent_once)
             ]
-            if "path_sc" in config.budget_codecs:
-                slots += runs(budget, STEADY_STATE, ("path_sc",))
+            slots += runs(budget, STEADY_STATE, loops)
     return slots
 
 

@@ -19,10 +19,11 @@ for every channel, SNR and variant the received map, its graph Ĝ, p̂* and the 
 
 Equal-budget sweep (complex channel uses per route, the one-shot regime): at every channel,
 SNR and budget, each codec fitted to the budget (:mod:`pathsc.budget`): Path-SC by its
-allocator's mean δ at an equal share of the budget per epoch of its loop,
-MAE-SC by its keep ratio, DeiT-SC only where its full cost fits, JPEG and AVIF by resolution
-and quality at the MCS (:class:`pathsc.codecs.image.TileBudget`). Rows carry ``budget``;
-the main variants' rows have ``budget`` None.
+allocator's mean δ at an equal share of the budget per epoch of its loop (with hints: the
+tokens get what the mean tile's hint leaves), MAE-SC by its keep ratio, DeiT-SC only where
+its full cost fits, JPEG, AVIF and JPEG XL by resolution and quality at the MCS
+(:class:`pathsc.codecs.image.TileBudget`), the hints alone and τ-direct where their own cost
+fits. Rows carry ``budget``; the main variants' rows have ``budget`` None.
 
 Metrics: the paper's (``weight_error`` and the rest of :mod:`pathsc.metrics`, on G, the UGV's
 estimator run on the original) and, on labelled maps, the truth metric: the route on τ*
@@ -45,7 +46,7 @@ tiles (one batch); total = end-to-end + UGV computation.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -59,7 +60,7 @@ from pathsc.allocation import (
 )
 from pathsc.budget import header_scheme, kept_for_budget, tile_budget
 from pathsc.channels import ChannelConfig
-from pathsc.codecs.base import NO_MCS, Packet, Transceiver
+from pathsc.codecs.base import IMAGE_CODECS, NO_MCS, Packet, Transceiver
 from pathsc.codecs.image import ImageTransceiver, TileBudget
 from pathsc.digital.mcs import LinkAdaptation
 from pathsc.link import Uplink
@@ -70,7 +71,7 @@ from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
-from pathsc.traversability.hints import HintReading
+from pathsc.traversability.hints import HintReading, tile_hint
 from pathsc.traversability.labels import (
     BLOCKED_BY_BUILDING,
     BLOCKED_BY_WATER,
@@ -147,6 +148,7 @@ class MapEvaluation:
         # Path-SC's epoch 0 (a uniform δ, before any route is known) is the same
         # transmission for every pair: sent once per link and δ, planned per pair.
         self._first_epoch: dict[tuple, SentMap] = {}
+        self._hint_bits: dict[str, int] = {}  # mean_hint_bits, per hint kind
 
     def rows(self) -> list[dict]:
         """Every run of the map: all conditions, codecs, pairs, ablations and budgets, in
@@ -244,7 +246,7 @@ class MapEvaluation:
             uplink,
             epoch,
             key,
-            hints=self.hint_reading if declared.hints else None,
+            hints=replace(self.hint_reading, kind=declared.hint_kind) if declared.hints else None,
         )
 
     def plan(
@@ -464,26 +466,42 @@ class MapEvaluation:
         if declared.codec == "hints":  # no image to fit: it costs what its hints cost
             fitted = self.sent_once_rows(context, variant, link)
             return [r for r in fitted if r["channel_uses"] <= budget]
-        if declared.codec in ("jpeg", "avif"):
+        if declared.codec in IMAGE_CODECS:
             scheme = self.adaptation.choose(link.snr_db, link.model)
             codec = ImageTransceiver(declared.codec, budget=TileBudget(per_tile, scheme))
             return self.sent_once_rows(context, variant, link, codec)
         semantic = self.codecs.get(variant)
         config = semantic.config
         header = header_scheme(self.adaptation, link.snr_db, link.model, config.tokens)
-        if variant == "path_sc":
+        loop = declared.run is Run.CLOSED_LOOP
+        if loop:
             per_tile = tile_budget(budget // loop_share, self.grid.count)
-        kept = kept_for_budget(per_tile, config.tokens, config.symbol_dim, header)
+        # A hinted loop's hints ride in each epoch's side information: the tokens get what
+        # the mean tile's hint leaves (δ is a mean over the tiles too)
+        hint_bits = self.mean_hint_bits(declared.hint_kind) if declared.hints else 0
+        kept = kept_for_budget(per_tile, config.tokens, config.symbol_dim, header, hint_bits)
         ratio = kept / config.tokens
         if variant == "deit_sc" and kept == config.tokens:
             return self.sent_once_rows(context, variant, link)
         if variant == "mae_sc" and kept > 0:
             return self.sent_once_rows(context, variant, link, semantic.with_mae_keep(ratio))
-        if variant == "path_sc" and ratio >= AllocationParams.delta_min:
+        if loop and ratio >= AllocationParams.delta_min:
             if pair is None:
-                raise ValueError("a budgeted Path-SC loop runs per pair")
-            return self.path_sc_rows(context, pair, link, min(ratio, 1.0))
+                raise ValueError(f"a budgeted {variant} loop runs per pair")
+            return self.path_sc_rows(context, pair, link, min(ratio, 1.0), variant=variant)
         return []
+
+    def mean_hint_bits(self, kind: str) -> int:
+        """The bits of the mean UAV's hint of ``kind`` on this map, rounded up: each UAV
+        reads its hint on its footprint, as :func:`send_map` has it do."""
+        if kind not in self._hint_bits:
+            reading = replace(self.hint_reading, kind=kind)
+            bits = []
+            for uav_id in range(self.grid.count):
+                footprint = self.image[self.grid.footprint(uav_id, reading.margin_px)]
+                bits.append(8 * len(tile_hint(footprint, self.grid, uav_id, reading)))
+            self._hint_bits[kind] = -(-sum(bits) // len(bits))
+        return self._hint_bits[kind]
 
 
 TRUTH_FIELDS = (

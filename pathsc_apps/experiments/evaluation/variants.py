@@ -45,6 +45,8 @@ class Variant:
     ``allocation``: :class:`~pathsc.allocation.AllocationParams` options; ``hints``: its
     UAVs send obstacle hints; ``controls``: the variants that run beside it as its controls;
     ``link``: "ldpc" (the coded link) or "capacity_bound" (an ideal code at capacity);
+    ``hint_kind``: what a hinted variant's hints say per cell
+    (:data:`~pathsc.traversability.hints.HINT_KINDS`);
     ``budget_label``: its label in the equal-budget sweep, where it is fitted to the budget."""
 
     name: str
@@ -55,6 +57,7 @@ class Variant:
     planner: Mapping[str, float | bool] = field(default_factory=_frozen)
     allocation: Mapping[str, float | bool] = field(default_factory=_frozen)
     hints: bool = False
+    hint_kind: str = "obstacles"
     controls: tuple[str, ...] = ()
     link: str = "ldpc"
     short: str = ""  # the name a sentence uses (the label without its settings)
@@ -134,6 +137,7 @@ REGISTRY: tuple[Variant, ...] = (
         Role.OURS,
         hints=True,
         controls=(FUSED_CONTROL, HINTS_CONTROL),
+        budget_label="Path-SC + hints (ours)",  # the hints inside the budget
     ),
     Variant(
         "path_sc_fused_hints",
@@ -181,6 +185,7 @@ REGISTRY: tuple[Variant, ...] = (
         link="capacity_bound",
     ),
     Variant("avif", "AVIF (LDPC + QAM)", "avif", Run.SENT_ONCE, Role.BUDGET, short="AVIF"),
+    Variant("jxl", "JPEG XL (LDPC + QAM)", "jxl", Run.SENT_ONCE, Role.BUDGET, short="JPEG XL"),
     # On-board perception beside the image: each UAV's obstacle hint after its AVIF bytes, in
     # the same coded payload and the same budget
     Variant(
@@ -202,6 +207,18 @@ REGISTRY: tuple[Variant, ...] = (
         hints=True,
         short="hints alone",
     ),
+    # On-board perception alone, graded: each UAV's τ per cell (blocked or one of 16 levels)
+    # and no image; the UGV plans on the UAVs' τ
+    Variant(
+        "tau_direct",
+        "τ-direct: the UAVs' τ per cell (LDPC + QAM)",
+        "hints",
+        Run.SENT_ONCE,
+        Role.BUDGET,
+        hints=True,
+        hint_kind="traversability",
+        short="τ-direct",
+    ),
     Variant("path_sc_uniform", "Path-SC, uniform δ", "path_sc", Run.ABLATION, Role.ABLATION),
     Variant("path_sc_path_only", "Path-SC, path-only δ", "path_sc", Run.ABLATION, Role.ABLATION),
     Variant("path_sc_oracle", "Path-SC, oracle δ", "path_sc", Run.ABLATION, Role.ABLATION),
@@ -209,7 +226,18 @@ REGISTRY: tuple[Variant, ...] = (
 # The paper's three semantic codecs: every summary compares on the units all three ran.
 SEMANTIC = ("path_sc", "deit_sc", "mae_sc")
 # The codecs of the equal-budget sweep, each fitted to the budget.
-BUDGET_CODECS = ("path_sc", "deit_sc", "mae_sc", "jpeg", "avif", "avif_hints", "hints_only")
+BUDGET_CODECS = (
+    "path_sc",
+    "path_sc_hints",
+    "deit_sc",
+    "mae_sc",
+    "jpeg",
+    "avif",
+    "jxl",
+    "avif_hints",
+    "hints_only",
+    "tau_direct",
+)
 
 
 class UnknownVariantError(ValueError):
