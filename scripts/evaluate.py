@@ -14,6 +14,8 @@ Design choices are made on these development maps. --test-set runs the locked te
 (100 synthetic maps with seeds nothing else draws) in two parts, each resumable: 'main'
 (Table I, the claims and the map groups) and 'rate-task' (the rate-task grid on 40 of its
 maps); it refuses a tree with code changes, and --results-page reports only its 'main' part.
+A part too long for one sitting runs one condition at a time (--condition, --parts lists
+them), each into the part's store, then once whole to write its summary.
 """
 
 from __future__ import annotations
@@ -117,6 +119,18 @@ def main() -> int:
         help="run one part of the locked test set, 'main' or 'rate-task', on a committed tree; "
         "default --out: out/test/PART",
     )
+    parser.add_argument(
+        "--condition",
+        metavar="CHANNEL/SNR",
+        help="run the sweep's runs at this one condition alone (awgn/12, rayleigh_block/6), "
+        "into the same store: a part of a long sweep; the run without it then finds every "
+        "part's runs there and writes the summary",
+    )
+    parser.add_argument(
+        "--parts",
+        action="store_true",
+        help="list the sweep's conditions with the runs each holds, and run nothing",
+    )
     parser.add_argument("--ros", action="store_true", help="also run the ROS equality check")
     parser.add_argument(
         "--results-page",
@@ -135,7 +149,7 @@ def main() -> int:
     from pathsc_apps.experiments.provenance import DirtyTreeError, provenance, require_clean_tree
 
     try:  # the test set and the page it feeds must be rebuildable from a commit
-        locked = args.test_set is not None
+        locked = args.test_set is not None and not args.parts  # a listing runs nothing
         source = (
             require_clean_tree(f"the locked test set ({args.test_set})") if locked else provenance()
         )
@@ -154,6 +168,7 @@ def main() -> int:
     from pathsc_apps.experiments.evaluation.page import claim_sentences, results_page
     from pathsc_apps.experiments.evaluation.summary import group_lines
     from pathsc_apps.experiments.evaluation.sweep import (
+        TEST_EXTENSION_CONDITIONS,
         SweepConfig,
         code_fingerprint,
         model_fingerprint,
@@ -200,6 +215,16 @@ def main() -> int:
             sampler_stream=args.sampler_stream,
             estimator=args.estimator,
         )
+    elif args.test_set == "main":
+        config = SweepConfig(
+            maps=maps,
+            codecs=variants,
+            extension_conditions=TEST_EXTENSION_CONDITIONS,
+            workers=args.workers,
+            ablations=not args.no_ablations,
+            sampler_stream=args.sampler_stream,
+            estimator=args.estimator,
+        )
     elif args.goal_condition:
         config = SweepConfig(
             maps=maps,
@@ -222,6 +247,19 @@ def main() -> int:
             sampler_stream=args.sampler_stream,
             estimator=args.estimator,
         )
+    from pathsc_apps.experiments.evaluation.sweep import condition_name, parse_condition
+
+    if args.parts:
+        for condition in config.conditions:
+            print(f"{condition_name(condition):20s} {config.at(condition).run_count():6d} runs")
+        print(f"{'all':20s} {config.run_count():6d} runs")
+        return 0
+    whole = config
+    if args.condition:
+        try:
+            config = config.at(parse_condition(args.condition))
+        except ValueError as error:
+            parser.error(f"--condition: {error}")
     from pathsc_apps.experiments.evaluation.engine import SchedulerError
 
     try:
@@ -239,6 +277,18 @@ def main() -> int:
     if not rows:
         print("no runs: every map was skipped (see skipped.json)", file=sys.stderr)
         return 1
+    if config is not whole:  # one condition's part: its time, and no summary of a part
+        timing = json.loads((args.out / "timing.json").read_text())
+        parts = args.out / "parts"
+        parts.mkdir(exist_ok=True)
+        record = {**timing, "condition": args.condition, "runs": config.run_count(), **source}
+        name = condition_name(parse_condition(args.condition)).replace("/", "_")
+        (parts / f"{name}.json").write_text(json.dumps(record, indent=1))
+        print(
+            f"part {args.condition}: {record['runs']} runs, {timing['wall_s'] / 60:.1f} min "
+            f"({parts / name}.json); run again without --condition to write the summary"
+        )
+        return 0 if not failed else 1
     summary = write_outputs(rows, args.out, config.describe())
     summary.update(source)
     summary["test_set"] = {
@@ -250,6 +300,10 @@ def main() -> int:
         "model_fingerprint": model_fingerprint(),
     }
     summary["timing"] = json.loads((args.out / "timing.json").read_text())
+    # The time of each part run one condition at a time into this store (--condition)
+    summary["timing"]["parts"] = [
+        json.loads(path.read_text()) for path in sorted((args.out / "parts").glob("*.json"))
+    ]
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
     ros = None
     if args.ros:

@@ -446,6 +446,54 @@ def test_a_runs_key_follows_what_shapes_the_run_not_the_rest_of_the_sweep():
     assert dataclasses.replace(config, ablations=False).run_key(spec, run) != key
 
 
+def test_a_sweep_run_one_condition_at_a_time_holds_the_whole_sweeps_runs():
+    from pathsc_apps.experiments.evaluation.maps import MapSpec
+    from pathsc_apps.experiments.evaluation.run_ids import map_slots, unique_runs
+    from pathsc_apps.experiments.evaluation.sweep import (
+        SweepConfig,
+        parse_condition,
+        rate_task_config,
+    )
+
+    specs = (MapSpec("rural", 1001), MapSpec("urban", 2001))
+    for whole in (SweepConfig(maps=specs), rate_task_config(specs)):
+
+        def keys(config):
+            return {
+                config.run_key(spec, run)
+                for spec in config.maps
+                for run in unique_runs(map_slots(config, spec))
+            }
+
+        parts = [whole.at(condition) for condition in whole.conditions]
+        counts = [part.run_count() for part in parts]
+        assert sum(counts) == whole.run_count() and min(counts) > 0
+        union = set().union(*(keys(part) for part in parts))
+        assert union == keys(whole)  # the same runs under the same keys, none twice
+        # The ablations, JPEG and the budgets stay at their own conditions in a part
+        assert whole.at(("awgn", 0.0)).ablation_conditions == ()
+    assert parse_condition("rayleigh_block/6") == ("rayleigh_block", 6.0)
+    with pytest.raises(ValueError, match=r"rayleigh_block/18 is not among the sweep's conditions"):
+        SweepConfig(maps=specs).at(("rayleigh_block", 18.0))
+    with pytest.raises(ValueError, match="condition 'awgn': expected CHANNEL/SNR, as awgn/12"):
+        parse_condition("awgn")
+
+
+def test_the_cli_lists_a_sweeps_parts_and_refuses_a_condition_it_lacks():
+    def evaluate(*args: str) -> subprocess.CompletedProcess:
+        command = [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--quick", *args]
+        return subprocess.run(command, capture_output=True, text=True, timeout=120)
+
+    listed = evaluate("--parts")
+    assert listed.returncode == 0, listed.stderr
+    lines = [line.split() for line in listed.stdout.splitlines()]
+    assert [line[0] for line in lines] == ["awgn/0", "awgn/12", "rayleigh_block/12", "all"]
+    assert sum(int(line[1]) for line in lines[:-1]) == int(lines[-1][1]) > 0
+    refused = evaluate("--condition", "rayleigh_block/18")
+    assert refused.returncode == 2
+    assert "--condition: rayleigh_block/18 is not among the sweep's conditions" in refused.stderr
+
+
 def test_a_sweep_without_extensions_runs_the_papers_comparison_alone():
     from pathsc_apps.experiments.evaluation.variants import UnknownVariantError, main_variants
 

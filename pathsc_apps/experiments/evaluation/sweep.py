@@ -15,7 +15,7 @@ import hashlib
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from pathsc.channels import ChannelConfig
@@ -31,7 +31,7 @@ from pathsc_apps.experiments.evaluation.engine import (
     run_jobs,
 )
 from pathsc_apps.experiments.evaluation.maps import MapSpec
-from pathsc_apps.experiments.evaluation.run_ids import RunId, map_slots
+from pathsc_apps.experiments.evaluation.run_ids import RunId, map_slots, unique_runs
 from pathsc_apps.experiments.evaluation.store import RunStore
 from pathsc_apps.experiments.evaluation.variants import BUDGET_CODECS, Run
 
@@ -47,6 +47,13 @@ CONDITIONS = (
     ("rayleigh_block", 12.0),
 )
 ABLATION_CONDITIONS = (("awgn", 12.0), ("rayleigh_block", 12.0))
+# The locked test set's main part runs the planner extensions and their controls where the
+# pages report them (Table I's 12 dB AWGN, with the map groups and the goals, and 12 dB
+# block Rayleigh) and the paper's variants at every condition (Figs. 4 and 5): the
+# extensions and controls at the three other SNRs would add 7,800 of the part's 18,200 runs
+# (scripts/evaluate.py --test-set main --parts), read by no table or claim. Fixed before
+# the test set first ran.
+TEST_EXTENSION_CONDITIONS = ABLATION_CONDITIONS
 JPEG_CONDITIONS = (("awgn", 12.0),)
 BUDGET_CONDITIONS = (("awgn", 12.0),)
 # Complex channel uses per route of the equal-budget sweep (one-shot), between a third and
@@ -64,6 +71,20 @@ RATE_TASK_ONE_SHOT = (
 )
 RATE_TASK_STEADY = (("awgn", 12.0), ("rayleigh_block", 12.0))
 RATE_TASK_BUDGETS = (10_000, 20_000, 30_000, 60_000, 120_000)
+
+
+def condition_name(condition: tuple[str, float]) -> str:
+    """``awgn/12``: a condition as the CLI names it."""
+    return f"{condition[0]}/{float(condition[1]):g}"
+
+
+def parse_condition(text: str) -> tuple[str, float]:
+    """``CHANNEL/SNR`` (``awgn/12``, ``rayleigh_block/6``) -> (channel, SNR dB)."""
+    channel, _, snr = text.partition("/")
+    try:
+        return channel, float(snr)
+    except ValueError as error:
+        raise ValueError(f"condition {text!r}: expected CHANNEL/SNR, as awgn/12") from error
 
 
 @dataclass(frozen=True)
@@ -149,6 +170,37 @@ class SweepConfig:
             "sampler_stream": self.sampler_stream,
             "estimator": self.estimator,
         }
+
+    def at(self, condition: tuple[str, float]) -> SweepConfig:
+        """This sweep's runs at one of its conditions alone: a part of it whose runs have the
+        same keys as in the whole (:meth:`run_key`), so that the parts fill one store and
+        the whole sweep then finds every run there."""
+        condition = (condition[0], float(condition[1]))
+        known = [(c, float(s)) for c, s in self.conditions]
+        if condition not in known:
+            raise ValueError(
+                f"{condition_name(condition)} is not among the sweep's conditions "
+                f"({', '.join(condition_name(c) for c in known)})"
+            )
+
+        def kept(conditions):
+            return tuple(c for c in conditions if (c[0], float(c[1])) == condition)
+
+        return replace(
+            self,
+            conditions=kept(self.conditions),
+            ablation_conditions=kept(self.ablation_conditions),
+            jpeg_conditions=kept(self.jpeg_conditions),
+            extension_conditions=None
+            if self.extension_conditions is None
+            else kept(self.extension_conditions),
+            budget_conditions=kept(self.budget_conditions),
+            steady_budget_conditions=kept(self.steady_budget_conditions),
+        )
+
+    def run_count(self) -> int:
+        """How many runs the sweep holds (each run identity once)."""
+        return sum(len(unique_runs(map_slots(self, spec))) for spec in self.maps)
 
     def run_key(self, spec: MapSpec, run: RunId) -> str:
         """Names a finished run in the store: its identity and map, the settings that shape
