@@ -3,9 +3,10 @@
 
 Receives training-seed synthetic maps through the shipped Path-SC at mixed δ over AWGN and
 block-Rayleigh links, with a colour and a grey camera; fits, per camera, the probability that
-a cell the received map calls traversable is an obstacle on the original
-(pathsc.planner.hidden_obstacles); measures it on held-out calibration-seed maps, cells and
-routes, and writes the model with those figures. Refit after retraining the transceivers.
+a cell the received map calls traversable is an obstacle on the ground (the maps' land-cover
+labels), read with the default estimator and its σ² table (pathsc.planner.hidden_obstacles);
+measures it on held-out calibration-seed maps, cells and routes, and writes the model with
+those figures. Refit after retraining the transceivers or the land-cover model.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import time
 import _bootstrap  # noqa: F401  (re-execs with the project venv)
 
 from pathsc.planner.hidden_obstacles import SHIPPED_MODEL, load_hidden_obstacles
+from pathsc.traversability import DEFAULT_ESTIMATOR
 from pathsc_apps.cli import cue_fit_parser
 
 
@@ -56,14 +58,18 @@ def main() -> int:
         progress("fitting ...")
         model = fit(train, hidden=args.hidden)
         document = {
-            "what": "P(obstacle on the original | received) of pathsc.planner.hidden_obstacles",
+            "what": "P(obstacle on the ground | received) of pathsc.planner.hidden_obstacles",
             "codec": "path_sc",
+            "estimator": DEFAULT_ESTIMATOR,
+            "target": "land-cover labels (pathsc.traversability.labels)",
             "training_maps": [f"{p}-{s}" for p, s in training_seeds(args.maps)],
             "receptions": [name for name, _, _ in RECEPTIONS],
             "hidden": args.hidden,
             "fit_seconds": round(time.perf_counter() - t0, 1),
             "model": model.as_dict(),
         }
+        # Kept before the held-out figures, which take as long again
+        args.out.write_text(json.dumps(document, indent=1) + "\n")
     progress(f"held-out maps ({args.held_out}):")
     held_out = collect(held_out_seeds(args.held_out), progress=progress)
     figures = held_out_figures(model, held_out)

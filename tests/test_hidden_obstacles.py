@@ -36,17 +36,18 @@ from pathsc.planner.hidden_obstacles import (
 )
 from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.tiling import TileGrid
-from pathsc.traversability import estimate_traversability
+from pathsc.traversability import DEFAULT_ESTIMATOR, estimate_traversability
 from pathsc.traversability.fusion import TraversabilityFusion
+from pathsc.traversability.labels import label_traversability
 from pathsc_apps.experiments.mlp_fit import roc_auc
 
 COST = CostModel()
 LINK = LinkState("path_sc", 12.0, "awgn")
 GREY_FIELD = np.full((300, 400, 3), 128, np.uint8)  # a received image of 30 x 40 cells
 
-# The shipped hidden-obstacle model was fitted on the hand-made estimator's τ̂ and σ² table
-# (scripts/fit_hidden_obstacles.py); with the learned default it awaits a refit.
-ESTIMATOR = "handmade"
+# The shipped model: fitted on the learned estimator's τ̂ and σ² table, against the ground
+# (scripts/fit_hidden_obstacles.py)
+ESTIMATOR = DEFAULT_ESTIMATOR
 
 
 def column(name: str) -> int:
@@ -130,15 +131,15 @@ def test_expected_cost_by_hand():
 def receive(delta_value: float | np.ndarray):
     """A held-out rural map (benchmark seed 7: neither a training nor a calibration map, with
     a river the codec hides) received through Path-SC with every tile at ``delta_value`` (or
-    each at its own) over 12 dB AWGN: (grid, τ̂, reference τ, σ_τ per cell, δ, the received
-    image)."""
+    each at its own) over 12 dB AWGN: (grid, τ̂, the ground's τ*, σ_τ per cell, δ, the
+    received image)."""
     aerial = generate_map(1500, seed=7, preset="rural")
     grid = TileGrid(1500, 1500, 4)
     delta = np.broadcast_to(np.asarray(delta_value, float), (grid.count,)).copy()
     uplink = Uplink(ChannelConfig("awgn", 12.0), "ldpc", 7)
     sent = send_map(load_transceiver("path_sc"), grid, aerial.image, delta, uplink, key=(7,))
     tau = estimate_traversability(sent.assembled.image, 10, estimator=ESTIMATOR)
-    reference = estimate_traversability(aerial.image, 10, estimator=ESTIMATOR)
+    reference = label_traversability(aerial.labels, 10)
     planner = UgvPlanner(grid, PlannerConfig(estimator=ESTIMATOR, adaptive=False))
     sigma = planner.cell_sigma(delta, LINK, tau.shape)
     return grid, tau, reference, sigma, delta, sent.assembled.image
@@ -158,21 +159,26 @@ def test_the_model_ranks_the_obstacles_a_low_delta_map_hides(received_low_delta)
     model_auc = roc_auc(p[open_][hidden], p[open_][~hidden])
     # Control: the plain reading, a lower τ̂ taken as more suspect.
     plain_auc = roc_auc(-tau[open_][hidden], -tau[open_][~hidden])
-    assert model_auc >= 0.85 and model_auc >= plain_auc + 0.05
+    # The learned τ̂ ranks them well itself (AUC 0.81 here); the model adds to it (0.84), of
+    # 2,582 true obstacles the map reads open
+    assert model_auc >= 0.80 and model_auc >= plain_auc + 0.02
     assert np.all(p[~open_] == 0.0)  # cells read as obstacles are already priced as such
-    # Calibrated in the mean: the predicted count of hidden obstacles is that observed, ±40 %.
-    assert 0.6 * hidden.sum() <= p[open_].sum() <= 1.4 * hidden.sum()
+    # Calibrated in the mean: the predicted count of hidden obstacles is that observed, ±10 %
+    # (2,589 against 2,582 with the shipped model)
+    assert 0.9 * hidden.sum() <= p[open_].sum() <= 1.1 * hidden.sum()
 
 
 def test_expected_cost_routes_cross_fewer_hidden_obstacle_cells_than_plain_ones():
     # Nine benchmark maps (neither training nor calibration maps), each tile at a δ drawn
-    # from the fit's mix, 12 dB AWGN, 4 pairs each. The Bayes choice for the mean weight
-    # avoids deep crossings, not every one: on these maps it crossed single edge cells in
-    # 7 runs against the plain cost's 5, but 7 cells against 25, at a third of the mean error.
+    # from the fit's mix, 12 dB AWGN, 4 pairs each, scored on the ground (one map, whose
+    # corners dense woodland walls off, has no route). The Bayes choice for the mean weight
+    # avoids deep crossings, not every one: on these maps its routes crossed 115 true
+    # obstacle cells against the plain cost's 309, at 0.37x the mean error.
     codec = load_transceiver("path_sc")
     model = load_hidden_obstacles()
     cells = {"plain": 0, "expected": 0}
     errors: dict[str, list[float]] = {"plain": [], "expected": []}
+    unroutable: list[int] = []
     for k in range(9):
         preset, seed = ("rural", "urban", "mixed")[k % 3], 7 + 10 * k
         aerial = generate_map(1500, seed=seed, preset=preset)
@@ -181,7 +187,7 @@ def test_expected_cost_routes_cross_fewer_hidden_obstacle_cells_than_plain_ones(
         uplink = Uplink(ChannelConfig("awgn", 12.0), "ldpc", seed)
         image = send_map(codec, grid, aerial.image, delta, uplink, key=(seed,)).assembled.image
         tau = estimate_traversability(image, 10, estimator=ESTIMATOR)
-        reference = estimate_traversability(aerial.image, 10, estimator=ESTIMATOR)
+        reference = label_traversability(aerial.labels, 10)
         sigma = UgvPlanner(grid, PlannerConfig(estimator=ESTIMATOR, adaptive=False)).cell_sigma(
             delta, LINK, tau.shape
         )
@@ -190,12 +196,17 @@ def test_expected_cost_routes_cross_fewer_hidden_obstacle_cells_than_plain_ones(
         plain = COST.vertex_costs(tau)
         careful = expected_costs(plain, p, COST.blocked_cost)
         for pair in range(4):
-            s, g = choose_endpoints(~blocked, 100 + pair)
+            try:
+                s, g = choose_endpoints(~blocked, 100 + pair)
+            except ValueError:  # dense woodland walls every corner off: no route on the ground
+                unroutable.append(seed)
+                break
             best = shortest_path(original, s, g).vertices
             for rule, costs in (("plain", plain), ("expected", careful)):
                 row = compare_paths(original, blocked, best, shortest_path(costs, s, g).vertices)
                 cells[rule] += row.non_traversable_vertices
                 errors[rule].append(row.weight_error)
+    assert len(unroutable) <= 1 and len(errors["plain"]) >= 32
     assert cells["plain"] >= 15  # the control: the plain reading walks into hidden obstacles
     assert cells["expected"] <= 0.5 * cells["plain"]
     assert np.mean(errors["expected"]) < 0.5 * np.mean(errors["plain"])
@@ -275,12 +286,13 @@ def test_fused_expected_cost_pools_each_receptions_own_probability(received_low_
     asked_of_fused = model.probability(fused, sigma_mid, image_mid, COST.tau_min)
     control = expected_costs(COST.vertex_costs(fused), asked_of_fused, COST.blocked_cost)
     assert np.abs(control - costs).max() > 100.0
-    # Cells epoch 0 read as blocked and the fused τ̂ calls open (14 here): the pooled p keeps
-    # epoch 0's evidence (median 0.39 with the shipped model); asked of the averaged τ̂, the
-    # model says 0.27 (the margin is the fitted model's: 0.47 against 0.21 before its refit)
+    # Cells epoch 0 read as blocked and the fused τ̂ calls open (1,198 here): the pooled p
+    # keeps epoch 0's evidence (median 0.57 with the shipped model); asked of the averaged
+    # τ̂, the model says 0.44 (the margin is the fitted model's: 0.39 against 0.27 when it
+    # was fitted on the hand-made estimator)
     outvoted = (tau_low < COST.tau_min) & (fused >= COST.tau_min)
     assert outvoted.sum() >= 5
-    assert np.median(pooled[outvoted]) > 1.3 * np.median(asked_of_fused[outvoted])
+    assert np.median(pooled[outvoted]) > 1.2 * np.median(asked_of_fused[outvoted])
 
 
 def test_unseen_obstacle_share_by_hand():

@@ -14,7 +14,7 @@ held-out synthetic maps nearly every crossed obstacle was water
 (``docs/results/map_groups_anatomy_awgn12.json``), which a decoder returns a little brighter
 and less blue than the estimator's cue needs, but still darker and bluer than the fields
 around. A small learned model (:class:`~pathsc.mlp.TanhMlp`,
-one logistic output) gives, per cell, P(blocked on the original | what was received), from
+one logistic output) gives, per cell, P(blocked on the ground | what was received), from
 :data:`FEATURES`: of the received τ̂ map, of the cell's tile's σ_τ under the calibrated
 perturbation model, and of the received image's brightness and colour about the cell (a grey
 camera's colour features are 0). ``scripts/fit_hidden_obstacles.py`` fits it on
@@ -169,7 +169,8 @@ def model_inputs(features: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class HiddenObstacleModel:
-    """P(blocked on the original | received) per cell, one network per camera."""
+    """P(blocked on the ground | received) per cell, one network per camera (the hand-made
+    estimator's file: P(blocked on the original, as that estimator reads it | received))."""
 
     networks: dict[str, TanhMlp]  # per sensor ("rgb", "grey")
 

@@ -24,9 +24,13 @@ from pathsc.allocation import (
     MCLBCAllocator,
 )
 from pathsc.allocation.frontier import NoiseLevels
-from pathsc.allocation.perturbation import PerturbationModel, default_perturbation
+from pathsc.allocation.perturbation import (
+    PerturbationModel,
+    calibrated_file,
+    default_perturbation,
+)
 from pathsc.allocation.sampler import load_kernels
-from pathsc.planner.hidden_obstacles import load_hidden_obstacles
+from pathsc.planner.hidden_obstacles import SHIPPED_MODEL, load_hidden_obstacles
 from pathsc.planner.stages import (
     EpochFusion,
     ExpectedCost,
@@ -96,7 +100,8 @@ def planner_stages(
     tau_stages: list[Stage] = [ObstacleHints(tau_min), UnseenCells(config.unknown_tau)]
     cost_stages: list[Stage] = []
     if config.obstacle_risk:
-        model = load_hidden_obstacles()
+        # The model is a statistic of the estimator's τ̂, so each estimator has its own file
+        model = load_hidden_obstacles(calibrated_file(SHIPPED_MODEL, config.estimator))
         chance = ObstacleChance(model, perturbation, tau_min, config.sensor, config.cell_px)
         tau_stages.append(chance)
         cost_stages.append(ExpectedCost(config.cost))

@@ -1,17 +1,20 @@
 """Fit the hidden-obstacle model of :mod:`pathsc.planner.hidden_obstacles`.
 
-The data are synthetic maps received through the shipped Path-SC as the UGV would receive
-them (:data:`RECEPTIONS`: one δ for every tile, or δ drawn per tile from a mix, over 12 dB
-AWGN and a 6 dB AWGN and a 12 dB block-Rayleigh link), with a colour and a grey camera. Each
-cell that the received map calls traversable is a sample; its target is whether the estimator
-on the original (same camera) calls it an obstacle. Cells of a tile that did not arrive (under
-block fading, its coded side information in an outage) are no samples: the UGV reads them as
-``unknown_tau`` and prices them by the unseen-ground share (:func:`unseen_obstacle_share`),
-never by this model, and the routes measured here treat them the same way. The model is
-fitted per camera on training-seed maps and measured on held-out calibration-seed maps: the
-hidden-obstacle rate, the AUC, the calibration (mean p against the observed rate in bands of
-p) and what it does to routes: per received map, four start/goal pairs planned on the plain
-and on the expected cost, weighed on the original graph.
+The data are synthetic maps received through the shipped Path-SC as the UGV would receive them
+(:data:`RECEPTIONS`: one δ for every tile, or δ drawn per tile from a mix, over 12 dB AWGN and a 6
+dB AWGN and a 12 dB block-Rayleigh link), with a colour and a grey camera. Each cell that the
+received map calls traversable is a sample; its target is whether it is an obstacle on the ground
+(the map's land-cover labels through the truth's class table,
+:func:`~pathsc.traversability.labels.label_traversability`): the planner prices the chance of
+meeting a true obstacle, not the chance that its own estimator on the original would have called the
+cell one (that estimator misses woodland and buildings the labels hold). Cells of a tile that did
+not arrive (under block fading, its coded side information in an outage) are no samples: the UGV
+reads them as ``unknown_tau`` and prices them by the unseen-ground share
+(:func:`unseen_obstacle_share`), never by this model, and the routes measured here treat them the
+same way. The model is fitted per camera on training-seed maps and measured on held-out calibration-
+seed maps: the hidden-obstacle rate, the AUC, the calibration (mean p against the observed rate in
+bands of p) and what it does to routes: per received map, four start/goal pairs planned on the plain
+and on the expected cost, weighed on the ground's graph (τ*).
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from pathsc.planning import CostModel, choose_endpoints, shortest_path
 from pathsc.seeds import derive_seed
 from pathsc.tiling import TileGrid
 from pathsc.traversability import estimate_traversability
+from pathsc.traversability.labels import label_traversability
 from pathsc_apps.experiments.mlp_fit import fit_tanh_mlp, roc_auc
 
 CELL_PX = 10
@@ -70,7 +74,7 @@ class Received:
     sensor: str
     reception: str
     tau: np.ndarray  # (R, C) τ̂ on the received map, unknown_tau where the tile was lost
-    reference: np.ndarray  # (R, C) τ on the original, same camera
+    reference: np.ndarray  # (R, C) τ* of the ground (the labels), whatever the camera
     sigma_tau: np.ndarray  # (R, C) σ_τ of each cell's tile as sent
     image_features: np.ndarray  # (R, C, len(IMAGE_FEATURES)) float32, of the received image
     arrived: np.ndarray  # (R, C) bool: the cell's tile arrived
@@ -118,9 +122,10 @@ def collect(
         aerial = generate_map(size, seed=seed, preset=preset)
         label = f"{preset}-{seed}"
         grid = TileGrid(size, size, 4)
+        truth = label_traversability(aerial.labels, CELL_PX)
         for sensor in SENSORS:
             image = aerial.image if sensor == "rgb" else panchromatic(aerial.image)
-            reference = estimate_traversability(image, CELL_PX, sensor=sensor)
+            reference = truth
             owners = grid.cell_owners(*reference.shape)
             for name, levels, link in RECEPTIONS:
                 rng = np.random.default_rng(derive_seed("hidden-obstacles", label, sensor, name))
@@ -204,6 +209,7 @@ def held_out_figures(
             p_cells, hidden = [], []
             weights: dict[str, list[float]] = {"plain": [], "expected": []}
             crossings = {"plain": 0, "expected": 0}
+            unroutable = 0  # maps whose corners no open ground joins: cells only, no routes
             for r in group:
                 p, planned = planning_costs(model, r, cost)
                 sampled = r.sampled(cost.tau_min)
@@ -212,7 +218,11 @@ def held_out_figures(
                 original, blocked = cost.vertex_costs(r.reference), ~cost.traversable(r.reference)
                 for pair in range(PAIRS):
                     pair_seed = derive_seed("hidden-obstacles-pair", r.map_label, pair)
-                    s, g = choose_endpoints(~blocked, pair_seed)
+                    try:
+                        s, g = choose_endpoints(~blocked, pair_seed)
+                    except ValueError:  # dense woodland walls every corner off
+                        unroutable += 1
+                        break
                     best = shortest_path(original, s, g).vertices
                     for rule, costs in planned.items():
                         route = shortest_path(costs, s, g).vertices
@@ -228,6 +238,7 @@ def held_out_figures(
                 "auc": roc_auc(p_all[y], p_all[~y]),
                 "calibration": calibration(p_all, y),
                 "runs": runs,
+                "maps_without_routes": unroutable,
                 **{
                     f"{rule}_{stat}": value
                     for rule in ("plain", "expected")
