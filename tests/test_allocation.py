@@ -424,3 +424,26 @@ def test_route_delta_outside_the_delta_range_is_refused():
 def test_the_route_first_setting_reaches_the_allocator():
     assert SystemConfig(route_delta=0.9).planner_config().allocation.route_delta == 0.9
     assert SystemConfig().planner_config().allocation.route_delta is None
+
+
+def test_a_map_cut_by_false_obstacles_still_ranks_the_tiles_of_its_route():
+    # A band of false obstacles across the whole map, 20 cells deep but for one cell at a
+    # narrow place: the route crosses that one cell, the walks cross the band where they
+    # meet it, and none comes near enough the route's cost to be kept
+    tau = np.full((150, 150), 0.8, np.float32)
+    tau[60:80, :] = 0.02
+    tau[60:80, 100:103] = 0.8
+    tau[70, 100:103] = 0.02
+    start, goal = (5, 20), (145, 30)
+    _, fallback = _allocate(tau, start, goal)
+    _, paper = _allocate(tau, start, goal, AllocationParams(route_when_none_kept=False))
+    assert fallback.paths_kept == paper.paths_kept == 0
+    # The control: with no path kept, eq. (19) gives every tile the same δ
+    assert np.ptp(paper.delta) == 0.0 and not paper.tile_importance.any()
+    owners = TILES.cell_owners(*tau.shape)
+    route = fallback.shortest_path.vertices
+    on_route = np.zeros(16, dtype=bool)
+    on_route[owners[route[:, 0], route[:, 1]]] = True
+    assert fallback.tile_importance[~on_route].max() == 0.0
+    assert fallback.delta[on_route].min() > fallback.delta[~on_route].max()
+    np.testing.assert_array_equal(fallback.psi[route[:, 0], route[:, 1]], 1.0)

@@ -11,7 +11,13 @@ Per epoch, on the received traversability τ̂_t:
    σ²_{p_j}) (eq. 9) and ξ = |z|φ(z). Paths with ξ ≥ h are kept.
 4. ψ_u: how often u lies on a kept path, divided by the number of kept paths (a frequency,
    so that offline and online estimates from different numbers of paths are comparable).
-   Ψ_k = Σ_{u in tile k} ψ_u (eq. 17).
+   Ψ_k = Σ_{u in tile k} ψ_u (eq. 17). Where no sampled path is kept, our reading (the paper
+   leaves Ψ ≡ 0 open, and eq. (19) then gives every tile the same δ): p̂*_t itself is the one
+   path known to matter, ψ_u = 1 on it (``route_when_none_kept``). It happens when the
+   received map reads false obstacles across the way, p̂*_t crosses one and every walk crosses
+   more: on the development maps with the learned estimator, 64 of 392 Path-SC loops at
+   12 dB AWGN ended on a uniform δ (``out/dev_learned`` at c412bff), and those are the maps
+   whose route most needs its tiles resent.
 5. δ_k by eq. (19) with scale-free constants (the paper leaves Ψ_h and ϱ open): with the
    shares s_k = Ψ_k / Σ_j Ψ_j, Ψ_h is the mean share 1/n² and ϱ = steepness / std(s), so δ
    depends on how a tile compares with the others, not on the number of paths or on κ.
@@ -81,6 +87,7 @@ class AllocationParams:
     budget: float | None = None  # target mean δ, or None
     paper_variance: bool = True  # σ²_{p*} + σ²_{pj} (eq. 7); False: shared vertices cancel
     route_delta: float | None = None  # least δ of the tiles p̂*_t crosses, or None
+    route_when_none_kept: bool = True  # ψ = 1 on p̂*_t when no sampled path is kept
 
     def __post_init__(self) -> None:
         if not 0 < self.delta_min <= self.delta_max <= 1:
@@ -276,6 +283,9 @@ class MCLBCAllocator:
             is_kept[kept] = True
             members = paths.vertices[np.repeat(is_kept, np.diff(paths.offsets))]
             psi += np.bincount(members, minlength=context.costs.size) / kept.size
+        elif self.params.route_when_none_kept:  # p̂*_t, the one path known to matter
+            psi = psi.reshape(context.costs.shape)
+            psi[context.optimal.vertices[:, 0], context.optimal.vertices[:, 1]] = 1.0
         context.kept = int(kept.size)
         return psi.reshape(context.costs.shape)
 
