@@ -215,16 +215,6 @@ def main() -> int:
             sampler_stream=args.sampler_stream,
             estimator=args.estimator,
         )
-    elif args.test_set == "main":
-        config = SweepConfig(
-            maps=maps,
-            codecs=variants,
-            extension_conditions=TEST_EXTENSION_CONDITIONS,
-            workers=args.workers,
-            ablations=not args.no_ablations,
-            sampler_stream=args.sampler_stream,
-            estimator=args.estimator,
-        )
     elif args.goal_condition:
         config = SweepConfig(
             maps=maps,
@@ -242,6 +232,7 @@ def main() -> int:
         config = SweepConfig(
             maps=maps,
             codecs=variants,
+            extension_conditions=TEST_EXTENSION_CONDITIONS if args.test_set == "main" else None,
             workers=args.workers,
             ablations=not args.no_ablations,
             sampler_stream=args.sampler_stream,

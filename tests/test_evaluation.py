@@ -23,17 +23,7 @@ pytestmark = pytest.mark.skipif(
 
 
 # Every budget scheme but DeiT-SC (57.6 k uses, which does not fit) at 30 k uses per route
-BUDGETED_AT_30K = (
-    "path_sc",
-    "path_sc_hints",
-    "mae_sc",
-    "jpeg",
-    "avif",
-    "jxl",
-    "avif_hints",
-    "hints_only",
-    "tau_direct",
-)
+BUDGETED_AT_30K = tuple(c for c in registry.BUDGET_CODECS if c != "deit_sc")
 
 
 @pytest.fixture(scope="module")

@@ -226,38 +226,56 @@ def encode_hint(mask: np.ndarray) -> bytes:
     return np.packbits(np.frombuffer(bits.encode(), np.uint8) - ord("0")).tobytes()
 
 
-def decode_hint(data: bytes, shape: tuple[int, int]) -> np.ndarray:
-    """:func:`encode_hint` inverted for a mask of ``shape``; :class:`HintError` when the bits
-    run out, overrun the cells, or leave non-zero padding."""
+def _unpacked(data: bytes, shape: tuple[int, int]) -> tuple[np.ndarray, int]:
+    """A hint's bits and the number of cells it must describe; :class:`HintError` for no
+    cells or no bytes."""
     size = int(shape[0]) * int(shape[1])
     if size <= 0:
         raise HintError(f"no cells in a {shape} hint")
     if not data:
         raise HintError("empty hint")
-    bits = np.unpackbits(np.frombuffer(data, np.uint8))
+    return np.unpackbits(np.frombuffer(data, np.uint8)), size
+
+
+def _run_at(bits: np.ndarray, at: int, filled: int, size: int) -> tuple[int, int]:
+    """The Elias gamma run length at bit ``at`` and the bit after it, for a hint that has
+    ``filled`` of its ``size`` cells; :class:`HintError` when the bits end inside it or the
+    run overruns the cells."""
+    zeros = 0
+    while at < len(bits) and bits[at] == 0:
+        zeros, at = zeros + 1, at + 1
+    if at + zeros >= len(bits):
+        raise HintError(f"hint ends inside a run length after {filled} of {size} cells")
+    run = int("".join(map(str, bits[at : at + zeros + 1])), 2)
+    if filled + run > size:
+        raise HintError(f"hint runs over its {size} cells ({filled} + {run})")
+    return run, at + zeros + 1
+
+
+def _check_padding(bits: np.ndarray, at: int, size: int) -> None:
+    if bits[at:].any() or len(bits) - at >= 8:
+        raise HintError(f"hint carries {len(bits) - at} bits after its {size} cells")
+
+
+def decode_hint(data: bytes, shape: tuple[int, int]) -> np.ndarray:
+    """:func:`encode_hint` inverted for a mask of ``shape``; :class:`HintError` when the bits
+    run out, overrun the cells, or leave non-zero padding."""
+    bits, size = _unpacked(data, shape)
     value, at, filled = bool(bits[0]), 1, 0
     out = np.zeros(size, bool)
     while filled < size:
-        zeros = 0
-        while at < len(bits) and bits[at] == 0:
-            zeros, at = zeros + 1, at + 1
-        if at + zeros >= len(bits):
-            raise HintError(f"hint ends inside a run length after {filled} of {size} cells")
-        run = int("".join(map(str, bits[at : at + zeros + 1])), 2)
-        at += zeros + 1
-        if filled + run > size:
-            raise HintError(f"hint runs over its {size} cells ({filled} + {run})")
+        run, at = _run_at(bits, at, filled, size)
         out[filled : filled + run] = value
         filled, value = filled + run, not value
-    if bits[at:].any() or len(bits) - at >= 8:
-        raise HintError(f"hint carries {len(bits) - at} bits after its {size} cells")
+    _check_padding(bits, at, size)
     return out.reshape(shape)
 
 
 def encode_levels(symbols: np.ndarray) -> bytes:
-    """Symbols 0..2^5-1 (row-major) as bytes: per run of equal symbols, the symbol in 5 bits
-    and the run's length in Elias gamma, zero-padded to whole bytes. A traversability hint's
-    symbols are its codes less HINT_BLOCKED (0: blocked, 1 + k: level k)."""
+    """Symbols 0..15 (row-major) as bytes: per run of equal symbols, the symbol in 4 bits
+    (``_SYMBOL_BITS``) and the run's length in Elias gamma, zero-padded to whole bytes. A
+    traversability hint's symbols are its codes less HINT_BLOCKED (0: blocked, 1 + k: level
+    k)."""
     flat = np.asarray(symbols).ravel()
     if not flat.size:
         raise HintError("an empty mask has no hint")
@@ -277,12 +295,7 @@ def decode_levels(data: bytes, shape: tuple[int, int], symbols: int) -> np.ndarr
     """:func:`encode_levels` inverted for ``shape`` cells of symbols below ``symbols``;
     :class:`HintError` when the bits run out, overrun the cells, name a symbol out of range
     or leave non-zero padding."""
-    size = int(shape[0]) * int(shape[1])
-    if size <= 0:
-        raise HintError(f"no cells in a {shape} hint")
-    if not data:
-        raise HintError("empty hint")
-    bits = np.unpackbits(np.frombuffer(data, np.uint8))
+    bits, size = _unpacked(data, shape)
     out = np.zeros(size, np.int8)
     at = filled = 0
     weights = 1 << np.arange(_SYMBOL_BITS - 1, -1, -1)
@@ -293,19 +306,10 @@ def decode_levels(data: bytes, shape: tuple[int, int], symbols: int) -> np.ndarr
         at += _SYMBOL_BITS
         if symbol >= symbols:
             raise HintError(f"hint symbol {symbol} at cell {filled}, expected below {symbols}")
-        zeros = 0
-        while at < len(bits) and bits[at] == 0:
-            zeros, at = zeros + 1, at + 1
-        if at + zeros >= len(bits):
-            raise HintError(f"hint ends inside a run length after {filled} of {size} cells")
-        run = int("".join(map(str, bits[at : at + zeros + 1])), 2)
-        at += zeros + 1
-        if filled + run > size:
-            raise HintError(f"hint runs over its {size} cells ({filled} + {run})")
+        run, at = _run_at(bits, at, filled, size)
         out[filled : filled + run] = symbol
         filled += run
-    if bits[at:].any() or len(bits) - at >= 8:
-        raise HintError(f"hint carries {len(bits) - at} bits after its {size} cells")
+    _check_padding(bits, at, size)
     return out.reshape(shape)
 
 
