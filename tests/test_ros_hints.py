@@ -160,3 +160,74 @@ def test_hints_cross_the_whole_system_and_decide_the_planners_obstacles(ros_cont
     original = estimate_traversability(generate_map(750, seed=0).image, 10) < config.tau_min
     assert original.sum() > 100
     assert np.sum(lethal != original) <= 0.03 * original.sum()  # measured: 42 of 1,808
+
+
+def test_tau_direct_through_real_nodes_a_uav_sends_its_levels_and_the_planner_plans_on_them(
+    ros_context, executor
+):
+    from nav_msgs.msg import OccupancyGrid
+    from pathsc_msgs.msg import ReceivedMap, SemanticPacket
+
+    from pathsc.config import SystemConfig
+    from pathsc.traversability.hints import (
+        HINT_BLOCKED,
+        TAU_LEVELS,
+        decode_levels,
+        encode_levels,
+        level_tau,
+        owned_cells,
+        quantise_tau,
+        tile_traversability,
+    )
+    from pathsc_ros.conversions import image_to_msg, occupancy_values, to_msg_array
+    from pathsc_ros.qos import LATEST, MAP
+    from uav_encoder_node.node import UavEncoderNode
+    from ugv_planner_node.node import UgvPlannerNode
+
+    observer = observer_node(ros_context, executor)
+    seen: list = []
+    observer.create_subscription(SemanticPacket, "/uav_1/packet", seen.append, 10)
+    overrides = {"uav_id": 1, "grid_n": 2, "map_size": 750, "pacing": "rate", "rate_hz": 4.0}
+    kind = {"obstacle_hints": True, "hint_kind": "traversability"}
+    executor.add_node(
+        UavEncoderNode(overrides={**overrides, **kind}, namespace="/uav_1", context=ros_context)
+    )
+    assert spin_until(executor, lambda: seen, timeout_s=20)
+    # The oracle: UAV 1's own reading of its footprint, quantised
+    image = generate_map(750, seed=0, preset="rural").image
+    grid = TileGrid(750, 750, 2)
+    reading = SystemConfig(**kind).hint_reading()
+    assert reading is not None and reading.kind == "traversability"
+    cells = owned_cells(grid, 1, (75, 75))
+    shape = (cells[0].stop - cells[0].start, cells[1].stop - cells[1].start)
+    tau = tile_traversability(image[grid.footprint(1, reading.margin_px)], grid, 1, reading)
+    expected = quantise_tau(tau, reading.tau_min) - HINT_BLOCKED
+    sent = decode_levels(bytes(seen[0].obstacle_hint), shape, 1 + TAU_LEVELS)
+    np.testing.assert_array_equal(sent, expected)
+    assert len(np.unique(sent)) >= 3  # graded ground, not a verdict
+
+    # The planner with hint_kind traversability plans on the levels it was sent
+    config = SystemConfig(grid_n=2, map_size=100, cell_px=10, hint_kind="traversability")
+    planner = UgvPlannerNode(overrides=config.node_parameters("planner"), context=ros_context)
+    executor.add_node(planner)
+    maps = observer.create_publisher(ReceivedMap, "/ugv/received_map", LATEST)
+    grids = collect(observer, OccupancyGrid, "/ugv/traversability", MAP)
+    assert spin_until(executor, lambda: maps.get_subscription_count() > 0, timeout_s=20)
+    levels = np.arange(25, dtype=np.int8).reshape(5, 5) % (1 + TAU_LEVELS)  # 0: blocked
+    hints = [encode_levels(levels), b"", b"", b""]
+    flat = np.full((100, 100, 3), 200, np.uint8)  # open ground to the estimator
+    msg = ReceivedMap(epoch=0, image=image_to_msg(flat, "map"), codec="deit_sc", snr_db=12.0)
+    msg.tile_received = [True] * 4
+    msg.delta = to_msg_array(np.ones(4), np.float32)
+    msg.obstacle_hints = b"".join(hints)
+    msg.obstacle_hint_lengths = [len(h) for h in hints]
+    maps.publish(msg)
+    assert spin_until(executor, lambda: grids, timeout_s=20)
+    values = np.array(grids[0].data, np.int8).reshape(10, 10)[::-1]  # row 0 north again
+    codes = levels + HINT_BLOCKED
+    tau_sent = np.where(codes == HINT_BLOCKED, 0.0, level_tau(codes, config.tau_min))
+    want = occupancy_values(tau_sent, np.ones((5, 5), bool), config.tau_min)[::-1]
+    np.testing.assert_array_equal(values[:5, :5], want)  # UAV 0's cells: its levels
+    assert (values[:5, :5] == 100).sum() == 3  # its three blocked cells (symbol 0)
+    assert len(np.unique(values[:5, :5])) == 1 + TAU_LEVELS
+    assert "bad_obstacle_hint" not in planner.drops.counts
