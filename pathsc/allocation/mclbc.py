@@ -284,8 +284,8 @@ class MCLBCAllocator:
             members = paths.vertices[np.repeat(is_kept, np.diff(paths.offsets))]
             psi += np.bincount(members, minlength=context.costs.size) / kept.size
         elif self.params.route_when_none_kept:  # p̂*_t, the one path known to matter
-            psi = psi.reshape(context.costs.shape)
-            psi[context.optimal.vertices[:, 0], context.optimal.vertices[:, 1]] = 1.0
+            route = context.optimal.vertices
+            psi[route[:, 0] * context.costs.shape[1] + route[:, 1]] = 1.0
         context.kept = int(kept.size)
         return psi.reshape(context.costs.shape)
 
