@@ -3,6 +3,8 @@ decode as one batch equal to per-tile decoding, and scenes change reproducibly."
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -204,6 +206,11 @@ def _changed_cells_covered(refresh_delta: float) -> tuple[list[float], list[floa
     the cells whose clean-scene τ changed by > 0.1 that W_t covers, and the δ sent."""
     frames = SceneChanges(seed=0).scenes(generate_map(1500, seed=0).image, 3)
     pipeline = DirectPipeline((1500, 1500), SystemConfig(seed=0, refresh_delta=refresh_delta))
+    # The paper's eq. (19) where no path is kept: MC-LBC's fallback to p̂*'s tiles sends the
+    # changed tile higher at epoch 2, and the premise of the control (a change on a tile sent
+    # at low δ) is the refresh's case, not the fallback's
+    allocator = pipeline.planner.allocator
+    allocator.params = dataclasses.replace(allocator.params, route_when_none_kept=False)
     covered, sent = [], []
     truth = [estimate_traversability(frame) for frame in frames]
     for epoch, frame in enumerate(frames):
